@@ -10,6 +10,7 @@
 // Numerical kernels index several arrays in step; range loops read better there.
 #![allow(clippy::needless_range_loop)]
 
+pub mod analysis;
 pub mod audio;
 pub mod corpus;
 pub mod export;
@@ -21,6 +22,7 @@ pub mod metrics;
 pub mod progress;
 pub mod prosody;
 pub mod signal;
+pub mod synthesis;
 pub mod time;
 pub mod video;
 

@@ -35,6 +35,12 @@ enum Command {
     /// Corpora: check a manifest, import talking-head clips, generate the synthetic speaker.
     #[command(subcommand)]
     Corpus(cli::corpus::CorpusCommand),
+    /// Stage I and II analysis of a corpus (§3): gesture, prosody and joint patterns, saved as a model.
+    Analyze(cli::analyze::Args),
+    /// Prosody-driven head motion for a speech WAV with a model (§4).
+    Synthesize(cli::synthesize::Args),
+    /// Objective evaluation of a model on a corpus split (§5.3, Table 1).
+    Evaluate(cli::evaluate::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -48,6 +54,9 @@ fn main() -> anyhow::Result<()> {
         Some(Command::Render(args)) => cli::render::run(args),
         Some(Command::Export(target)) => cli::export::run(target),
         Some(Command::Corpus(cmd)) => cli::corpus::run(cmd),
+        Some(Command::Analyze(args)) => cli::analyze::run(args),
+        Some(Command::Synthesize(args)) => cli::synthesize::run(args),
+        Some(Command::Evaluate(args)) => cli::evaluate::run(args),
     }
 }
 

@@ -72,6 +72,25 @@ pub enum ExportTarget {
     Bvh(BvhArgs),
     /// Binary glTF: the head mesh with a quaternion rotation animation (time in seconds).
     Gltf(GltfArgs),
+    /// Praat TextGrid: a training story's gesture, prosody and joint label segments as interval tiers,
+    /// with the pattern names stored in the model.
+    Textgrid(TextgridArgs),
+}
+
+#[derive(clap::Args)]
+pub struct TextgridArgs {
+    /// The analysis model (from `headgesture analyze`).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// The training story whose labels to export.
+    #[arg(long)]
+    pub story: String,
+    /// Output .TextGrid file.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(clap::Args)]
@@ -134,6 +153,41 @@ pub fn run(target: ExportTarget) -> anyhow::Result<()> {
                     triangles: None,
                 },
             )
+        }
+        ExportTarget::Textgrid(a) => {
+            let model = headgesture::analysis::AnalysisModel::load(&a.model)?;
+            let grid = model.story_textgrid(&a.story)?;
+            grid.write(&a.out)?;
+            #[derive(serde::Serialize)]
+            struct TextgridSummary<'a> {
+                format: &'a str,
+                out: &'a Path,
+                story: &'a str,
+                duration_s: f64,
+                tiers: Vec<(String, usize)>,
+            }
+            let s = TextgridSummary {
+                format: "textgrid",
+                out: &a.out,
+                story: &a.story,
+                duration_s: grid.xmax,
+                tiers: grid
+                    .tiers
+                    .iter()
+                    .map(|t| (t.name.clone(), t.intervals.len()))
+                    .collect(),
+            };
+            if a.json {
+                super::print_json(&s)
+            } else {
+                eprintln!(
+                    "wrote {} ({} tiers, {:.2} s)",
+                    a.out.display(),
+                    s.tiers.len(),
+                    s.duration_s
+                );
+                Ok(())
+            }
         }
         ExportTarget::Gltf(a) => {
             let angles = read_angles(&a.angles)?;

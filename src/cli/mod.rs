@@ -5,14 +5,17 @@
 
 #![allow(dead_code)] // shared helpers, used by subcommands as they land
 
+pub mod analyze;
 pub mod bench;
 pub mod bench_pitch;
 pub mod corpus;
+pub mod evaluate;
 pub mod export;
 pub mod pitch;
 pub mod prosody;
 #[cfg(feature = "gui")]
 pub mod render;
+pub mod synthesize;
 
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};

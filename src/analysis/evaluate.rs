@@ -1,0 +1,471 @@
+//! The objective evaluation of §5.3 (Table 1) and the measures modern work adds.
+//!
+//! For every story of the evaluated split (the test split by default) the speech is turned into ℓ^p by
+//! the model's Λp (normalised with the training speaker's statistics), and four ways of producing the head
+//! motion are compared with the original angles:
+//! - **`gamma_gp`** — the paper's synthesis (§4): Γp Viterbi → eq. 19 → Λg generation → smoothing;
+//! - **`iohmm`** — the baseline of §5.3: a fully connected discrete IOHMM (Bengio–Frasconi, EM;
+//!   [`crate::hmm::iohmm`]) with M_Γgp·N_Γgp states (24 in the paper) replaces Γgp: input ℓ^p, output ℓ^g,
+//!   trained on the same training label streams (stored in the model) and decoding ℓ^g by its posterior
+//!   ([`crate::hmm::iohmm::Iohmm::predict`]); the *same* Λg generation and smoothing follow, so only the
+//!   prosody→gesture mapping differs;
+//! - **`random_segments`** — a reference that ignores the speech: gesture patterns drawn from their prior
+//!   (the entry probabilities π of Λg) with durations drawn from that pattern's Stage I segment durations
+//!   in the training data, then the same generation and smoothing;
+//! - **`mean_pose`** — the constant mean training pose (what a still head scores);
+//! - **`oracle_labels`** — a ceiling, not a method: the same generation from the Λg Viterbi labels of the
+//!   *original* test motion, i.e. what any prosody→gesture mapping would score if it predicted ℓ^g
+//!   perfectly. The gap between it and `gamma_gp` is the mapping's; its gap to zero is Λg generation's.
+//!
+//! Each method is run `trials` times (default 100; trial t uses seed `seed + t`, one ChaCha8 stream per
+//! method), and every measure is reported as [mean, std] over trials (std with n − 1) — Table 1's layout:
+//! ε_n (eq. 20), ε_m (eq. 21, Σ = covariance of the original angles of the whole split), ε_e (degrees).
+//! Stories are synthesized one by one and the measures are computed over their concatenation. Beyond the
+//! paper: per-axis diversity (std synthesized / std original), the ratio of mean absolute angular
+//! velocities, and the lag (s) maximising the correlation between motion energy ‖e_k − e_{k−1}‖ and
+//! speech intensity (dB at the video rate, floored 30 dB below the speaker's mean so silence does not
+//! dominate), searched within ±`max_lag_s`, with the original angles' lag for reference.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::data::{StoryData, load_split};
+use super::{AnalysisError, AnalysisModel};
+use crate::corpus::{Corpus, Split};
+use crate::hmm::iohmm::{Iohmm, IohmmParams};
+use crate::metrics::{self, MeanStd};
+use crate::progress::Control;
+use crate::synthesis::{SynthesisParams, generate_angles, predict_gesture_labels, prosody_labels};
+use crate::time::{PROSODY_RATE_HZ, resample_nearest};
+
+/// Settings of the evaluation (defaults in brackets).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvaluateParams {
+    /// Synthesis trials per method [100].
+    pub trials: usize,
+    /// Base seed; trial t uses `seed + t` [0].
+    pub seed: u64,
+    /// Synthesis settings (Δ, filters, duration rule); the seed field is ignored [model's].
+    pub synthesis: SynthesisParams,
+    /// IOHMM states; None = M_Γgp · N_Γgp (the paper: 24 = 6 · 4).
+    pub iohmm_states: Option<usize>,
+    /// Largest lag searched for the motion–intensity correlation (s) [1.0].
+    pub max_lag_s: f64,
+}
+
+impl Default for EvaluateParams {
+    fn default() -> Self {
+        Self {
+            trials: 100,
+            seed: 0,
+            synthesis: SynthesisParams::default(),
+            iohmm_states: None,
+            max_lag_s: 1.0,
+        }
+    }
+}
+
+/// The measures of one method, [mean, std] over trials.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MethodScores {
+    pub eps_n: [f64; 2],
+    pub eps_m: [f64; 2],
+    /// Degrees.
+    pub eps_e: [f64; 2],
+    /// Per axis θ, φ, ψ: std synthesized / std original.
+    pub diversity: [[f64; 2]; 3],
+    pub velocity_ratio: [f64; 2],
+    /// Lag (s) of the best motion-energy/intensity correlation (None for a still head).
+    pub lag_s: Option<[f64; 2]>,
+    pub lag_correlation: Option<[f64; 2]>,
+}
+
+/// Reference numbers of the original motion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OriginalStats {
+    pub std_deg: [f64; 3],
+    /// Mean absolute angular velocity per axis (°/s).
+    pub velocity_deg_s: [f64; 3],
+    pub lag_s: Option<f64>,
+    pub lag_correlation: Option<f64>,
+}
+
+/// The evaluation (the `evaluate --json` output).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    pub split: Split,
+    pub stories: Vec<String>,
+    pub frames: usize,
+    pub rate_hz: f64,
+    pub trials: usize,
+    pub seed: u64,
+    pub gamma_gp: MethodScores,
+    pub iohmm: MethodScores,
+    pub random_segments: MethodScores,
+    pub mean_pose: MethodScores,
+    pub oracle_labels: MethodScores,
+    pub original: OriginalStats,
+    pub iohmm_states: usize,
+    /// Per-frame training log-likelihood of the IOHMM.
+    pub iohmm_train_loglik: f64,
+    /// Fraction of frames where the predicted ℓ^g of Γgp and of the IOHMM agree with the Stage I labels
+    /// of the original motion (Λg Viterbi on the test angles).
+    pub label_agreement: LabelAgreement,
+}
+
+/// Agreement of predicted gesture labels with the Λg decoding of the original motion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LabelAgreement {
+    pub gamma_gp: f64,
+    pub iohmm: f64,
+    /// The frequency of the most common training label: what always guessing it scores.
+    pub majority: f64,
+}
+
+/// Evaluates a model on a split of a corpus (the stories are read with the model's prosody
+/// normalisation).
+pub fn evaluate_corpus(
+    model: &AnalysisModel,
+    corpus: &Corpus,
+    split: Split,
+    params: &EvaluateParams,
+    ctl: &Control,
+) -> Result<Evaluation, AnalysisError> {
+    let stories = load_split(corpus, split, &model.prosody_params, ctl)?;
+    evaluate(model, &stories, split, params, ctl)
+}
+
+/// Per test story: what every trial needs.
+struct Prepared<'a> {
+    story: &'a StoryData,
+    gamma_labels: Vec<usize>,
+    iohmm_labels: Vec<usize>,
+    oracle_labels: Vec<usize>,
+    intensity: Vec<f64>,
+}
+
+fn trained_iohmm(model: &AnalysisModel, states: usize, seed: u64) -> Result<Iohmm, AnalysisError> {
+    let [mg, mp, _] = model.pattern_counts();
+    let mut p = IohmmParams::new(states, mp, mg);
+    p.seed = seed;
+    let data: Vec<(&[usize], &[usize])> = model
+        .labels
+        .iter()
+        .map(|l| (l.prosody.as_slice(), l.gesture.as_slice()))
+        .collect();
+    Ok(p.fit(&data)?)
+}
+
+/// Draws gesture labels for `t` frames: patterns from `prior`, durations from `durations[pattern]`.
+fn random_segments<R: Rng>(
+    t: usize,
+    prior: &[f64],
+    durations: &[Vec<usize>],
+    rng: &mut R,
+) -> Vec<usize> {
+    let total: f64 = prior
+        .iter()
+        .zip(durations)
+        .filter(|(_, d)| !d.is_empty())
+        .map(|(p, _)| p)
+        .sum();
+    let mut out = Vec::with_capacity(t);
+    while out.len() < t {
+        let mut u = rng.random::<f64>() * total;
+        let mut pick = None;
+        for (m, (p, d)) in prior.iter().zip(durations).enumerate() {
+            if d.is_empty() {
+                continue;
+            }
+            pick = Some(m);
+            if u < *p {
+                break;
+            }
+            u -= p;
+        }
+        let Some(m) = pick else {
+            // No pattern has a segment (cannot happen for a fitted model): a single pattern.
+            out.resize(t, 0);
+            break;
+        };
+        let d = durations[m][rng.random_range(0..durations[m].len())];
+        out.extend(std::iter::repeat_n(m, d.max(1)));
+    }
+    out.truncate(t);
+    out
+}
+
+fn scores(per_trial: &[TrialMeasures]) -> MethodScores {
+    let col = |f: &dyn Fn(&TrialMeasures) -> f64| {
+        MeanStd::of(&per_trial.iter().map(f).collect::<Vec<_>>()).pair()
+    };
+    let lag_known = per_trial.iter().all(|t| t.lag.is_some());
+    MethodScores {
+        eps_n: col(&|t| t.eps_n),
+        eps_m: col(&|t| t.eps_m),
+        eps_e: col(&|t| t.eps_e),
+        diversity: [0, 1, 2].map(|a| col(&|t| t.diversity[a])),
+        velocity_ratio: col(&|t| t.velocity_ratio),
+        lag_s: lag_known.then(|| col(&|t| t.lag.map_or(f64::NAN, |l| l.0))),
+        lag_correlation: lag_known.then(|| col(&|t| t.lag.map_or(f64::NAN, |l| l.1))),
+    }
+}
+
+struct TrialMeasures {
+    eps_n: f64,
+    eps_m: f64,
+    eps_e: f64,
+    diversity: [f64; 3],
+    velocity_ratio: f64,
+    lag: Option<(f64, f64)>,
+}
+
+/// Motion–intensity lag over stories (concatenated; lags searched per concatenation).
+fn lag_of(
+    synth: &[[f64; 3]],
+    intensity: &[f64],
+    rate_hz: f64,
+    max_lag_s: f64,
+) -> Option<(f64, f64)> {
+    let energy = metrics::motion_energy(synth);
+    if energy.iter().all(|&e| e == 0.0) {
+        return None;
+    }
+    let max_lag = (max_lag_s * rate_hz).round() as usize;
+    metrics::best_lag(&energy, intensity, max_lag).map(|(l, c)| (l as f64 / rate_hz, c))
+}
+
+fn measure(
+    original: &[[f64; 3]],
+    synth: &[[f64; 3]],
+    cov: &nalgebra::Matrix3<f64>,
+    intensity: &[f64],
+    rate_hz: f64,
+    max_lag_s: f64,
+) -> Result<TrialMeasures, AnalysisError> {
+    Ok(TrialMeasures {
+        eps_n: metrics::eps_n(original, synth)?,
+        eps_m: metrics::eps_m_with(original, synth, cov)?,
+        eps_e: metrics::eps_e(original, synth)?,
+        diversity: metrics::diversity(original, synth),
+        velocity_ratio: metrics::velocity_ratio(original, synth, rate_hz),
+        lag: lag_of(synth, intensity, rate_hz, max_lag_s),
+    })
+}
+
+/// Evaluates a model on already loaded stories (normalised with the model's prosody statistics).
+pub fn evaluate(
+    model: &AnalysisModel,
+    stories: &[StoryData],
+    split: Split,
+    params: &EvaluateParams,
+    ctl: &Control,
+) -> Result<Evaluation, AnalysisError> {
+    if stories.is_empty() {
+        return Err(AnalysisError::NoStoriesInSplit {
+            split: match split {
+                Split::Train => "train",
+                Split::Test => "test",
+            },
+        });
+    }
+    if params.trials == 0 {
+        return Err(AnalysisError::InvalidParameter {
+            name: "trials",
+            reason: "at least one trial".into(),
+        });
+    }
+    let rate = model.gesture_rate_hz;
+    if let Some(s) = stories
+        .iter()
+        .find(|s| (s.gesture_rate_hz() - rate).abs() > 1e-6)
+    {
+        return Err(AnalysisError::MixedRates {
+            story: s.id.clone(),
+            rate_hz: s.gesture_rate_hz(),
+            expected_hz: rate,
+        });
+    }
+    let [_, _, mgp] = model.pattern_counts();
+    let iohmm_states = params
+        .iohmm_states
+        .unwrap_or(mgp * model.gamma_gp().n_states());
+    ctl.report("training the IOHMM baseline", 0, 1);
+    let iohmm = trained_iohmm(model, iohmm_states, params.seed ^ 0x10)?;
+    ctl.check()?;
+    let floor_db = model
+        .prosody_params
+        .fixed_stats
+        .as_ref()
+        .and_then(|s| s.intensity_mean_db)
+        .unwrap_or(0.0)
+        - 30.0;
+
+    let (mut agree_g, mut agree_i, mut total) = (0usize, 0usize, 0usize);
+    let mut prepared = Vec::with_capacity(stories.len());
+    for story in stories {
+        let t = story.gesture_frames();
+        let (_, pv) = prosody_labels(model.lambda_p(), &story.prosody, rate, t)?;
+        let (_, gamma_labels) = predict_gesture_labels(model.gamma_gp(), &pv)?;
+        let iohmm_labels = iohmm.predict(&pv)?;
+        let truth = model.lambda_g().decode(&story.gesture)?.labels;
+        agree_g += truth
+            .iter()
+            .zip(&gamma_labels)
+            .filter(|(a, b)| a == b)
+            .count();
+        agree_i += truth
+            .iter()
+            .zip(&iohmm_labels)
+            .filter(|(a, b)| a == b)
+            .count();
+        total += t;
+        let db: Vec<f64> = story
+            .prosody
+            .intensity_db
+            .iter()
+            .map(|&d| d.max(floor_db))
+            .collect();
+        prepared.push(Prepared {
+            story,
+            gamma_labels,
+            iohmm_labels,
+            oracle_labels: truth,
+            intensity: resample_nearest(&db, PROSODY_RATE_HZ, rate, t),
+        });
+    }
+    let majority = {
+        let mut counts = vec![0usize; model.pattern_counts()[0]];
+        let mut n = 0usize;
+        for l in &model.labels {
+            for &g in &l.gesture {
+                counts[g] += 1;
+                n += 1;
+            }
+        }
+        counts.iter().copied().max().unwrap_or(0) as f64 / n.max(1) as f64
+    };
+
+    let original: Vec<[f64; 3]> = stories.iter().flat_map(|s| s.angles.deg.clone()).collect();
+    let intensity: Vec<f64> = prepared.iter().flat_map(|p| p.intensity.clone()).collect();
+    let cov = metrics::covariance(&original)?;
+    let prior = model.lambda_g().topology().entries().to_vec();
+    let mut durations = vec![Vec::new(); model.pattern_counts()[0]];
+    for l in &model.labels {
+        for s in &l.gesture_segments {
+            durations[s.branch].push(s.len());
+        }
+    }
+    let bounds = Some(model.angle_range_deg);
+    let lambda_g = model.lambda_g();
+    let stage = "evaluation trials";
+    let done = std::sync::atomic::AtomicU64::new(0);
+    ctl.report(stage, 0, params.trials as u64);
+
+    type Trial = [TrialMeasures; 4];
+    let trials: Vec<Result<Trial, AnalysisError>> = (0..params.trials)
+        .into_par_iter()
+        .map(|trial| {
+            ctl.check()?;
+            let seed = params.seed.wrapping_add(trial as u64);
+            let mut out: Vec<TrialMeasures> = Vec::with_capacity(4);
+            for method in 0..4u64 {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(method + 1);
+                let mut synth = Vec::with_capacity(original.len());
+                for p in &prepared {
+                    let labels = match method {
+                        0 => p.gamma_labels.clone(),
+                        1 => p.iohmm_labels.clone(),
+                        3 => p.oracle_labels.clone(),
+                        _ => {
+                            random_segments(p.story.gesture_frames(), &prior, &durations, &mut rng)
+                        }
+                    };
+                    let g =
+                        generate_angles(lambda_g, &labels, bounds, &params.synthesis, &mut rng)?;
+                    synth.extend(g.smoothed_deg);
+                }
+                out.push(measure(
+                    &original,
+                    &synth,
+                    &cov,
+                    &intensity,
+                    rate,
+                    params.max_lag_s,
+                )?);
+            }
+            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            ctl.report(stage, d, params.trials as u64);
+            out.try_into().map_err(|_| AnalysisError::InvalidParameter {
+                name: "trial",
+                reason: "internal: four methods per trial".into(),
+            })
+        })
+        .collect();
+    let mut per = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
+    for t in trials {
+        for (k, m) in t?.into_iter().enumerate() {
+            per[k].push(m);
+        }
+    }
+    let still = vec![model.mean_pose_deg; original.len()];
+    let mean_pose = measure(&original, &still, &cov, &intensity, rate, params.max_lag_s)?;
+    let orig_lag = lag_of(&original, &intensity, rate, params.max_lag_s);
+    Ok(Evaluation {
+        split,
+        stories: stories.iter().map(|s| s.id.clone()).collect(),
+        frames: original.len(),
+        rate_hz: rate,
+        trials: params.trials,
+        seed: params.seed,
+        gamma_gp: scores(&per[0]),
+        iohmm: scores(&per[1]),
+        random_segments: scores(&per[2]),
+        mean_pose: scores(std::slice::from_ref(&mean_pose)),
+        oracle_labels: scores(&per[3]),
+        original: OriginalStats {
+            std_deg: metrics::axis_std(&original),
+            velocity_deg_s: metrics::mean_abs_velocity(&original, rate),
+            lag_s: orig_lag.map(|l| l.0),
+            lag_correlation: orig_lag.map(|l| l.1),
+        },
+        iohmm_states,
+        iohmm_train_loglik: iohmm.train_loglik,
+        label_agreement: LabelAgreement {
+            gamma_gp: agree_g as f64 / total.max(1) as f64,
+            iohmm: agree_i as f64 / total.max(1) as f64,
+            majority,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn random_segments_follow_prior_and_durations() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        // Pattern 1 has no segments: never drawn. Pattern 0 always lasts 3 frames, pattern 2 lasts 5.
+        let labels = random_segments(
+            3000,
+            &[0.25, 0.5, 0.25],
+            &[vec![3], vec![], vec![5]],
+            &mut rng,
+        );
+        assert_eq!(labels.len(), 3000);
+        assert!(!labels.contains(&1));
+        let segs = crate::synthesis::label_segments(&labels);
+        // Adjacent draws of the same pattern merge, so runs are multiples of the duration.
+        for s in &segs[..segs.len() - 1] {
+            let unit = if s.branch == 0 { 3 } else { 5 };
+            assert_eq!(s.len() % unit, 0, "{s:?}");
+        }
+        let f0 = labels.iter().filter(|&&l| l == 0).count() as f64 / 3000.0;
+        // Equal prior, durations 3 vs 5: expected frame share of pattern 0 = 3/8.
+        assert!((f0 - 0.375).abs() < 0.05, "{f0}");
+    }
+}

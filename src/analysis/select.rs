@@ -1,0 +1,277 @@
+//! Model-order selection (§3.1, §5.2): the suggested number of patterns M from the fitness curves α(M)
+//! (eq. 14) and β(M) (eq. 15) of a sweep.
+//!
+//! **The crossing rule.** §5.2 picks M "in the vicinity where α and β curves (normalized with their
+//! minimum and maximum values) intersect". Here each curve is min–max normalised over the swept range,
+//! α̃ = (α − min α)/(max α − min α) and likewise β̃, and d(M) = α̃(M) − β̃(M) is examined over the swept M
+//! in increasing order. α grows with M and β falls, so d starts negative and ends positive; the **first**
+//! change from d < 0 to d ≥ 0 is the crossing (the first one: the smallest M at which the model's fit has
+//! caught up with the separation it loses — later re-crossings of noisy curves only add patterns). Between
+//! swept values M_i and M_{i+1} the crossing point is found by linear interpolation,
+//! M* = M_i + d_i / (d_i − d_{i+1}) (M* = M_i when d_i = 0), and the suggestion is the swept M nearest to
+//! M* (the smaller one on a tie: fewer patterns for the same evidence).
+//!
+//! **Fallbacks**, each named in [`Suggestion::rule`]:
+//! - no crossing (d keeps one sign over the whole range, e.g. β never falls below α): the M of closest
+//!   approach, argmin |d(M)| — the swept value nearest to where the curves would meet;
+//! - fewer than two swept values, or a flat curve (max = min, nothing to normalise): the smallest swept M.
+//!
+//! **Stage II** (§5.2.3) adds two conditions: M_Γgp ≥ M_Λg ("all the gesture patterns need to be generated
+//! for some temporal prosody label pattern") and a minimum of ε_n (Fig. 10). [`suggest_joint`] takes the
+//! crossing suggestion raised to at least M_Λg, and, when ε_n is known, the M with the smallest ε_n among
+//! the swept M ≥ M_Λg within ±1 of it (the paper's "near the intersection … and ε_n has a minimum").
+
+use serde::{Deserialize, Serialize};
+
+/// One point of a model-order sweep as the user sees it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CurvePoint {
+    /// M, the number of patterns.
+    pub m: usize,
+    /// α(M) (eq. 14), nats per frame.
+    pub alpha: f64,
+    /// β(M) (eq. 15), nats per frame.
+    pub beta: f64,
+    /// α min–max normalised over the sweep.
+    pub alpha_norm: f64,
+    /// β min–max normalised over the sweep.
+    pub beta_norm: f64,
+    /// Forward log-likelihood of the fit, all training frames.
+    pub log_likelihood: f64,
+    /// Number of Viterbi segments on the training data.
+    pub segments: usize,
+    /// ε_n (eq. 20) of synthesis on held-out training data (Stage II only; see `stage2`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eps_n: Option<f64>,
+}
+
+/// The suggested M and how it was found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Suggestion {
+    pub m: usize,
+    /// The interpolated crossing point M* of the normalised curves, when they cross.
+    pub crossing: Option<f64>,
+    /// Which rule produced `m` (see the module docs), in words.
+    pub rule: String,
+}
+
+/// True when `hi − lo` is not a positive number (a flat curve, or NaN).
+fn spread_is_flat(lo: f64, hi: f64) -> bool {
+    let spread = hi - lo;
+    spread.is_nan() || spread <= 0.0
+}
+
+/// Min–max normalisation of a curve; a flat curve maps to 0.5 everywhere.
+pub fn min_max_normalise(values: &[f64]) -> Vec<f64> {
+    let (lo, hi) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    if spread_is_flat(lo, hi) {
+        return vec![0.5; values.len()];
+    }
+    values.iter().map(|v| (v - lo) / (hi - lo)).collect()
+}
+
+/// Fills `alpha_norm` and `beta_norm` of a sweep's points.
+pub fn normalise_curve(points: &mut [CurvePoint]) {
+    let a = min_max_normalise(&points.iter().map(|p| p.alpha).collect::<Vec<_>>());
+    let b = min_max_normalise(&points.iter().map(|p| p.beta).collect::<Vec<_>>());
+    for ((p, a), b) in points.iter_mut().zip(a).zip(b) {
+        p.alpha_norm = a;
+        p.beta_norm = b;
+    }
+}
+
+/// The crossing rule of the module docs on points sorted by M (normalised fields are recomputed here).
+pub fn suggest(points: &[CurvePoint]) -> Suggestion {
+    let mut pts = points.to_vec();
+    pts.sort_by_key(|p| p.m);
+    let Some(first) = pts.first() else {
+        return Suggestion {
+            m: 0,
+            crossing: None,
+            rule: "empty sweep".into(),
+        };
+    };
+    let alpha: Vec<f64> = pts.iter().map(|p| p.alpha).collect();
+    let beta: Vec<f64> = pts.iter().map(|p| p.beta).collect();
+    let flat = |v: &[f64]| {
+        let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        spread_is_flat(lo, hi)
+    };
+    if pts.len() < 2 || flat(&alpha) || flat(&beta) {
+        return Suggestion {
+            m: first.m,
+            crossing: None,
+            rule: "fewer than two swept values or a flat curve: the smallest swept M".into(),
+        };
+    }
+    let an = min_max_normalise(&alpha);
+    let bn = min_max_normalise(&beta);
+    let d: Vec<f64> = an.iter().zip(&bn).map(|(a, b)| a - b).collect();
+    for i in 0..d.len() - 1 {
+        if (d[i] < 0.0 && d[i + 1] >= 0.0) || (d[i] == 0.0 && d[i + 1] > 0.0) {
+            let (m0, m1) = (pts[i].m as f64, pts[i + 1].m as f64);
+            let x = m0 + (m1 - m0) * d[i] / (d[i] - d[i + 1]);
+            // Nearest swept M; tie → the smaller.
+            let m = if x - m0 <= m1 - x {
+                pts[i].m
+            } else {
+                pts[i + 1].m
+            };
+            return Suggestion {
+                m,
+                crossing: Some(x),
+                rule: format!(
+                    "first crossing of the min-max normalised alpha and beta at M = {x:.2}; nearest swept M"
+                ),
+            };
+        }
+    }
+    let (k, _) = d
+        .iter()
+        .enumerate()
+        .fold((0, f64::INFINITY), |(bk, bv), (k, v)| {
+            if v.abs() < bv { (k, v.abs()) } else { (bk, bv) }
+        });
+    Suggestion {
+        m: pts[k].m,
+        crossing: None,
+        rule: "the normalised curves do not cross over the swept range: M of closest approach, argmin |alpha - beta|"
+            .into(),
+    }
+}
+
+/// The Stage II rule (module docs): the crossing suggestion raised to ≥ `min_m`, then the smallest ε_n
+/// among swept M ≥ `min_m` within ±1 of it when ε_n is known.
+pub fn suggest_joint(points: &[CurvePoint], min_m: usize) -> Suggestion {
+    let base = suggest(points);
+    let mut pts: Vec<&CurvePoint> = points.iter().filter(|p| p.m >= min_m).collect();
+    pts.sort_by_key(|p| p.m);
+    if pts.is_empty() {
+        let m = points.iter().map(|p| p.m).max().unwrap_or(min_m);
+        return Suggestion {
+            m,
+            crossing: base.crossing,
+            rule: format!(
+                "no swept M is >= M_gesture = {min_m}: the largest swept M (extend the joint range)"
+            ),
+        };
+    }
+    let target = base.m.max(min_m);
+    // Nearest swept M >= min_m to the target.
+    let centre = pts
+        .iter()
+        .min_by_key(|p| (p.m as i64 - target as i64).abs())
+        .map(|p| p.m)
+        .unwrap_or(target);
+    let window: Vec<&&CurvePoint> = pts
+        .iter()
+        .filter(|p| (p.m as i64 - centre as i64).abs() <= 1)
+        .collect();
+    let with_eps: Vec<(&&CurvePoint, f64)> = window
+        .iter()
+        .filter_map(|p| p.eps_n.filter(|e| e.is_finite()).map(|e| (*p, e)))
+        .collect();
+    if let Some((p, e)) = with_eps
+        .iter()
+        .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.m.cmp(&b.0.m)))
+    {
+        return Suggestion {
+            m: p.m,
+            crossing: base.crossing,
+            rule: format!(
+                "{}; raised to M >= M_gesture = {min_m} (centre {centre}); smallest eps_n = {e:.4} within +-1",
+                base.rule
+            ),
+        };
+    }
+    Suggestion {
+        m: centre,
+        crossing: base.crossing,
+        rule: format!("{}; raised to M >= M_gesture = {min_m}", base.rule),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pts(alpha: &[f64], beta: &[f64], m0: usize) -> Vec<CurvePoint> {
+        alpha
+            .iter()
+            .zip(beta)
+            .enumerate()
+            .map(|(i, (&a, &b))| CurvePoint {
+                m: m0 + i,
+                alpha: a,
+                beta: b,
+                alpha_norm: 0.0,
+                beta_norm: 0.0,
+                log_likelihood: 0.0,
+                segments: 0,
+                eps_n: None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn crossing_is_interpolated_by_hand() {
+        // M = 2..6. alpha: 0, 5, 8, 9, 10 → 0, .5, .8, .9, 1. beta: 10, 8, 4, 1, 0 → 1, .8, .4, .1, 0.
+        // d = -1, -.3, .4, .8, 1 → crossing between M=3 (d=-.3) and M=4 (d=.4): 3 + .3/.7 = 3.4286 → M=3.
+        let p = pts(&[0.0, 5.0, 8.0, 9.0, 10.0], &[10.0, 8.0, 4.0, 1.0, 0.0], 2);
+        let s = suggest(&p);
+        assert_eq!(s.m, 3);
+        assert!((s.crossing.unwrap() - (3.0 + 0.3 / 0.7)).abs() < 1e-12);
+        // Shift beta so the crossing lands past the midpoint: beta 10, 9, 7, 1, 0 → 1, .9, .7, .1, 0;
+        // d = -1, -.4, .1 → 3 + .4/.5 = 3.8 → M = 4.
+        let p = pts(&[0.0, 5.0, 8.0, 9.0, 10.0], &[10.0, 9.0, 7.0, 1.0, 0.0], 2);
+        let s = suggest(&p);
+        assert_eq!(s.m, 4);
+        assert!((s.crossing.unwrap() - 3.8).abs() < 1e-12);
+    }
+
+    #[test]
+    fn no_crossing_falls_back_to_closest_approach() {
+        // alpha falls, beta rises: alpha 10, 6, 0 → 1, .6, 0; beta 0, 5, 10 → 0, .5, 1; d = 1, .1, -1.
+        // d never goes from negative to non-negative: closest approach |d| = .1 at the second M.
+        let p = pts(&[10.0, 6.0, 0.0], &[0.0, 5.0, 10.0], 2);
+        let s = suggest(&p);
+        assert_eq!(s.m, 3);
+        assert!(s.crossing.is_none());
+        // A crossing just past the midpoint: alpha 0, 9, 10 → 0, .9, 1; beta 1, 0, .5 → 1, 0, .5;
+        // d = -1, .9, .5 → M* = 5 + 1/1.9 = 5.526 → nearest swept M is 6.
+        let p = pts(&[0.0, 9.0, 10.0], &[1.0, 0.0, 0.5], 5);
+        let s = suggest(&p);
+        assert_eq!(s.m, 6);
+        assert!((s.crossing.unwrap() - (5.0 + 1.0 / 1.9)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn flat_or_single_point_takes_smallest_m() {
+        let p = pts(&[1.0], &[2.0], 4);
+        assert_eq!(suggest(&p).m, 4);
+        let p = pts(&[1.0, 1.0, 1.0], &[3.0, 2.0, 1.0], 2);
+        assert_eq!(suggest(&p).m, 2);
+    }
+
+    #[test]
+    fn joint_rule_respects_gesture_count_and_eps_n() {
+        // Crossing at M = 3 (first test), but M_gesture = 5: centre 5, window 4..6 ∩ ≥5 = {5, 6}.
+        let mut p = pts(
+            &[0.0, 5.0, 8.0, 9.0, 10.0, 10.5, 11.0],
+            &[10.0, 8.0, 4.0, 1.0, 0.0, 0.0, 0.0],
+            2,
+        );
+        assert_eq!(suggest_joint(&p, 5).m, 5);
+        p[4].eps_n = Some(0.9); // M = 6
+        p[3].eps_n = Some(0.95); // M = 5
+        p[5].eps_n = Some(0.5); // M = 7: outside the window
+        assert_eq!(suggest_joint(&p, 5).m, 6);
+        // No swept M large enough.
+        assert_eq!(suggest_joint(&p, 20).m, 8);
+    }
+}

@@ -1,0 +1,363 @@
+//! Stage I (§3.1): Λg on f^g and Λp on f^p, swept over M with α and β (eqs. 14–16, Figs. 6 and 8),
+//! the chosen models, the frame labels ℓ^g and ℓ^p (eqs. 11–13) with ℓ^p downsampled to the video rate,
+//! and the per-pattern trajectories of Figs. 7 and 9.
+//!
+//! Sweeps run every (M, restart) fit in parallel ([`crate::hmm::HmmParams::sweep`]). The sweep keeps
+//! every M's model in memory, so choosing another M in the sweep's range needs no refit; an M outside it
+//! is fitted with the same settings ("choose M and retrain").
+
+use serde::{Deserialize, Serialize};
+
+use super::data::{CorpusData, StoryData};
+use super::model::{PatternTrajectory, SweepSummary};
+use super::select::{CurvePoint, normalise_curve, suggest};
+use super::{
+    AnalysisError, AnalysisParams, MRange, PatternChoice, Stream, frames_needed, max_supported_m,
+};
+use crate::hmm::{ParallelGaussianHmm, Segment, SweepPoint};
+use crate::progress::Control;
+use crate::time::{PROSODY_RATE_HZ, resample_nearest};
+
+/// The sweep of one Stage I stream: its curve (as stored in the model) and every M's fitted model.
+#[derive(Debug, Clone)]
+pub struct StreamSweep {
+    pub stream: Stream,
+    pub curve: SweepSummary,
+    models: Vec<(usize, ParallelGaussianHmm)>,
+}
+
+impl StreamSweep {
+    /// The fitted model of a swept M.
+    pub fn model(&self, m: usize) -> Option<&ParallelGaussianHmm> {
+        self.models.iter().find(|(k, _)| *k == m).map(|(_, h)| h)
+    }
+
+    /// The M values swept.
+    pub fn swept(&self) -> Vec<usize> {
+        self.curve.points.iter().map(|p| p.m).collect()
+    }
+}
+
+/// Both Stage I sweeps.
+#[derive(Debug, Clone)]
+pub struct Stage1Sweep {
+    pub gesture: StreamSweep,
+    pub prosody: StreamSweep,
+}
+
+/// One chosen Stage I model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChosenStream {
+    pub stream: Stream,
+    /// The chosen M.
+    pub m: usize,
+    /// True when the user overrode the suggestion.
+    pub chosen_by_user: bool,
+    #[serde(with = "super::model::hmm_json")]
+    pub model: ParallelGaussianHmm,
+}
+
+/// The labels of one training story after Stage I (and Stage II, once chosen).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StoryLabels {
+    pub id: String,
+    /// Video rate of the gesture-rate streams.
+    pub rate_hz: f64,
+    /// ℓ^g per video frame.
+    pub gesture: Vec<usize>,
+    /// Λg segments ε^g (eq. 10), video frames.
+    pub gesture_segments: Vec<Segment>,
+    /// ℓ^p per 10 ms frame.
+    pub prosody_100hz: Vec<usize>,
+    /// Λp segments ε^p, 10 ms frames.
+    pub prosody_segments: Vec<Segment>,
+    /// ℓ^p downsampled to the video rate (§3.1).
+    pub prosody: Vec<usize>,
+    /// Γgp branch per video frame (filled by Stage II).
+    #[serde(default)]
+    pub joint: Vec<usize>,
+    /// Γgp segments, video frames (filled by Stage II).
+    #[serde(default)]
+    pub joint_segments: Vec<Segment>,
+}
+
+impl StoryLabels {
+    /// The joint label stream ℓ^gp_k = [ℓ^g_k, ℓ^p_k] (§3.2).
+    pub fn joint_stream(&self) -> Vec<[usize; 2]> {
+        self.gesture
+            .iter()
+            .zip(&self.prosody)
+            .map(|(&g, &p)| [g, p])
+            .collect()
+    }
+}
+
+/// Stage I after choosing M for both streams.
+#[derive(Debug, Clone)]
+pub struct Stage1 {
+    pub gesture: ChosenStream,
+    pub prosody: ChosenStream,
+    /// One entry per training story, in corpus order.
+    pub labels: Vec<StoryLabels>,
+    /// Figs. 7 and 9.
+    pub gesture_patterns: Vec<PatternTrajectory>,
+    pub prosody_patterns: Vec<PatternTrajectory>,
+}
+
+fn gesture_seqs(data: &CorpusData) -> Vec<&[[f64; 6]]> {
+    data.train().iter().map(|s| s.gesture.as_slice()).collect()
+}
+
+fn prosody_seqs(data: &CorpusData) -> Vec<Vec<[f64; 3]>> {
+    data.train().iter().map(|s| s.prosody.frames()).collect()
+}
+
+fn check_range(name: &'static str, r: MRange) -> Result<(), AnalysisError> {
+    if r.min == 0 || r.min > r.max {
+        return Err(AnalysisError::InvalidParameter {
+            name,
+            reason: format!(
+                "{}..={} is empty or starts at 0; give e.g. 2..=12",
+                r.min, r.max
+            ),
+        });
+    }
+    Ok(())
+}
+
+pub(crate) fn check_params(p: &AnalysisParams) -> Result<(), AnalysisError> {
+    check_range("gesture range", p.gesture_range)?;
+    check_range("prosody range", p.prosody_range)?;
+    check_range("joint range", p.joint_range)?;
+    for (name, n) in [
+        ("gesture states", p.gesture_states),
+        ("prosody states", p.prosody_states),
+        ("joint states", p.joint_states),
+    ] {
+        if n == 0 {
+            return Err(AnalysisError::InvalidParameter {
+                name,
+                reason: "N must be at least 1".into(),
+            });
+        }
+    }
+    if p.restarts == 0 {
+        return Err(AnalysisError::InvalidParameter {
+            name: "restarts",
+            reason: "at least one restart".into(),
+        });
+    }
+    Ok(())
+}
+
+/// The range a stream's data supports, or the error for its smallest M.
+pub(crate) fn supported_range(
+    stream: Stream,
+    requested: MRange,
+    n: usize,
+    frames: usize,
+) -> Result<MRange, AnalysisError> {
+    let max_m = max_supported_m(frames, n);
+    if requested.min > max_m {
+        return Err(too_little(stream, requested.min, n, frames));
+    }
+    Ok(MRange::new(requested.min, requested.max.min(max_m)))
+}
+
+/// The M of a choice and whether the user made it; an error when the data cannot support it.
+pub(crate) fn resolve_choice(
+    choice: PatternChoice,
+    stream: Stream,
+    curve: &SweepSummary,
+) -> Result<(usize, bool), AnalysisError> {
+    let (m, by_user) = match choice {
+        PatternChoice::Auto => (curve.suggestion.m, false),
+        PatternChoice::Fixed(m) => (m, true),
+    };
+    if m == 0 || m > curve.max_supported_m {
+        return Err(too_little(stream, m.max(1), curve.n_states, curve.frames));
+    }
+    Ok((m, by_user))
+}
+
+pub(crate) fn too_little(stream: Stream, m: usize, n: usize, frames: usize) -> AnalysisError {
+    AnalysisError::TooLittleData {
+        stream,
+        m,
+        n,
+        frames,
+        needed: frames_needed(m, n),
+        max_m: max_supported_m(frames, n),
+    }
+}
+
+pub(crate) fn curve_points<E: crate::hmm::Emissions>(sweep: &[SweepPoint<E>]) -> Vec<CurvePoint> {
+    let mut points: Vec<CurvePoint> = sweep
+        .iter()
+        .map(|p| CurvePoint {
+            m: p.n_branches,
+            alpha: p.alpha,
+            beta: p.beta,
+            alpha_norm: 0.0,
+            beta_norm: 0.0,
+            log_likelihood: p.model.report().map_or(f64::NAN, |r| r.log_likelihood),
+            segments: p.fitness.segments,
+            eps_n: None,
+        })
+        .collect();
+    points.sort_by_key(|p| p.m);
+    normalise_curve(&mut points);
+    points
+}
+
+fn gaussian_params(
+    m: usize,
+    n: usize,
+    params: &AnalysisParams,
+    stream: Stream,
+) -> crate::hmm::GaussianHmmParams {
+    let stream_seed = match stream {
+        Stream::Gesture => 0x6e57,
+        Stream::Prosody => 0x9705,
+        Stream::Joint => 0x1017,
+    };
+    ParallelGaussianHmm::params(m, n)
+        .restarts(params.restarts)
+        .max_iterations(params.max_iterations)
+        .tolerance(params.tolerance)
+        .seed(params.seed ^ stream_seed)
+}
+
+fn sweep_one<F: AsRef<[f64]> + Sync, S: AsRef<[F]> + Sync>(
+    stream: Stream,
+    seqs: &[S],
+    requested: MRange,
+    n: usize,
+    params: &AnalysisParams,
+    ctl: &Control,
+) -> Result<StreamSweep, AnalysisError> {
+    let frames: usize = seqs.iter().map(|s| s.as_ref().len()).sum();
+    let range = supported_range(stream, requested, n, frames)?;
+    ctl.report(&format!("Stage I {stream} sweep"), 0, 1);
+    let sweep =
+        gaussian_params(range.min, n, params, stream).sweep(range.min..=range.max, seqs, ctl)?;
+    let points = curve_points(&sweep);
+    let suggestion = suggest(&points);
+    Ok(StreamSweep {
+        stream,
+        curve: SweepSummary {
+            n_states: n,
+            requested,
+            max_supported_m: max_supported_m(frames, n),
+            frames,
+            points,
+            suggestion,
+        },
+        models: sweep.into_iter().map(|p| (p.n_branches, p.model)).collect(),
+    })
+}
+
+/// The Stage I sweeps of Λg and Λp over the training stories (§3.1, Figs. 6 and 8).
+pub fn stage1_sweep(
+    data: &CorpusData,
+    params: &AnalysisParams,
+    ctl: &Control,
+) -> Result<Stage1Sweep, AnalysisError> {
+    check_params(params)?;
+    let g = gesture_seqs(data);
+    let gesture = sweep_one(
+        Stream::Gesture,
+        &g,
+        params.gesture_range,
+        params.gesture_states,
+        params,
+        ctl,
+    )?;
+    let p = prosody_seqs(data);
+    let prosody = sweep_one(
+        Stream::Prosody,
+        &p,
+        params.prosody_range,
+        params.prosody_states,
+        params,
+        ctl,
+    )?;
+    Ok(Stage1Sweep { gesture, prosody })
+}
+
+/// The model for a choice: the sweep's when M was swept, otherwise a new fit (after the data check).
+fn chosen_model<F: AsRef<[f64]> + Sync, S: AsRef<[F]> + Sync>(
+    sweep: &StreamSweep,
+    choice: PatternChoice,
+    seqs: &[S],
+    params: &AnalysisParams,
+    ctl: &Control,
+) -> Result<ChosenStream, AnalysisError> {
+    let (m, by_user) = resolve_choice(choice, sweep.stream, &sweep.curve)?;
+    let model = match sweep.model(m) {
+        Some(h) => h.clone(),
+        None => {
+            ctl.report(&format!("Stage I {} fit, M = {m}", sweep.stream), 0, 1);
+            gaussian_params(m, sweep.curve.n_states, params, sweep.stream).fit(seqs, ctl)?
+        }
+    };
+    Ok(ChosenStream {
+        stream: sweep.stream,
+        m,
+        chosen_by_user: by_user,
+        model,
+    })
+}
+
+/// Decodes one story with the chosen Λg and Λp (ℓ^p downsampled to the video rate).
+pub fn decode_story(
+    story: &StoryData,
+    gesture: &ParallelGaussianHmm,
+    prosody: &ParallelGaussianHmm,
+) -> Result<StoryLabels, AnalysisError> {
+    let g = gesture.decode(&story.gesture)?;
+    let p = prosody.decode(&story.prosody.frames())?;
+    let rate = story.gesture_rate_hz();
+    let prosody_video = resample_nearest(&p.labels, PROSODY_RATE_HZ, rate, g.labels.len());
+    Ok(StoryLabels {
+        id: story.id.clone(),
+        rate_hz: rate,
+        gesture: g.labels,
+        gesture_segments: g.segments,
+        prosody_100hz: p.labels,
+        prosody_segments: p.segments,
+        prosody: prosody_video,
+        joint: Vec::new(),
+        joint_segments: Vec::new(),
+    })
+}
+
+/// Chooses M for both streams (suggested or given), decodes every training story and computes the
+/// pattern trajectories.
+pub fn stage1_choose(
+    data: &CorpusData,
+    sweep: &Stage1Sweep,
+    gesture: PatternChoice,
+    prosody: PatternChoice,
+    params: &AnalysisParams,
+    ctl: &Control,
+) -> Result<Stage1, AnalysisError> {
+    let g = chosen_model(&sweep.gesture, gesture, &gesture_seqs(data), params, ctl)?;
+    let p = chosen_model(&sweep.prosody, prosody, &prosody_seqs(data), params, ctl)?;
+    ctl.check()?;
+    let train = data.train();
+    let labels: Vec<StoryLabels> = train
+        .iter()
+        .map(|s| decode_story(s, &g.model, &p.model))
+        .collect::<Result<_, _>>()?;
+    let gesture_patterns = super::model::gesture_trajectories(&train, &labels, g.m);
+    let prosody_patterns =
+        super::model::prosody_trajectories(&train, &labels, p.m, &data.prosody_stats);
+    Ok(Stage1 {
+        gesture: g,
+        prosody: p,
+        labels,
+        gesture_patterns,
+        prosody_patterns,
+    })
+}

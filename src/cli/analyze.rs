@@ -1,0 +1,195 @@
+//! `headgesture analyze --corpus corpus.json --out model.json [--gesture-patterns auto|K]
+//! [--prosody-patterns auto|K] [--joint-patterns auto|K] [--json]`: Stage I and II of §3 on a corpus
+//! (`headgesture::analysis`). The JSON summary has the chosen M's, every α/β (and ε_n) curve with its
+//! suggestion, and, for a corpus with planted truth, how well the structure was recovered.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use headgesture::analysis::{
+    self, AnalysisParams, Choices, MRange, PatternChoice, model::SweepSummary, recovery::Recovery,
+};
+use headgesture::corpus::Corpus;
+use headgesture::progress::Control;
+
+use super::{TermProgress, cancel_flag, print_json};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The corpus manifest (corpus.json); its `train` stories are analysed.
+    #[arg(long)]
+    pub corpus: PathBuf,
+    /// Output model (JSON).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Number of gesture patterns M of Λg: `auto` (the α/β crossing) or a number.
+    #[arg(long, default_value = "auto")]
+    pub gesture_patterns: PatternChoice,
+    /// Number of prosody patterns M of Λp.
+    #[arg(long, default_value = "auto")]
+    pub prosody_patterns: PatternChoice,
+    /// Number of joint patterns M of Γgp (auto: near the crossing, ≥ M of Λg, smallest held-out ε_n).
+    #[arg(long, default_value = "auto")]
+    pub joint_patterns: PatternChoice,
+    /// Swept M range of Λg, e.g. 2..12.
+    #[arg(long, default_value = "2..12", value_parser = parse_range)]
+    pub gesture_range: MRange,
+    /// Swept M range of Λp.
+    #[arg(long, default_value = "2..12", value_parser = parse_range)]
+    pub prosody_range: MRange,
+    /// Swept M range of Γgp.
+    #[arg(long, default_value = "2..12", value_parser = parse_range)]
+    pub joint_range: MRange,
+    /// Seeded restarts of every HMM fit.
+    #[arg(long, default_value_t = 4)]
+    pub restarts: usize,
+    /// Base seed of every fit.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print the JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `A..B` or `A..=B` (inclusive either way).
+pub fn parse_range(s: &str) -> Result<MRange, String> {
+    let (a, b) = s
+        .split_once("..=")
+        .or_else(|| s.split_once(".."))
+        .ok_or_else(|| format!("`{s}` is not a range like 2..12"))?;
+    let a: usize = a
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{a}` is not a number"))?;
+    let b: usize = b
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{b}` is not a number"))?;
+    if a == 0 || a > b {
+        return Err(format!("{a}..{b}: need 1 <= start <= end"));
+    }
+    Ok(MRange::new(a, b))
+}
+
+#[derive(serde::Serialize)]
+struct StreamSummary<'a> {
+    chosen_m: usize,
+    chosen_by_user: bool,
+    n_states: usize,
+    sweep: &'a SweepSummary,
+}
+
+#[derive(serde::Serialize)]
+struct Summary<'a> {
+    corpus: PathBuf,
+    out: PathBuf,
+    training_stories: Vec<String>,
+    gesture_rate_hz: f64,
+    chosen: [usize; 3],
+    gesture: StreamSummary<'a>,
+    prosody: StreamSummary<'a>,
+    joint: StreamSummary<'a>,
+    eps_n_data: &'a str,
+    recovery: Option<&'a Recovery>,
+    elapsed_s: f64,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let start = Instant::now();
+    let corpus =
+        Corpus::load(&args.corpus).with_context(|| format!("loading {}", args.corpus.display()))?;
+    let params = AnalysisParams {
+        gesture_range: args.gesture_range,
+        prosody_range: args.prosody_range,
+        joint_range: args.joint_range,
+        restarts: args.restarts,
+        seed: args.seed,
+        ..AnalysisParams::default()
+    };
+    let choices = Choices {
+        gesture: args.gesture_patterns,
+        prosody: args.prosody_patterns,
+        joint: args.joint_patterns,
+    };
+    let bar = TermProgress::new();
+    let sink = |p| bar.report(p);
+    let ctl = Control::new(&sink, cancel_flag());
+    let model = analysis::analyze(&corpus, &params, choices, &ctl);
+    bar.finish();
+    let model = model?;
+    model.save(&args.out)?;
+    let summary = Summary {
+        corpus: args.corpus.clone(),
+        out: args.out.clone(),
+        training_stories: model
+            .training_stories
+            .iter()
+            .map(|s| s.id.clone())
+            .collect(),
+        gesture_rate_hz: model.gesture_rate_hz,
+        chosen: model.pattern_counts(),
+        gesture: StreamSummary {
+            chosen_m: model.gesture.chosen.m,
+            chosen_by_user: model.gesture.chosen.chosen_by_user,
+            n_states: model.gesture.sweep.n_states,
+            sweep: &model.gesture.sweep,
+        },
+        prosody: StreamSummary {
+            chosen_m: model.prosody.chosen.m,
+            chosen_by_user: model.prosody.chosen.chosen_by_user,
+            n_states: model.prosody.sweep.n_states,
+            sweep: &model.prosody.sweep,
+        },
+        joint: StreamSummary {
+            chosen_m: model.joint.m,
+            chosen_by_user: model.joint.chosen_by_user,
+            n_states: model.joint.sweep.n_states,
+            sweep: &model.joint.sweep,
+        },
+        eps_n_data: &model.joint.eps_n_data,
+        recovery: model.recovery.as_ref(),
+        elapsed_s: start.elapsed().as_secs_f64(),
+    };
+    if args.json {
+        print_json(&summary)
+    } else {
+        let [g, p, j] = summary.chosen;
+        eprintln!(
+            "wrote {}: M = {g} gesture, {p} prosody, {j} joint patterns ({:.1} s)",
+            args.out.display(),
+            summary.elapsed_s
+        );
+        for (name, s) in [
+            ("gesture", &summary.gesture),
+            ("prosody", &summary.prosody),
+            ("joint", &summary.joint),
+        ] {
+            eprintln!(
+                "  {name}: suggested M = {} ({})",
+                s.sweep.suggestion.m, s.sweep.suggestion.rule
+            );
+        }
+        if let Some(r) = summary.recovery {
+            eprintln!(
+                "  planted {:?}: gesture ARI {:.3}, prosody ARI {:.3}, joint ARI {:.3}",
+                r.planted, r.gesture_ari, r.prosody_ari, r.joint_ari
+            );
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_parse() {
+        assert_eq!(parse_range("2..12").unwrap(), MRange::new(2, 12));
+        assert_eq!(parse_range("3..=5").unwrap(), MRange::new(3, 5));
+        assert!(parse_range("0..3").is_err());
+        assert!(parse_range("5..3").is_err());
+        assert!(parse_range("x").is_err());
+    }
+}

@@ -1,0 +1,89 @@
+//! `headgesture evaluate --model model.json --corpus corpus.json [--split test] [--trials 100] [--json]`:
+//! Table 1 of §5.3 and the modern measures (`headgesture::analysis::evaluate`): ε_n, ε_m, ε_e as
+//! [mean, std] over synthesis trials for Γgp, the IOHMM baseline, random segments and the mean pose.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use headgesture::analysis::AnalysisModel;
+use headgesture::analysis::evaluate::{EvaluateParams, MethodScores, evaluate_corpus};
+use headgesture::corpus::{Corpus, Split};
+use headgesture::progress::Control;
+
+use super::{TermProgress, cancel_flag, print_json};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The analysis model.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// The corpus whose stories are evaluated.
+    #[arg(long)]
+    pub corpus: PathBuf,
+    /// Which split to evaluate on.
+    #[arg(long, default_value = "test", value_parser = parse_split)]
+    pub split: Split,
+    /// Synthesis trials per method.
+    #[arg(long, default_value_t = 100)]
+    pub trials: usize,
+    /// Base seed (trial t uses seed + t).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// IOHMM states (default M·N of Γgp).
+    #[arg(long)]
+    pub iohmm_states: Option<usize>,
+    /// Print the evaluation as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn parse_split(s: &str) -> Result<Split, String> {
+    match s {
+        "train" => Ok(Split::Train),
+        "test" => Ok(Split::Test),
+        _ => Err(format!("`{s}`: the split is `train` or `test`")),
+    }
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let start = Instant::now();
+    let model = AnalysisModel::load(&args.model)?;
+    let corpus =
+        Corpus::load(&args.corpus).with_context(|| format!("loading {}", args.corpus.display()))?;
+    let params = EvaluateParams {
+        trials: args.trials,
+        seed: args.seed,
+        synthesis: model.params.synthesis.clone(),
+        iohmm_states: args.iohmm_states,
+        ..EvaluateParams::default()
+    };
+    let bar = TermProgress::new();
+    let sink = |p| bar.report(p);
+    let ctl = Control::new(&sink, cancel_flag());
+    let e = evaluate_corpus(&model, &corpus, args.split, &params, &ctl);
+    bar.finish();
+    let e = e?;
+    if args.json {
+        print_json(&e)
+    } else {
+        let row = |name: &str, m: &MethodScores| {
+            eprintln!(
+                "{name:>16}  eps_n {:.4} ± {:.4}   eps_m {:.4} ± {:.4}   eps_e {:.3} ± {:.3} deg",
+                m.eps_n[0], m.eps_n[1], m.eps_m[0], m.eps_m[1], m.eps_e[0], m.eps_e[1]
+            )
+        };
+        eprintln!(
+            "{} frames of {:?} ({} trials, {:.1} s)",
+            e.frames,
+            e.stories,
+            e.trials,
+            start.elapsed().as_secs_f64()
+        );
+        row("gamma_gp", &e.gamma_gp);
+        row("iohmm", &e.iohmm);
+        row("random_segments", &e.random_segments);
+        row("mean_pose", &e.mean_pose);
+        Ok(())
+    }
+}

@@ -1,0 +1,123 @@
+//! `headgesture synthesize --model model.json --wav speech.wav --out angles.csv [--seed N] [--json]`:
+//! prosody-driven head motion for new speech (§4, `headgesture::synthesis`), written as the project's
+//! angle CSV at the model's video rate. With another speaker's speech this is the prosody transplant.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use headgesture::analysis::AnalysisModel;
+use headgesture::audio::load_wav;
+use headgesture::progress::Control;
+use headgesture::synthesis::{DurationRule, SynthesisParams, synthesize};
+
+use super::{TermProgress, cancel_flag, print_json};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The analysis model (from `headgesture analyze`).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// The speech.
+    #[arg(long)]
+    pub wav: PathBuf,
+    /// Output angle CSV (time_s,theta_deg,phi_deg,psi_deg).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seed of the Gaussian draws; the same seed gives the same angles.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Δ, overlapping frames at each segment boundary.
+    #[arg(long, default_value_t = 3)]
+    pub overlap: usize,
+    /// Draw the state durations instead of using the expected occupancy.
+    #[arg(long)]
+    pub sampled_durations: bool,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(serde::Serialize)]
+struct Summary {
+    model: PathBuf,
+    wav: PathBuf,
+    out: PathBuf,
+    duration_s: f64,
+    frames: usize,
+    rate_hz: f64,
+    seed: u64,
+    gesture_segments: usize,
+    /// Frames per gesture pattern.
+    gesture_frames: Vec<usize>,
+    /// Frames per prosody pattern (video rate).
+    prosody_frames: Vec<usize>,
+    min_deg: [f64; 3],
+    max_deg: [f64; 3],
+    elapsed_s: f64,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let start = Instant::now();
+    let model = AnalysisModel::load(&args.model)?;
+    let audio = load_wav(&args.wav).with_context(|| format!("reading {}", args.wav.display()))?;
+    let params = SynthesisParams {
+        seed: args.seed,
+        overlap_frames: args.overlap,
+        durations: if args.sampled_durations {
+            DurationRule::Sampled
+        } else {
+            DurationRule::ExpectedOccupancy
+        },
+        ..SynthesisParams::default()
+    };
+    let bar = TermProgress::new();
+    let sink = |p| bar.report(p);
+    let ctl = Control::new(&sink, cancel_flag());
+    let s = synthesize(&model, &audio, &params, &ctl);
+    bar.finish();
+    let s = s?;
+    s.angles.write_csv(&args.out)?;
+    let [mg, mp, _] = model.pattern_counts();
+    let count = |labels: &[usize], m: usize| {
+        let mut c = vec![0; m];
+        labels.iter().for_each(|&l| c[l] += 1);
+        c
+    };
+    let mut min_deg = [f64::INFINITY; 3];
+    let mut max_deg = [f64::NEG_INFINITY; 3];
+    for e in &s.angles.deg {
+        for a in 0..3 {
+            min_deg[a] = min_deg[a].min(e[a]);
+            max_deg[a] = max_deg[a].max(e[a]);
+        }
+    }
+    let summary = Summary {
+        model: args.model,
+        wav: args.wav,
+        out: args.out.clone(),
+        duration_s: audio.duration_s(),
+        frames: s.angles.len(),
+        rate_hz: s.angles.rate_hz,
+        seed: args.seed,
+        gesture_segments: s.generated.segments.len(),
+        gesture_frames: count(&s.gesture_labels, mg),
+        prosody_frames: count(&s.prosody_labels, mp),
+        min_deg,
+        max_deg,
+        elapsed_s: start.elapsed().as_secs_f64(),
+    };
+    if args.json {
+        print_json(&summary)
+    } else {
+        eprintln!(
+            "wrote {} ({} frames at {} Hz, {} gesture segments, {:.2} s)",
+            args.out.display(),
+            summary.frames,
+            summary.rate_hz,
+            summary.gesture_segments,
+            summary.elapsed_s
+        );
+        Ok(())
+    }
+}
