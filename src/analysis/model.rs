@@ -232,16 +232,19 @@ impl AnalysisModel {
         let gesture_of_state = (0..gamma.topology().total_states())
             .map(|s| e.most_likely_symbol(0, s))
             .collect();
-        let recovery =
-            match super::recovery::recovery(&train, &s2.labels, [s1.gesture.m, s1.prosody.m, s2.m])
-            {
-                Some(Ok(r)) => Some(r),
-                Some(Err(e)) => {
-                    log::warn!("ground truth present but unreadable: {e}");
-                    None
-                }
-                None => None,
-            };
+        let recovery = match super::recovery::recovery(
+            &train,
+            &s2.labels,
+            [s1.gesture.m, s1.prosody.m, s2.m],
+            Some(sweep1),
+        ) {
+            Some(Ok(r)) => Some(r),
+            Some(Err(e)) => {
+                log::warn!("ground truth present but unreadable: {e}");
+                None
+            }
+            None => None,
+        };
         Ok(Self {
             format_version: MODEL_FORMAT_VERSION,
             kind: MODEL_KIND.into(),

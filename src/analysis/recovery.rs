@@ -14,7 +14,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::data::StoryData;
-use super::stage1::StoryLabels;
+use super::stage1::{Stage1Sweep, StoryLabels, StreamSweep};
 use crate::corpus::synthetic::{PlantedTruth, StoryTruth, TruthError};
 
 /// Adjusted Rand index of two labelings of the same items (1 = identical partitions, ≈ 0 = chance).
@@ -60,6 +60,12 @@ pub struct Recovery {
     pub prosody_ari: f64,
     /// ARI of the Γgp branch labels over frames inside planted joint events.
     pub joint_ari: f64,
+    /// (M, gesture ARI) for every M of the Stage I gesture sweep.
+    #[serde(default)]
+    pub gesture_ari_by_m: Vec<(usize, f64)>,
+    /// (M, prosody ARI) for every M of the Stage I prosody sweep.
+    #[serde(default)]
+    pub prosody_ari_by_m: Vec<(usize, f64)>,
     pub frames: usize,
     pub stories: Vec<String>,
 }
@@ -74,6 +80,7 @@ pub fn recovery(
     stories: &[&StoryData],
     labels: &[StoryLabels],
     chosen: [usize; 3],
+    sweep: Option<&Stage1Sweep>,
 ) -> Option<Result<Recovery, TruthError>> {
     let dirs: Vec<&Path> = stories
         .iter()
@@ -83,7 +90,49 @@ pub fn recovery(
     if !planted_path.exists() {
         return None;
     }
-    Some(compute(&planted_path, &dirs, stories, labels, chosen))
+    Some(compute(
+        &planted_path,
+        &dirs,
+        stories,
+        labels,
+        chosen,
+        sweep,
+    ))
+}
+
+/// ARI of every swept model's Viterbi labels against the planted labels (gesture: frames inside
+/// planted gestures; prosody: all 10 ms frames).
+fn ari_by_m(
+    stories: &[&StoryData],
+    truths: &[StoryTruth],
+    sweep: &StreamSweep,
+    gesture: bool,
+) -> Vec<(usize, f64)> {
+    sweep
+        .swept()
+        .into_iter()
+        .filter_map(|m| {
+            let h = sweep.model(m)?;
+            let (mut t, mut f) = (Vec::new(), Vec::new());
+            for (s, truth) in stories.iter().zip(truths) {
+                if gesture {
+                    let d = h.decode(&s.gesture).ok()?;
+                    for (k, &l) in d.labels.iter().enumerate() {
+                        if let Some(&g) = truth.gesture.get(k).filter(|g| **g >= 0) {
+                            t.push(g as i64);
+                            f.push(l as i64);
+                        }
+                    }
+                } else {
+                    let d = h.decode(&s.prosody.frames()).ok()?;
+                    let n = d.labels.len().min(truth.prosody_100hz.len());
+                    t.extend(truth.prosody_100hz[..n].iter().map(|&x| x as i64));
+                    f.extend(to_i64(&d.labels[..n]));
+                }
+            }
+            Some((m, adjusted_rand_index(&t, &f)))
+        })
+        .collect()
 }
 
 fn compute(
@@ -92,15 +141,19 @@ fn compute(
     stories: &[&StoryData],
     labels: &[StoryLabels],
     chosen: [usize; 3],
+    sweep: Option<&Stage1Sweep>,
 ) -> Result<Recovery, TruthError> {
     let planted = PlantedTruth::load(planted_path)?;
+    let truths: Vec<StoryTruth> = dirs
+        .iter()
+        .map(|d| StoryTruth::load(d))
+        .collect::<Result<_, _>>()?;
     let (mut g_t, mut g_f) = (Vec::new(), Vec::new());
     let (mut ga_t, mut ga_f) = (Vec::new(), Vec::new());
     let (mut p_t, mut p_f) = (Vec::new(), Vec::new());
     let (mut j_t, mut j_f) = (Vec::new(), Vec::new());
     let mut frames = 0;
-    for (dir, l) in dirs.iter().zip(labels) {
-        let truth = StoryTruth::load(dir)?;
+    for (truth, l) in truths.iter().zip(labels) {
         let n = truth.gesture.len().min(l.gesture.len());
         frames += n;
         for k in 0..n {
@@ -132,6 +185,10 @@ fn compute(
         gesture_ari_all_frames: adjusted_rand_index(&ga_t, &ga_f),
         prosody_ari: adjusted_rand_index(&p_t, &p_f),
         joint_ari: adjusted_rand_index(&j_t, &j_f),
+        gesture_ari_by_m: sweep
+            .map_or_else(Vec::new, |s| ari_by_m(stories, &truths, &s.gesture, true)),
+        prosody_ari_by_m: sweep
+            .map_or_else(Vec::new, |s| ari_by_m(stories, &truths, &s.prosody, false)),
         frames,
         stories: stories.iter().map(|s| s.id.clone()).collect(),
     })

@@ -1,0 +1,139 @@
+//! The subcommands end to end on a tiny synthetic corpus: `analyze` → `synthesize` → `evaluate` →
+//! `export textgrid`, each with `--json`, plus the errors a user meets first (an M the data cannot
+//! support, a story the model does not know).
+
+mod analysis_common;
+
+use std::process::Command;
+
+use headgesture::export::textgrid::TextGrid;
+
+fn run(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_headgesture"))
+        .args(args)
+        .output()
+        .expect("run headgesture");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn analyze_synthesize_evaluate_export() {
+    let dir = tempfile::tempdir().unwrap();
+    let manifest = analysis_common::write_corpus(dir.path(), 3, 20.0);
+    let m = manifest.to_str().unwrap();
+    let model = dir.path().join("model.json");
+    let model_s = model.to_str().unwrap();
+    let (ok, out, err) = run(&[
+        "analyze",
+        "--corpus",
+        m,
+        "--out",
+        model_s,
+        "--gesture-range",
+        "5..5",
+        "--prosody-range",
+        "4..4",
+        "--joint-range",
+        "5..6",
+        "--restarts",
+        "1",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["chosen"][0], 5);
+    assert_eq!(v["chosen"][1], 4);
+    assert!(v["joint"]["sweep"]["points"].as_array().unwrap().len() == 2);
+    assert!(v["gesture"]["sweep"]["points"][0]["alpha"].is_number());
+    assert!(v["recovery"]["gesture_ari"].is_number());
+
+    let wav = dir.path().join("story3/audio.wav");
+    let angles = dir.path().join("angles.csv");
+    let (ok, out, err) = run(&[
+        "synthesize",
+        "--model",
+        model_s,
+        "--wav",
+        wav.to_str().unwrap(),
+        "--out",
+        angles.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["frames"], 600);
+    let read = headgesture::gesture::angles::HeadAngles::read_csv(&angles).unwrap();
+    assert_eq!(read.len(), 600);
+    assert_eq!(read.rate_hz, 30.0);
+
+    let (ok, out, err) = run(&[
+        "evaluate", "--model", model_s, "--corpus", m, "--trials", "3", "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for method in ["gamma_gp", "iohmm", "random_segments", "mean_pose"] {
+        for measure in ["eps_n", "eps_m", "eps_e"] {
+            let pair = v[method][measure].as_array().unwrap();
+            assert_eq!(pair.len(), 2, "{method}.{measure}");
+            assert!(pair[0].as_f64().unwrap().is_finite());
+        }
+    }
+
+    let grid = dir.path().join("labels.TextGrid");
+    let (ok, _, err) = run(&[
+        "export",
+        "textgrid",
+        "--model",
+        model_s,
+        "--story",
+        "story1",
+        "--out",
+        grid.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let g = TextGrid::parse(&std::fs::read_to_string(&grid).unwrap()).unwrap();
+    assert_eq!(g.tiers.len(), 3);
+    assert!(g.tiers[0].intervals.iter().all(|i| i.text.starts_with('G')));
+
+    let (ok, _, err) = run(&[
+        "export",
+        "textgrid",
+        "--model",
+        model_s,
+        "--story",
+        "story9",
+        "--out",
+        grid.to_str().unwrap(),
+    ]);
+    assert!(
+        !ok && err.contains("story9") && err.contains("story1"),
+        "{err}"
+    );
+    let (ok, _, err) = run(&[
+        "analyze",
+        "--corpus",
+        m,
+        "--out",
+        model_s,
+        "--gesture-patterns",
+        "100",
+        "--gesture-range",
+        "5..5",
+        "--prosody-range",
+        "4..4",
+        "--joint-range",
+        "5..5",
+        "--restarts",
+        "1",
+    ]);
+    assert!(
+        !ok && err.contains("M = 100") && err.contains("needs at least 5000"),
+        "{err}"
+    );
+}

@@ -1,0 +1,310 @@
+//! Stage I and II on a small synthetic speaker with planted structure (`analysis_common`): the labels
+//! found against the planted labels (adjusted Rand index computed here from the truth files, not taken
+//! from the model), Fig. 11's structure of Γgp, the saved model, TextGrid export read back, and the
+//! errors for too little data.
+
+mod analysis_common;
+
+use analysis_common::{fixture, params};
+use headgesture::analysis::recovery::adjusted_rand_index;
+use headgesture::analysis::{
+    AnalysisError, AnalysisModel, Choices, PatternChoice, Stream, analyze_data, stage1_choose,
+    stage1_sweep,
+};
+use headgesture::corpus::synthetic::StoryTruth;
+use headgesture::export::textgrid::TextGrid;
+use headgesture::progress::Control;
+
+#[test]
+fn stage1_labels_match_the_planted_gestures() {
+    let f = fixture();
+    let train = f.data.train();
+    let (mut truth, mut found) = (Vec::new(), Vec::new());
+    for (story, labels) in train.iter().zip(&f.model.labels) {
+        let t = StoryTruth::load(story.truth_dir.as_ref().unwrap()).unwrap();
+        assert_eq!(
+            labels.gesture.len(),
+            t.gesture.len(),
+            "one label per video frame"
+        );
+        for (k, &g) in t.gesture.iter().enumerate() {
+            if g >= 0 {
+                truth.push(g as i64);
+                found.push(labels.gesture[k] as i64);
+            }
+        }
+    }
+    let ari = adjusted_rand_index(&truth, &found);
+    let m = f.model.gesture.chosen.m;
+    assert!(ari >= 0.8, "gesture ARI {ari:.3} at M = {m}");
+    // The planted count ±1 (the sweep covers 4..=6).
+    assert!((4..=6).contains(&m), "M = {m}");
+    // The model's own recovery report agrees with this computation.
+    let r = f.model.recovery.as_ref().expect("planted truth is found");
+    assert!((r.gesture_ari - ari).abs() < 1e-12);
+    assert_eq!(r.planted, [5, 5, 6]);
+    assert_eq!(r.gesture_ari_by_m.len(), 3);
+}
+
+#[test]
+fn prosody_labels_are_downsampled_to_the_video_rate() {
+    let f = fixture();
+    for l in &f.model.labels {
+        assert_eq!(l.prosody.len(), l.gesture.len());
+        // Frame k at 30 fps takes the 100 Hz label nearest to k/30 s.
+        for (k, &p) in l.prosody.iter().enumerate().step_by(37) {
+            let j = ((k as f64 / 30.0) * 100.0).round() as usize;
+            assert_eq!(
+                p,
+                l.prosody_100hz[j.min(l.prosody_100hz.len() - 1)],
+                "frame {k}"
+            );
+        }
+    }
+}
+
+#[test]
+fn stage2_finds_the_joint_patterns_and_ties_each_branch_to_a_gesture() {
+    let f = fixture();
+    let model = &f.model;
+    assert!(model.joint.m >= model.gesture.chosen.m, "M_gp >= M_g");
+    // Every swept M has a held-out eps_n (leave-one-story-out over three stories).
+    assert!(model.joint.sweep.points.iter().all(|p| p.eps_n.is_some()));
+    assert!(model.joint.eps_n_data.contains("leave-one-story-out"));
+    // Joint labels against the planted joint events.
+    let train = f.data.train();
+    let (mut truth, mut found) = (Vec::new(), Vec::new());
+    for (story, labels) in train.iter().zip(&model.labels) {
+        let t = StoryTruth::load(story.truth_dir.as_ref().unwrap()).unwrap();
+        for (k, &j) in t.joint.iter().enumerate() {
+            if j >= 0 {
+                truth.push(j as i64);
+                found.push(labels.joint[k] as i64);
+            }
+        }
+    }
+    let ari = adjusted_rand_index(&truth, &found);
+    assert!(ari >= 0.5, "joint ARI {ari:.3}");
+    // Fig. 11: each state emits mostly one gesture pattern.
+    let conc: Vec<f64> = model
+        .joint
+        .gesture_emissions
+        .iter()
+        .map(|row| row.iter().cloned().fold(0.0, f64::max))
+        .collect();
+    let mean = conc.iter().sum::<f64>() / conc.len() as f64;
+    assert!(mean >= 0.7, "mean max P(g|s) = {mean:.3}");
+    assert_eq!(
+        model.joint.gesture_emissions.len(),
+        model.joint.m * model.gamma_gp().n_states()
+    );
+}
+
+#[test]
+fn curves_are_normalised_and_the_trajectories_cover_every_pattern() {
+    let f = fixture();
+    for sweep in [&f.model.gesture.sweep, &f.model.prosody.sweep] {
+        let a: Vec<f64> = sweep.points.iter().map(|p| p.alpha_norm).collect();
+        let b: Vec<f64> = sweep.points.iter().map(|p| p.beta_norm).collect();
+        for v in [&a, &b] {
+            let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            assert!(lo.abs() < 1e-12 && (hi - 1.0).abs() < 1e-12, "{v:?}");
+        }
+    }
+    let g = &f.model.gesture.patterns;
+    assert_eq!(g.len(), f.model.gesture.chosen.m);
+    let total: usize = g.iter().map(|p| p.frames).sum();
+    let frames: usize = f.model.labels.iter().map(|l| l.gesture.len()).sum();
+    assert_eq!(total, frames, "every frame is in one pattern's segments");
+    assert!(
+        g.iter()
+            .all(|p| p.channels.len() == 3 && p.mean[0].len() == 50)
+    );
+    let p = &f.model.prosody.patterns;
+    assert_eq!(p.len(), f.model.prosody.chosen.m);
+    assert_eq!(p[0].channels, vec!["pitch_hz", "intensity_db"]);
+}
+
+fn assert_json_close(a: &serde_json::Value, b: &serde_json::Value, at: &str) {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) if x.is_f64() || y.is_f64() => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-12 * x.abs().max(1e-300),
+                "{at}: {x} vs {y}"
+            );
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{at}");
+            for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                assert_json_close(p, q, &format!("{at}[{i}]"));
+            }
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            assert_eq!(x.len(), y.len(), "{at}");
+            for (k, p) in x {
+                assert_json_close(p, &y[k], &format!("{at}.{k}"));
+            }
+        }
+        _ => assert_eq!(a, b, "{at}"),
+    }
+}
+
+#[test]
+fn the_model_round_trips_and_rejects_other_files() {
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.json");
+    f.model.save(&path).unwrap();
+    let back = AnalysisModel::load(&path).unwrap();
+    // serde_json's default float parser may differ from the exact value in the last bit; integers
+    // (labels, segments, M's) and strings must be identical, numbers within 1e-12 relative.
+    let a: serde_json::Value = serde_json::from_str(&f.model.to_json().unwrap()).unwrap();
+    let b: serde_json::Value = serde_json::from_str(&back.to_json().unwrap()).unwrap();
+    assert_json_close(&a, &b, "model");
+    assert_eq!(back.labels, f.model.labels);
+    assert_eq!(back.pattern_counts(), f.model.pattern_counts());
+    let text = std::fs::read_to_string(&path).unwrap();
+    let bumped = text.replacen("\"format_version\": 1", "\"format_version\": 99", 1);
+    let e = AnalysisModel::from_json(&bumped, "bumped.json").unwrap_err();
+    assert!(
+        matches!(e, AnalysisError::UnsupportedFormatVersion { found: 99, .. }),
+        "{e}"
+    );
+    let e = AnalysisModel::from_json("{\"format_version\": 1}", "corpus.json").unwrap_err();
+    assert!(e.to_string().contains("corpus.json"), "{e}");
+}
+
+#[test]
+fn textgrid_export_reads_back_with_the_pattern_names() {
+    let f = fixture();
+    let mut model = f.model.clone();
+    model.rename(Stream::Gesture, 0, "big \"nod\"").unwrap();
+    model.rename(Stream::Prosody, 1, "falling").unwrap();
+    assert!(model.rename(Stream::Joint, 99, "x").is_err());
+    let id = &model.labels[0].id;
+    let grid = model.story_textgrid(id).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("labels.TextGrid");
+    grid.write(&path).unwrap();
+    let back = TextGrid::parse(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let names: Vec<&str> = back.tiers.iter().map(|t| t.name.as_str()).collect();
+    assert_eq!(names, ["gesture", "prosody", "joint"]);
+    let labels = &model.labels[0];
+    // Gesture tier: one interval per run of equal labels, named by the model.
+    let runs: Vec<(usize, usize)> = {
+        let mut v = Vec::new();
+        let mut start = 0;
+        for k in 1..=labels.gesture.len() {
+            if k == labels.gesture.len() || labels.gesture[k] != labels.gesture[start] {
+                v.push((start, labels.gesture[start]));
+                start = k;
+            }
+        }
+        v
+    };
+    let tier = &back.tiers[0];
+    assert_eq!(tier.intervals.len(), runs.len());
+    for (iv, (start, label)) in tier.intervals.iter().zip(&runs) {
+        assert!((iv.start_s - *start as f64 / 30.0).abs() < 1e-9);
+        assert_eq!(iv.text, model.names.name(Stream::Gesture, *label));
+    }
+    assert!(tier.intervals.iter().any(|i| i.text == "big \"nod\""));
+    assert!(back.tiers[1].intervals.iter().any(|i| i.text == "falling"));
+    assert!(model.story_textgrid("no-such-story").is_err());
+}
+
+#[test]
+fn too_little_data_for_m_says_how_much_is_needed() {
+    let f = fixture();
+    let frames: usize = f.data.train().iter().map(|s| s.gesture.len()).sum();
+    assert_eq!(frames, 3 * 900);
+    // An explicit M beyond what 2700 frames support (5 frames per state, N = 10: M <= 54).
+    let mut p = params();
+    p.gesture_range = headgesture::analysis::MRange::new(5, 5);
+    p.prosody_range = headgesture::analysis::MRange::new(4, 4);
+    let sweep = stage1_sweep(&f.data, &p, &Control::none()).unwrap();
+    let e = stage1_choose(
+        &f.data,
+        &sweep,
+        PatternChoice::Fixed(60),
+        PatternChoice::Auto,
+        &p,
+        &Control::none(),
+    )
+    .unwrap_err();
+    match &e {
+        AnalysisError::TooLittleData {
+            stream,
+            m,
+            frames: got,
+            needed,
+            max_m,
+            ..
+        } => {
+            assert_eq!(
+                (*stream, *m, *got, *needed, *max_m),
+                (Stream::Gesture, 60, 2700, 3000, 54)
+            );
+        }
+        other => panic!("unexpected {other}"),
+    }
+    let msg = e.to_string();
+    assert!(
+        msg.contains("3000") && msg.contains("2700") && msg.contains("at most 54"),
+        "{msg}"
+    );
+    // A sweep range wholly beyond the data.
+    p.gesture_range = headgesture::analysis::MRange::new(55, 60);
+    assert!(matches!(
+        stage1_sweep(&f.data, &p, &Control::none()),
+        Err(AnalysisError::TooLittleData {
+            m: 55,
+            needed: 2750,
+            ..
+        })
+    ));
+    // Joint patterns: N = 4 on 2700 frames supports M <= 135.
+    let e = analyze_data(
+        &f.data,
+        &{
+            let mut q = params();
+            q.gesture_range = headgesture::analysis::MRange::new(5, 5);
+            q.prosody_range = headgesture::analysis::MRange::new(4, 4);
+            q.joint_range = headgesture::analysis::MRange::new(5, 5);
+            q
+        },
+        Choices {
+            joint: PatternChoice::Fixed(200),
+            ..Choices::default()
+        },
+        &Control::none(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("needs at least 4000"), "{e}");
+}
+
+#[test]
+fn a_user_choice_outside_the_sweep_is_refitted() {
+    let f = fixture();
+    let mut p = params();
+    p.gesture_range = headgesture::analysis::MRange::new(5, 5);
+    p.prosody_range = headgesture::analysis::MRange::new(4, 4);
+    let sweep = stage1_sweep(&f.data, &p, &Control::none()).unwrap();
+    let s1 = stage1_choose(
+        &f.data,
+        &sweep,
+        PatternChoice::Fixed(3),
+        PatternChoice::Auto,
+        &p,
+        &Control::none(),
+    )
+    .unwrap();
+    assert_eq!(s1.gesture.m, 3);
+    assert!(s1.gesture.chosen_by_user);
+    assert_eq!(s1.gesture.model.n_branches(), 3);
+    assert!(s1.labels.iter().all(|l| l.gesture.iter().all(|&g| g < 3)));
+    assert_eq!(s1.prosody.m, 4);
+}

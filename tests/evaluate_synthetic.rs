@@ -1,0 +1,52 @@
+//! The evaluation of §5.3 on the small synthetic speaker: the 100-trial statistics are reproducible with
+//! a seed, every method is scored on every measure, the still head has no spread over trials, and the
+//! reference points order as they must (the labels of the original motion beat labels drawn at random).
+
+mod analysis_common;
+
+use analysis_common::fixture;
+use headgesture::analysis::StoryData;
+use headgesture::analysis::evaluate::{EvaluateParams, evaluate};
+use headgesture::corpus::Split;
+use headgesture::progress::Control;
+
+fn test_stories() -> Vec<StoryData> {
+    fixture().data.split(Split::Test).cloned().collect()
+}
+
+#[test]
+fn hundred_trials_are_reproducible_with_a_seed() {
+    let f = fixture();
+    let stories = test_stories();
+    let p = |seed| EvaluateParams {
+        trials: 100,
+        seed,
+        ..EvaluateParams::default()
+    };
+    let a = evaluate(&f.model, &stories, Split::Test, &p(7), &Control::none()).unwrap();
+    let b = evaluate(&f.model, &stories, Split::Test, &p(7), &Control::none()).unwrap();
+    assert_eq!(a, b);
+    let c = evaluate(&f.model, &stories, Split::Test, &p(8), &Control::none()).unwrap();
+    assert_ne!(a.gamma_gp.eps_n, c.gamma_gp.eps_n);
+    assert_eq!(a.trials, 100);
+    assert_eq!(a.frames, 900);
+    assert_eq!(a.iohmm_states, f.model.joint.m * 4);
+
+    for m in [&a.gamma_gp, &a.iohmm, &a.random_segments, &a.oracle_labels] {
+        for v in [m.eps_n, m.eps_m, m.eps_e, m.velocity_ratio] {
+            assert!(v[0].is_finite() && v[1].is_finite() && v[1] >= 0.0, "{v:?}");
+        }
+        assert!(m.lag_s.is_some());
+    }
+    // A still head: one value, no spread, no lag.
+    assert_eq!(a.mean_pose.eps_n[1], 0.0);
+    assert!(a.mean_pose.lag_s.is_none());
+    assert!(a.mean_pose.diversity.iter().all(|d| d[0].abs() < 1e-9));
+    // The ceiling beats random patterns on every distance.
+    let (o, r) = (&a.oracle_labels, &a.random_segments);
+    assert!(o.eps_n[0] < r.eps_n[0] && o.eps_m[0] < r.eps_m[0] && o.eps_e[0] < r.eps_e[0]);
+    // JSON layout of the CLI: [mean, std] pairs under the method names.
+    let v = serde_json::to_value(&a).unwrap();
+    assert_eq!(v["gamma_gp"]["eps_n"].as_array().unwrap().len(), 2);
+    assert!(v["iohmm"]["eps_e"].is_array() && v["mean_pose"]["eps_m"].is_array());
+}

@@ -1,0 +1,139 @@
+//! §4 synthesis with the small synthetic speaker's model (`analysis_common`): the output has the audio's
+//! length at the video rate and stays within the trained angle range, the same seed gives the same
+//! angles, the chain is the one of §4 (ℓ^g from Γp's state path by eq. 19), prosody transplant with
+//! another speaker's speech, and a clear error for speech too short to synthesize.
+
+mod analysis_common;
+
+use analysis_common::{fixture, shared};
+use headgesture::analysis::AnalysisError;
+use headgesture::audio::{Audio, load_wav};
+use headgesture::corpus::Split;
+use headgesture::progress::Control;
+use headgesture::synthesis::{DurationRule, SynthesisParams, label_segments, synthesize};
+
+fn test_audio() -> Audio {
+    let f = fixture();
+    let story = f.corpus.stories(Split::Test).next().unwrap();
+    f.corpus.load_audio(story).unwrap()
+}
+
+#[test]
+fn output_has_the_audio_length_and_stays_in_the_trained_range() {
+    let f = fixture();
+    let audio = test_audio();
+    let s = synthesize(
+        &f.model,
+        &audio,
+        &SynthesisParams::default(),
+        &Control::none(),
+    )
+    .unwrap();
+    let expected = (audio.duration_s() * 30.0).round() as usize;
+    assert_eq!(s.angles.len(), expected);
+    assert_eq!(s.angles.rate_hz, 30.0);
+    assert_eq!(s.gesture_labels.len(), expected);
+    assert_eq!(s.prosody_labels.len(), expected);
+    let range = f.model.angle_range_deg;
+    for (k, e) in s.angles.deg.iter().enumerate() {
+        for a in 0..3 {
+            assert!(
+                e[a] >= range[a][0] - 1e-9 && e[a] <= range[a][1] + 1e-9,
+                "frame {k} axis {a}: {} outside {:?}",
+                e[a],
+                range[a]
+            );
+        }
+    }
+    // The output moves: it is not the mean pose.
+    let std = headgesture::metrics::axis_std(&s.angles.deg);
+    assert!(std.iter().sum::<f64>() > 1.0, "{std:?}");
+}
+
+#[test]
+fn eq_19_labels_come_from_the_gamma_p_state_path() {
+    let f = fixture();
+    let s = synthesize(
+        &f.model,
+        &test_audio(),
+        &SynthesisParams::default(),
+        &Control::none(),
+    )
+    .unwrap();
+    let gamma = f.model.gamma_gp();
+    let top = gamma.topology();
+    let b = &f.model.joint.gesture_emissions;
+    for (k, (state, &g)) in s.joint_states.iter().zip(&s.gesture_labels).enumerate() {
+        let row = &b[top.index(*state)];
+        let best = row.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(row[g], best, "frame {k}");
+    }
+    // The generated segments are the runs of ℓ^g, each extended by Δ on both sides.
+    assert_eq!(s.generated.segments, label_segments(&s.gesture_labels));
+    for (seg, (first, path)) in s.generated.segments.iter().zip(&s.generated.paths) {
+        assert_eq!(*first, seg.start as i64 - 3);
+        assert_eq!(path.len(), seg.len() + 6);
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_angles() {
+    let f = fixture();
+    let audio = test_audio();
+    let p = |seed| SynthesisParams {
+        seed,
+        durations: DurationRule::Sampled,
+        ..SynthesisParams::default()
+    };
+    let a = synthesize(&f.model, &audio, &p(5), &Control::none()).unwrap();
+    let b = synthesize(&f.model, &audio, &p(5), &Control::none()).unwrap();
+    let c = synthesize(&f.model, &audio, &p(6), &Control::none()).unwrap();
+    assert_eq!(a.angles, b.angles);
+    assert_ne!(a.angles, c.angles);
+    // The labels depend on the speech only.
+    assert_eq!(a.gesture_labels, c.gesture_labels);
+}
+
+#[test]
+fn prosody_transplant_with_another_speakers_speech() {
+    let Some(wav) = shared("praat_reference/espeak_60s.wav") else {
+        return;
+    };
+    let f = fixture();
+    let audio = load_wav(&wav).unwrap();
+    let s = synthesize(
+        &f.model,
+        &audio,
+        &SynthesisParams::default(),
+        &Control::none(),
+    )
+    .unwrap();
+    assert_eq!(s.angles.len(), (audio.duration_s() * 30.0).round() as usize);
+    assert!(s.angles.deg.iter().flatten().all(|v| v.is_finite()));
+}
+
+#[test]
+fn speech_too_short_is_a_clear_error() {
+    let f = fixture();
+    let audio = Audio {
+        sample_rate_hz: 16000,
+        samples: vec![0.0; 1600],
+    };
+    let e = synthesize(
+        &f.model,
+        &audio,
+        &SynthesisParams::default(),
+        &Control::none(),
+    );
+    match e {
+        Err(AnalysisError::SpeechTooShort { needed, .. }) => assert!(needed >= 4),
+        Err(AnalysisError::Prosody(e)) => assert!(e.to_string().contains("short"), "{e}"),
+        other => panic!("expected a too-short error, got {other:?}"),
+    }
+    let bad = SynthesisParams {
+        median_width: 10,
+        ..SynthesisParams::default()
+    };
+    let e = synthesize(&f.model, &test_audio(), &bad, &Control::none()).unwrap_err();
+    assert!(e.to_string().contains("odd"), "{e}");
+}
