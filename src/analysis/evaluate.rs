@@ -447,6 +447,45 @@ mod tests {
     use super::*;
 
     #[test]
+    fn measures_use_the_covariance_of_the_original_by_hand() {
+        // Original: the three unit vectors and (−1, −1, −1), mean 0, Σ = (I + J)/3 (n − 1 = 3), so
+        // Σ⁻¹ = 3 (I − J/4). A still head at 0: every frame gives eᵀΣ⁻¹e = 3 (1 − 1/4) = 9/4 → ε_m = 1.5;
+        // ε_e = (3 + √3)/4; ε_n = Σ‖e‖² / Σ‖e‖² = 1.
+        let original = [
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [-1.0, -1.0, -1.0],
+        ];
+        let still = [[0.0; 3]; 4];
+        let cov = metrics::covariance(&original).unwrap();
+        let m = measure(&original, &still, &cov, &[1.0, 2.0, 1.0, 2.0], 30.0, 0.1).unwrap();
+        assert!((m.eps_m - 1.5).abs() < 1e-12, "{}", m.eps_m);
+        assert!((m.eps_e - (3.0 + 3f64.sqrt()) / 4.0).abs() < 1e-12);
+        assert!((m.eps_n - 1.0).abs() < 1e-12);
+        assert_eq!(m.velocity_ratio, 0.0);
+        assert!(m.lag.is_none());
+        // Trial statistics: mean and n − 1 standard deviation.
+        let trials: Vec<TrialMeasures> = [1.0, 2.0, 4.0]
+            .iter()
+            .map(|&v| TrialMeasures {
+                eps_n: v,
+                eps_m: 2.0 * v,
+                eps_e: v,
+                diversity: [v; 3],
+                velocity_ratio: v,
+                lag: Some((v, 0.5)),
+            })
+            .collect();
+        let s = scores(&trials);
+        // mean 7/3; deviations 4/3, 1/3, 5/3 → variance (16 + 1 + 25)/9/2 = 7/3.
+        assert!((s.eps_n[0] - 7.0 / 3.0).abs() < 1e-12);
+        assert!((s.eps_n[1] - (7.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert!((s.eps_m[0] - 14.0 / 3.0).abs() < 1e-12);
+        assert_eq!(s.lag_correlation.unwrap()[1], 0.0);
+    }
+
+    #[test]
     fn random_segments_follow_prior_and_durations() {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         // Pattern 1 has no segments: never drawn. Pattern 0 always lasts 3 frames, pattern 2 lasts 5.

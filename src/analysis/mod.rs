@@ -289,6 +289,6 @@ pub fn analyze_data(
     let sweep1 = stage1_sweep(data, params, ctl)?;
     let s1 = stage1_choose(data, &sweep1, choices.gesture, choices.prosody, params, ctl)?;
     let sweep2 = stage2_sweep(data, &s1, params, ctl)?;
-    let s2 = stage2_choose(data, &s1, &sweep2, choices.joint, params, ctl)?;
+    let s2 = stage2_choose(&s1, &sweep2, choices.joint, params, ctl)?;
     AnalysisModel::assemble(data, params, &sweep1, &s1, &sweep2, &s2)
 }

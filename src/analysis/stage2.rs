@@ -238,7 +238,6 @@ pub fn stage2_sweep(
 /// Chooses M of Γgp (suggested or given; refitted if not swept) and decodes every training story's joint
 /// stream.
 pub fn stage2_choose(
-    _data: &CorpusData,
     s1: &Stage1,
     sweep: &Stage2Sweep,
     choice: PatternChoice,

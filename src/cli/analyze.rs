@@ -8,7 +8,8 @@ use std::time::Instant;
 
 use anyhow::Context;
 use headgesture::analysis::{
-    self, AnalysisParams, Choices, MRange, PatternChoice, model::SweepSummary, recovery::Recovery,
+    self, AnalysisError, AnalysisModel, AnalysisParams, Choices, MRange, PatternChoice,
+    model::SweepSummary, recovery::Recovery,
 };
 use headgesture::corpus::Corpus;
 use headgesture::progress::Control;
@@ -92,7 +93,53 @@ struct Summary<'a> {
     joint: StreamSummary<'a>,
     eps_n_data: &'a str,
     recovery: Option<&'a Recovery>,
+    timing_s: Timing,
     elapsed_s: f64,
+}
+
+/// Wall-clock seconds per step.
+#[derive(serde::Serialize, Default)]
+struct Timing {
+    load: f64,
+    stage1_sweep: f64,
+    stage1_choose: f64,
+    stage2_sweep: f64,
+    stage2_choose: f64,
+}
+
+/// [`analysis::analyze`] step by step, timing each step.
+fn run_steps(
+    corpus: &Corpus,
+    params: &AnalysisParams,
+    choices: Choices,
+    ctl: &Control,
+    timing: &mut Timing,
+) -> Result<AnalysisModel, AnalysisError> {
+    let mut t = Instant::now();
+    let mut lap = || {
+        let s = t.elapsed().as_secs_f64();
+        t = Instant::now();
+        s
+    };
+    let data = analysis::load_corpus_data(corpus, &params.prosody, ctl)?;
+    timing.load = lap();
+    let sweep1 = analysis::stage1_sweep(&data, params, ctl)?;
+    timing.stage1_sweep = lap();
+    let s1 = analysis::stage1_choose(
+        &data,
+        &sweep1,
+        choices.gesture,
+        choices.prosody,
+        params,
+        ctl,
+    )?;
+    timing.stage1_choose = lap();
+    let sweep2 = analysis::stage2_sweep(&data, &s1, params, ctl)?;
+    timing.stage2_sweep = lap();
+    let s2 = analysis::stage2_choose(&s1, &sweep2, choices.joint, params, ctl)?;
+    let model = AnalysisModel::assemble(&data, params, &sweep1, &s1, &sweep2, &s2)?;
+    timing.stage2_choose = lap();
+    Ok(model)
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -115,7 +162,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let bar = TermProgress::new();
     let sink = |p| bar.report(p);
     let ctl = Control::new(&sink, cancel_flag());
-    let model = analysis::analyze(&corpus, &params, choices, &ctl);
+    let mut timing = Timing::default();
+    let model = run_steps(&corpus, &params, choices, &ctl, &mut timing);
     bar.finish();
     let model = model?;
     model.save(&args.out)?;
@@ -149,6 +197,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
         eps_n_data: &model.joint.eps_n_data,
         recovery: model.recovery.as_ref(),
+        timing_s: timing,
         elapsed_s: start.elapsed().as_secs_f64(),
     };
     if args.json {
