@@ -38,6 +38,12 @@ enum Command {
     /// Head tracking (§2.1): stereo or monocular video to Euler angles.
     #[cfg(feature = "vision")]
     Track(Box<cli::track::Args>),
+    /// Stage I and II analysis of a corpus (§3): gesture, prosody and joint patterns, saved as a model.
+    Analyze(cli::analyze::Args),
+    /// Prosody-driven head motion for a speech WAV with a model (§4).
+    Synthesize(cli::synthesize::Args),
+    /// Objective evaluation of a model on a corpus split (§5.3, Table 1).
+    Evaluate(cli::evaluate::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -53,6 +59,9 @@ fn main() -> anyhow::Result<()> {
         Some(Command::Corpus(cmd)) => cli::corpus::run(cmd),
         #[cfg(feature = "vision")]
         Some(Command::Track(args)) => cli::track::run(*args),
+        Some(Command::Analyze(args)) => cli::analyze::run(args),
+        Some(Command::Synthesize(args)) => cli::synthesize::run(args),
+        Some(Command::Evaluate(args)) => cli::evaluate::run(args),
     }
 }
 
