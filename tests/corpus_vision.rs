@@ -120,3 +120,86 @@ fn haar_cascade_finds_the_synthetic_face() {
         "the face was found in only {found} views"
     );
 }
+
+/// `track --corpus` tracks the synthetic speaker's stereo videos with the manifest's calibration into
+/// `tracked/<story>.csv`, the tracked angles are close to the planted truth, and the corpus then loads
+/// them as the story's angles (until the video is newer than them).
+#[test]
+fn track_corpus_feeds_the_stereo_story_to_the_analysis() {
+    if !headgesture::video::ffmpeg_available() {
+        eprintln!("skipping: ffmpeg is not installed");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = SynthParams {
+        stories: 1,
+        story_seconds: 6.0,
+        seed: 3,
+        ..SynthParams::default()
+    };
+    synthetic::synthesize(dir.path(), &p, Control::none()).unwrap();
+    let manifest = dir.path().join("corpus.json");
+    let corpus = headgesture::corpus::Corpus::load(&manifest).unwrap();
+    let story = &corpus.manifest.stories[0];
+    let before = corpus.load_angles(story).unwrap_err().to_string();
+    assert!(
+        before.contains("track --corpus"),
+        "untracked video story: {before}"
+    );
+
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_headgesture"))
+        .args(["track", "--corpus"])
+        .arg(&manifest)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "track --corpus failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let s = &report["stories"][0];
+    assert_eq!(s["status"], "tracked");
+    let mae: Vec<f64> = s["truth"]["mean_abs_error_deg"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(mae.len(), 3);
+    for (axis, e) in ["theta", "phi", "psi"].iter().zip(&mae) {
+        assert!(
+            *e < 1.0,
+            "{axis}: mean absolute error {e:.3}° against the truth"
+        );
+    }
+
+    // The corpus now reads the tracked angles; they match the truth's length and rate.
+    let tracked = corpus.load_angles(story).unwrap().angles;
+    let truth = headgesture::gesture::angles::HeadAngles::read_csv(
+        &corpus.truth_dir(story).unwrap().join("angles.csv"),
+    )
+    .unwrap();
+    assert_eq!(tracked.deg.len(), truth.deg.len());
+    assert!((tracked.rate_hz - truth.rate_hz).abs() < 1e-9);
+
+    // A second run skips the story; a newer video makes the tracking stale.
+    let again = std::process::Command::new(env!("CARGO_BIN_EXE_headgesture"))
+        .args(["track", "--json", "--corpus"])
+        .arg(&manifest)
+        .output()
+        .unwrap();
+    let again: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(again["stories"][0]["status"], "up_to_date");
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    let left = dir.path().join("story1").join("left.mkv");
+    let f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&left)
+        .unwrap();
+    f.set_modified(std::time::SystemTime::now() + std::time::Duration::from_secs(5))
+        .unwrap();
+    let stale = corpus.load_angles(story).unwrap_err().to_string();
+    assert!(stale.contains("older than the video"), "{stale}");
+}

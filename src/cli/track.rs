@@ -51,9 +51,20 @@ pub struct Args {
     /// Stereo calibration JSON: focal_px, cx, cy, baseline_m, width, height.
     #[arg(long)]
     pub calib: Option<PathBuf>,
-    /// Output angle CSV.
+    /// Output angle CSV (required unless --corpus).
     #[arg(long)]
-    pub out: PathBuf,
+    pub out: Option<PathBuf>,
+    /// Track every video story of a corpus manifest into `tracked/<story>.csv` next to it, where
+    /// `analyze` and `evaluate` read them (the calibration and intrinsics come from the manifest; true
+    /// angles of synthetic stories are scored).
+    #[arg(long, conflicts_with_all = ["left", "right", "side_by_side", "mono", "calib", "out", "overlay", "truth", "frames_csv"])]
+    pub corpus: Option<PathBuf>,
+    /// With --corpus: only these stories (repeatable).
+    #[arg(long, requires = "corpus")]
+    pub story: Vec<String>,
+    /// With --corpus: track again even when the tracked angles are newer than the video.
+    #[arg(long, requires = "corpus")]
+    pub force: bool,
     /// Per-frame details CSV (default: the output path with `.frames.csv`).
     #[arg(long)]
     pub frames_csv: Option<PathBuf>,
@@ -113,6 +124,24 @@ struct Report {
 }
 
 #[derive(serde::Serialize)]
+struct CorpusReport {
+    corpus: PathBuf,
+    stories: Vec<CorpusStoryReport>,
+}
+
+#[derive(serde::Serialize)]
+struct CorpusStoryReport {
+    id: String,
+    /// `tracked`, or `up_to_date` (skipped: the tracked angles are newer than the video).
+    status: &'static str,
+    out: PathBuf,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    summary: Option<TrackSummary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    truth: Option<TruthReport>,
+}
+
+#[derive(serde::Serialize)]
 struct TruthReport {
     path: PathBuf,
     /// Per-axis scores; `mean_abs_error_deg` is the goal's number.
@@ -141,6 +170,12 @@ fn rect_arg(name: &str, v: &Option<Vec<i32>>) -> anyhow::Result<Option<[i32; 4]>
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(corpus) = &args.corpus {
+        return run_corpus(&args, corpus);
+    }
+    let Some(out_path) = args.out.clone() else {
+        anyhow::bail!("give --out angles.csv (or --corpus corpus.json to track a corpus's videos)");
+    };
     let input = match (&args.left, &args.right, &args.side_by_side, &args.mono) {
         (Some(l), Some(r), None, None) => TrackInput::Stereo {
             left: l.clone(),
@@ -157,6 +192,195 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (None, true) => anyhow::bail!("stereo tracking needs --calib calib.json"),
         (None, false) => None,
     };
+    let mut params = tracker_params(&args)?;
+    if let Some(f) = args.focal_px {
+        // NaN principal point: the image centre, set on the first frame.
+        params.intrinsics = Some(CameraIntrinsics {
+            focal_px: f,
+            cx: f64::NAN,
+            cy: f64::NAN,
+        });
+    }
+    let truth = match &args.truth {
+        Some(p) => Some(HeadAngles::read_csv(p)?),
+        None => None,
+    };
+    let opts = TrackOptions {
+        params,
+        calibration,
+        ..TrackOptions::default()
+    };
+    let frames_csv = args
+        .frames_csv
+        .clone()
+        .unwrap_or_else(|| default_frames_csv(&out_path));
+    let out = track_to_files(
+        &input,
+        &opts,
+        &out_path,
+        &frames_csv,
+        args.overlay.as_deref(),
+    )?;
+    let truth_report = truth.map(|t| {
+        let s = score(&out.angles, &t, out.summary.reference_frame);
+        TruthReport {
+            path: args.truth.clone().unwrap_or_default(),
+            scores: s,
+        }
+    });
+    let report = Report {
+        input,
+        out: out_path,
+        frames_csv,
+        overlay: args.overlay.clone(),
+        summary: out.summary.clone(),
+        truth: truth_report,
+    };
+    if args.json {
+        print_json(&report)?;
+    } else {
+        print_summary(&report.summary, &report.out, report.truth.as_ref());
+    }
+    Ok(())
+}
+
+fn print_summary(s: &TrackSummary, out: &Path, truth: Option<&TruthReport>) {
+    eprintln!(
+        "tracked {} frames ({} lost, {} interpolated, {} incremental, {} re-initialisations) at {:.1} frames/s; wrote {}",
+        s.frames,
+        s.lost_frames,
+        s.interpolated_frames,
+        s.incremental_frames,
+        s.reinitialisations,
+        s.fps,
+        out.display()
+    );
+    if let Some(t) = truth {
+        eprintln!(
+            "mean absolute error vs {}: theta {:.2}°, phi {:.2}°, psi {:.2}°",
+            t.path.display(),
+            t.scores.mean_abs_error_deg[0],
+            t.scores.mean_abs_error_deg[1],
+            t.scores.mean_abs_error_deg[2]
+        );
+    }
+}
+
+/// `track --corpus`: every video story (or the chosen ones) into `tracked/<id>.csv`.
+fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
+    use headgesture::corpus::{Corpus, Motion};
+    let corpus = Corpus::load(manifest)?;
+    for id in &args.story {
+        if !corpus.manifest.stories.iter().any(|s| &s.id == id) {
+            anyhow::bail!("{}: no story `{id}`", manifest.display());
+        }
+    }
+    let mut stories = Vec::new();
+    for story in &corpus.manifest.stories {
+        if !args.story.is_empty() && !args.story.contains(&story.id) {
+            continue;
+        }
+        let (input, calibration, intrinsics) = match &story.motion {
+            Motion::Stereo {
+                left,
+                right,
+                calibration,
+                ..
+            } => (
+                TrackInput::Stereo {
+                    left: corpus.resolve(left),
+                    right: corpus.resolve(right),
+                },
+                Some(calibration.to_camera()),
+                None,
+            ),
+            Motion::Video {
+                path, intrinsics, ..
+            } => (
+                TrackInput::Mono(corpus.resolve(path)),
+                None,
+                intrinsics.map(|i| CameraIntrinsics {
+                    focal_px: i.focal_px,
+                    cx: i.principal_point_px[0],
+                    cy: i.principal_point_px[1],
+                }),
+            ),
+            Motion::Angles { .. } => continue,
+        };
+        let out_path = corpus.tracked_angles_path(story);
+        if !args.force && corpus.load_angles(story).is_ok() {
+            eprintln!(
+                "{}: {} is up to date (--force tracks again)",
+                story.id,
+                out_path.display()
+            );
+            stories.push(CorpusStoryReport {
+                id: story.id.clone(),
+                status: "up_to_date",
+                out: out_path,
+                summary: None,
+                truth: None,
+            });
+            continue;
+        }
+        if let Some(dir) = out_path.parent() {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        let mut params = tracker_params(args)?;
+        if intrinsics.is_some() {
+            params.intrinsics = intrinsics;
+        }
+        let opts = TrackOptions {
+            params,
+            calibration,
+            ..TrackOptions::default()
+        };
+        eprintln!("{}: tracking {}", story.id, input.main_path().display());
+        let frames_csv = default_frames_csv(&out_path);
+        let out = track_to_files(&input, &opts, &out_path, &frames_csv, None)
+            .with_context(|| format!("story `{}`", story.id))?;
+        let truth_path = corpus
+            .truth_dir(story)
+            .map(|d| d.join("angles.csv"))
+            .filter(|p| p.is_file());
+        let truth = match truth_path {
+            Some(p) => {
+                let t = HeadAngles::read_csv(&p)?;
+                Some(TruthReport {
+                    scores: score(&out.angles, &t, out.summary.reference_frame),
+                    path: p,
+                })
+            }
+            None => None,
+        };
+        if !args.json {
+            print_summary(&out.summary, &out_path, truth.as_ref());
+        }
+        stories.push(CorpusStoryReport {
+            id: story.id.clone(),
+            status: "tracked",
+            out: out_path,
+            summary: Some(out.summary.clone()),
+            truth,
+        });
+    }
+    if stories.is_empty() {
+        eprintln!(
+            "{}: no video stories to track (every story's motion source is an angles file)",
+            manifest.display()
+        );
+    }
+    if args.json {
+        print_json(&CorpusReport {
+            corpus: manifest.to_path_buf(),
+            stories,
+        })?;
+    }
+    Ok(())
+}
+
+/// The tracker parameters from the command line.
+fn tracker_params(args: &Args) -> anyhow::Result<TrackerParams> {
     let mut params = TrackerParams {
         solver: match args.solver {
             Solver::Kabsch => RigidSolver::Kabsch,
@@ -180,50 +404,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(c) = &args.cascade {
         params.cascade = c.clone();
     }
-    if let Some(f) = args.focal_px {
-        // NaN principal point: the image centre, set on the first frame.
-        params.intrinsics = Some(CameraIntrinsics {
-            focal_px: f,
-            cx: f64::NAN,
-            cy: f64::NAN,
-        });
-    }
-    let truth = match &args.truth {
-        Some(p) => Some(HeadAngles::read_csv(p)?),
-        None => None,
-    };
-    let opts = TrackOptions {
-        params,
-        calibration,
-        ..TrackOptions::default()
-    };
-    let frames_csv = args
-        .frames_csv
-        .clone()
-        .unwrap_or_else(|| default_frames_csv(&args.out));
+    Ok(params)
+}
 
+/// Tracks `input` into the angle CSV `out` and the per-frame details CSV (streamed while tracking and
+/// moved into place when it succeeds), with an optional overlay video.
+fn track_to_files(
+    input: &TrackInput,
+    opts: &TrackOptions,
+    out_path: &Path,
+    frames_csv: &Path,
+    overlay_path: Option<&Path>,
+) -> anyhow::Result<headgesture::vision::TrackOutput> {
     let bar = TermProgress::new();
     let sink = |p: Progress| bar.report(p);
     let ctl = Control::new(&sink, cancel_flag());
     let mut overlay: Option<OverlayWriter> = None;
     let mut result = None;
     // The details CSV is written while tracking (streamed) and moved into place when tracking succeeds.
-    headgesture::fsutil::atomic_write_with(&frames_csv, |w| {
+    headgesture::fsutil::atomic_write_with(frames_csv, |w| {
         writeln!(w, "{DETAILS_HEADER}")?;
         let mut on_frame = |rec: &headgesture::vision::FrameRecord,
                             f: &headgesture::vision::input::Frames,
                             rate_hz: f64|
          -> headgesture::vision::Result<()> {
             if rec.frame == 0
-                && let Some(p) = &args.overlay
+                && let Some(p) = &overlay_path
             {
                 overlay = Some(OverlayWriter::new(p, rate_hz));
             }
             write_details_row(w, rec, rate_hz).map_err(|e| {
                 headgesture::vision::VisionError::File(headgesture::fsutil::FileError::new(
-                    "writing",
-                    &frames_csv,
-                    e,
+                    "writing", frames_csv, e,
                 ))
             })?;
             if let Some(o) = overlay.as_mut() {
@@ -231,7 +443,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
             Ok(())
         };
-        let r = track_video(&input, &opts, ctl, &mut on_frame);
+        let r = track_video(input, opts, ctl, &mut on_frame);
         let failed = r.is_err();
         result = Some(r);
         if failed {
@@ -255,48 +467,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(o) = overlay {
         o.finish()?;
     }
-    write_angles_csv(&args.out, &out)?;
+    write_angles_csv(out_path, &out)?;
     for w in &out.summary.warnings {
         eprintln!("warning: {w}");
     }
-    let truth_report = truth.map(|t| {
-        let s = score(&out.angles, &t, out.summary.reference_frame);
-        TruthReport {
-            path: args.truth.clone().unwrap_or_default(),
-            scores: s,
-        }
-    });
-    let report = Report {
-        input,
-        out: args.out.clone(),
-        frames_csv,
-        overlay: args.overlay.clone(),
-        summary: out.summary.clone(),
-        truth: truth_report,
-    };
-    if args.json {
-        print_json(&report)?;
-    } else {
-        let s = &report.summary;
-        eprintln!(
-            "tracked {} frames ({} lost, {} interpolated, {} incremental, {} re-initialisations) at {:.1} frames/s; wrote {}",
-            s.frames,
-            s.lost_frames,
-            s.interpolated_frames,
-            s.incremental_frames,
-            s.reinitialisations,
-            s.fps,
-            report.out.display()
-        );
-        if let Some(t) = &report.truth {
-            eprintln!(
-                "mean absolute error vs {}: theta {:.2}°, phi {:.2}°, psi {:.2}°",
-                t.path.display(),
-                t.scores.mean_abs_error_deg[0],
-                t.scores.mean_abs_error_deg[1],
-                t.scores.mean_abs_error_deg[2]
-            );
-        }
-    }
-    Ok(())
+    Ok(out)
 }

@@ -56,6 +56,20 @@ pub struct StereoCalibration {
     pub image_size: [u32; 2],
 }
 
+impl StereoCalibration {
+    /// The tracker's form of this calibration.
+    pub fn to_camera(&self) -> crate::gesture::camera::StereoCalibration {
+        crate::gesture::camera::StereoCalibration {
+            focal_px: self.focal_px,
+            cx: self.principal_point_px[0],
+            cy: self.principal_point_px[1],
+            baseline_m: self.baseline_m,
+            width: self.image_size[0],
+            height: self.image_size[1],
+        }
+    }
+}
+
 /// Pinhole intrinsics of a single camera.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -277,9 +291,30 @@ pub enum CorpusError {
     #[error("{0}")]
     Invalid(Box<CheckReport>),
     #[error(
-        "story `{story}` has no angles file (its motion source is {kind}); track the video first"
+        "story `{story}` has no angles yet (its motion source is {kind} video): run \
+         `headgesture track --corpus {}` to track it into {}",
+        manifest.display(),
+        tracked.display()
     )]
-    NotAngles { story: String, kind: &'static str },
+    NotTracked {
+        story: String,
+        kind: &'static str,
+        manifest: PathBuf,
+        tracked: PathBuf,
+    },
+    #[error(
+        "story `{story}`: the tracked angles {} are older than the video {}; track again with \
+         `headgesture track --corpus {} --force`",
+        tracked.display(),
+        video.display(),
+        manifest.display()
+    )]
+    StaleTracking {
+        story: String,
+        tracked: PathBuf,
+        video: PathBuf,
+        manifest: PathBuf,
+    },
     #[error(transparent)]
     Import(#[from] ImportError),
     #[error(transparent)]
@@ -326,19 +361,62 @@ impl Corpus {
         Ok(audio::load_wav(&self.resolve(&story.audio))?)
     }
 
-    /// The story's head angles in the paper's convention, when its motion source is an angles file.
+    /// Where the tracked angles of a video story are kept: `tracked/<story id>.csv` next to the manifest
+    /// (written by `headgesture track --corpus`, in the [`HeadAngles`](crate::gesture::angles::HeadAngles)
+    /// layout).
+    pub fn tracked_angles_path(&self, story: &Story) -> PathBuf {
+        self.dir.join(TRACKED_DIR).join(format!("{}.csv", story.id))
+    }
+
+    /// The video files of a story whose motion source is video (empty for an angles file).
+    pub fn video_paths(&self, story: &Story) -> Vec<PathBuf> {
+        match &story.motion {
+            Motion::Stereo { left, right, .. } => vec![self.resolve(left), self.resolve(right)],
+            Motion::Video { path, .. } => vec![self.resolve(path)],
+            Motion::Angles { .. } => Vec::new(),
+        }
+    }
+
+    /// The story's head angles in the paper's convention: the angles file through its importer, or, for a
+    /// video story, the angles tracked from it ([`Self::tracked_angles_path`]), which must be at least as
+    /// new as the video.
     pub fn load_angles(&self, story: &Story) -> Result<ImportedAngles, CorpusError> {
         match &story.motion {
             Motion::Angles { path, format, .. } => {
                 Ok(import::import_angles(&self.resolve(path), *format)?)
             }
-            other => Err(CorpusError::NotAngles {
-                story: story.id.clone(),
-                kind: other.kind(),
-            }),
+            other => {
+                let tracked = self.tracked_angles_path(story);
+                let Ok(meta) = std::fs::metadata(&tracked) else {
+                    return Err(CorpusError::NotTracked {
+                        story: story.id.clone(),
+                        kind: other.kind(),
+                        manifest: self.path.clone(),
+                        tracked,
+                    });
+                };
+                let tracked_time = meta.modified().ok();
+                for video in self.video_paths(story) {
+                    let video_time = std::fs::metadata(&video).and_then(|m| m.modified()).ok();
+                    if let (Some(t), Some(v)) = (tracked_time, video_time)
+                        && t < v
+                    {
+                        return Err(CorpusError::StaleTracking {
+                            story: story.id.clone(),
+                            tracked,
+                            video,
+                            manifest: self.path.clone(),
+                        });
+                    }
+                }
+                Ok(import::import_angles(&tracked, AngleFormat::HeadGesture)?)
+            }
         }
     }
 }
+
+/// The folder, next to the manifest, that holds the tracked angles of video stories.
+pub const TRACKED_DIR: &str = "tracked";
 
 fn manifest_dir(path: &Path) -> PathBuf {
     match path.parent() {

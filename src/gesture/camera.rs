@@ -2,18 +2,20 @@
 //! file), pinhole intrinsics for the monocular mode, triangulation from disparity, and the change from
 //! OpenCV's camera frame to the frame the angles are reported in.
 //!
-//! Frames. The tracker measures in the left camera's OpenCV frame (x right, y down, z away from the camera,
-//! metres). Angles are reported in the *viewer frame* (x right, y up, z towards the camera — the frame of a
-//! Y-up, +Z-forward head mesh facing the camera, and of the talking_heads reference poses):
-//! R_viewer = C·R_camera·C with C = diag(1, −1, −1) ([`viewer_from_camera`]). In this frame, with
-//! R = Rx(θ)Ry(φ)Rz(ψ) (eq. 3): θ > 0 tips the top of the head towards the camera (looking down), φ > 0
-//! turns the face towards the image's right-hand side (the subject's left), ψ > 0 tilts the head
-//! anticlockwise as seen in the image.
+//! Frames. The tracker measures and reports in the left camera's OpenCV frame (x right, y down, z away
+//! from the camera, metres) — the project frame of `corpus::import`, shared by the synthetic corpus's
+//! truth, the angle importers and the renderer. With R = Rx(θ)Ry(φ)Rz(ψ) (eq. 3) in this frame: θ > 0
+//! moves the nose down (looking down), φ > 0 moves the nose towards the image's left-hand side, ψ > 0
+//! tilts the head clockwise as seen in the image (as `corpus::import` states). [`viewer_from_camera`]
+//! converts to the *viewer frame* (x right, y up, z towards the camera; R_viewer = C·R_camera·C with
+//! C = diag(1, −1, −1)), the frame of a Y-up head mesh facing the camera.
 //!
-//! The calibration JSON (`--calib`; the corpus manifest embeds the same fields):
+//! The calibration JSON (`--calib`) takes either this flat layout
 //! ```json
 //! {"focal_px": 500.0, "cx": 320.0, "cy": 240.0, "baseline_m": 0.12, "width": 640, "height": 480}
 //! ```
+//! or the corpus manifest's `calibration` object
+//! (`{"focal_px": 500.0, "principal_point_px": [320.0, 240.0], "baseline_m": 0.12, "image_size": [640, 480]}`).
 //! Both views are rectified and share `focal_px`, `cx`, `cy`; the right camera sits `baseline_m` to the
 //! right of the left one, so a point at depth Z has disparity d = x_left − x_right = focal_px·baseline_m/Z.
 
@@ -32,6 +34,19 @@ pub struct StereoCalibration {
     pub baseline_m: f64,
     pub width: u32,
     pub height: u32,
+}
+
+/// The two accepted layouts of the calibration file (module docs).
+#[derive(serde::Deserialize)]
+#[serde(untagged)]
+enum CalibrationFile {
+    Flat(StereoCalibration),
+    Manifest {
+        focal_px: f64,
+        principal_point_px: [f64; 2],
+        baseline_m: f64,
+        image_size: [u32; 2],
+    },
 }
 
 /// Pinhole intrinsics of one camera (square pixels, no distortion).
@@ -61,10 +76,36 @@ impl StereoCalibration {
     /// Reads and validates a calibration JSON file.
     pub fn load(path: &Path) -> Result<Self, CalibrationError> {
         let text = fsutil::read_to_string(path)?;
-        let calib: Self = serde_json::from_str(&text).map_err(|e| CalibrationError::Json {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?;
+        let calib: Self = match serde_json::from_str::<CalibrationFile>(&text) {
+            Ok(CalibrationFile::Flat(c)) => c,
+            Ok(CalibrationFile::Manifest {
+                focal_px,
+                principal_point_px: [cx, cy],
+                baseline_m,
+                image_size: [width, height],
+            }) => Self {
+                focal_px,
+                cx,
+                cy,
+                baseline_m,
+                width,
+                height,
+            },
+            Err(_) => {
+                // Report the flat layout's own complaint (it names the missing or wrong field).
+                let e = serde_json::from_str::<Self>(&text)
+                    .err()
+                    .map(|e| e.to_string())
+                    .unwrap_or_else(|| "unrecognised layout".into());
+                return Err(CalibrationError::Json {
+                    path: path.to_path_buf(),
+                    reason: format!(
+                        "{e} (expected focal_px, cx, cy, baseline_m, width, height; or focal_px, \
+                         principal_point_px, baseline_m, image_size)"
+                    ),
+                });
+            }
+        };
         calib.validate().map_err(|e| match e {
             CalibrationError::Field {
                 field,
@@ -192,6 +233,31 @@ pub fn viewer_from_camera(r_camera: &Matrix3<f64>) -> Matrix3<f64> {
 mod tests {
     use super::*;
     use crate::gesture::euler::{euler_from_rotation, rotation_from_euler};
+
+    #[test]
+    fn both_calibration_layouts_load_and_bad_fields_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let flat = dir.path().join("flat.json");
+        let manifest = dir.path().join("manifest.json");
+        let bad = dir.path().join("bad.json");
+        std::fs::write(
+            &flat,
+            r#"{"focal_px": 800.0, "cx": 319.5, "cy": 239.5, "baseline_m": 0.09, "width": 640, "height": 480}"#,
+        )
+        .unwrap();
+        std::fs::write(
+            &manifest,
+            r#"{"focal_px": 800.0, "principal_point_px": [319.5, 239.5], "baseline_m": 0.09, "image_size": [640, 480]}"#,
+        )
+        .unwrap();
+        std::fs::write(&bad, r#"{"focal_px": 800.0, "cx": 319.5}"#).unwrap();
+        let a = StereoCalibration::load(&flat).unwrap();
+        let b = StereoCalibration::load(&manifest).unwrap();
+        assert_eq!(a, b);
+        assert_eq!((a.cx, a.cy, a.width, a.height), (319.5, 239.5, 640, 480));
+        let e = StereoCalibration::load(&bad).unwrap_err().to_string();
+        assert!(e.contains("bad.json") && e.contains("cy"), "{e}");
+    }
 
     fn calib() -> StereoCalibration {
         StereoCalibration {
