@@ -305,10 +305,11 @@ impl EmissionModel for DiscreteEmissions {
         p: &DiscreteSeq,
         rows: Range<usize>,
         gamma: &[f64],
+        stride: usize,
     ) {
         let (s_n, k) = (self.n_states, self.n_streams());
         for (r, t) in rows.enumerate() {
-            let g = &gamma[r * s_n..(r + 1) * s_n];
+            let g = &gamma[r * stride..r * stride + s_n];
             for (i, c) in stats.counts.iter_mut().enumerate() {
                 let v = p.labels[t * k + i] as usize;
                 c[v * s_n..(v + 1) * s_n]

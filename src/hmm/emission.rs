@@ -60,13 +60,15 @@ pub(crate) mod private {
 
         fn new_stats(&self) -> Self::Stats;
 
-        /// Adds posterior-weighted statistics of frames `rows` (γ: `rows.len()` × S, row-major).
+        /// Adds posterior-weighted statistics of frames `rows` (γ: `rows.len()` rows of `stride` ≥ S
+        /// values, row-major; the first S of a row are the states).
         fn add_soft(
             &self,
             stats: &mut Self::Stats,
             p: &Self::Prepared,
             rows: Range<usize>,
             gamma: &[f64],
+            stride: usize,
         );
 
         /// Adds hard statistics of frames `range` assigned to the given flat states.

@@ -195,10 +195,17 @@ const SPARSE_GAMMA: f64 = 1e-12;
 kernels::multiversion! {
     /// `m[s] += γ_t(s) · y_t` over frames, skipping γ_t(s) < 1e-12 (posteriors concentrate on a few states
     /// per frame, so this touches a small fraction of the T×S entries).
-    fn add_moments_sparse(gamma: &[f64], y: &[f64], s_n: usize, k: usize, m: &mut [f64]) {
-        let t_len = gamma.len() / s_n;
+    fn add_moments_sparse(
+        gamma: &[f64],
+        y: &[f64],
+        s_n: usize,
+        stride: usize,
+        k: usize,
+        m: &mut [f64],
+    ) {
+        let t_len = y.len() / k;
         for t in 0..t_len {
-            let g = &gamma[t * s_n..(t + 1) * s_n];
+            let g = &gamma[t * stride..t * stride + s_n];
             let yt = &y[t * k..(t + 1) * k];
             // Test four posteriors at a time; most groups are skipped whole.
             for (c, chunk) in g.chunks(4).enumerate() {
@@ -345,10 +352,15 @@ impl EmissionModel for GaussianEmissions {
         p: &GaussianSeq,
         rows: Range<usize>,
         gamma: &[f64],
+        stride: usize,
     ) {
         let (s_n, k) = (self.n_states, self.k());
+        if rows.is_empty() {
+            return;
+        }
         let y = &p.y[rows.start * k..rows.end * k];
-        add_moments_sparse(&gamma[..rows.len() * s_n], y, s_n, k, &mut stats.m);
+        let gamma = &gamma[..(rows.len() - 1) * stride + s_n];
+        add_moments_sparse(gamma, y, s_n, stride, k, &mut stats.m);
     }
 
     fn add_hard(

@@ -3,7 +3,7 @@
 //! `mul_add`, a single FMA instruction in the AVX2 build (the baseline build calls libm's `fma`: slower,
 //! same results).
 //!
-//! - [`max`], [`max_f32`], [`dot`]: reductions with independent partial accumulators (strict IEEE order
+//! - [`max`], [`max_f32`]: reductions with independent partial accumulators (strict IEEE order
 //!   forbids the compiler from vectorising a plain running sum).
 //! - [`exp_fast`]: a branch-free exponential (Cody–Waite reduction, degree-11 Taylor polynomial, relative
 //!   error < 1e-14 on [−708, 709], exactly 0 below −708) that vectorises, unlike `f64::exp`;
@@ -78,29 +78,6 @@ pub(crate) fn max(v: &[f64]) -> f64 {
         }
     }
     m
-}
-
-/// Σ a_i b_i.
-#[inline(always)]
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; LANES];
-    let ca = a.chunks_exact(LANES);
-    let cb = b.chunks_exact(LANES);
-    let mut total = 0.0;
-    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
-        total += x * y;
-    }
-    for (x, y) in ca.zip(cb) {
-        for l in 0..LANES {
-            acc[l] = x[l].mul_add(y[l], acc[l]);
-        }
-    }
-    for a in acc {
-        total += a;
-    }
-    total
 }
 
 /// e^x, vectorisable; exactly 0 for x < −708 (and for −∞), saturates at e^709.
@@ -256,10 +233,12 @@ mod tests {
     #[test]
     fn reductions() {
         let v: Vec<f64> = (0..37).map(|i| (i as f64 * 0.7).sin()).collect();
-        let w: Vec<f64> = (0..37).map(|i| (i as f64 * 0.3).cos()).collect();
         assert_eq!(max(&v), v.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
-        let d: f64 = v.iter().zip(&w).map(|(a, b)| a * b).sum();
-        assert!((dot(&v, &w) - d).abs() < 1e-12);
+        let w: Vec<f32> = v.iter().map(|&x| x as f32).collect();
+        assert_eq!(
+            max_f32(&w),
+            w.iter().cloned().fold(f32::NEG_INFINITY, f32::max)
+        );
     }
 
     #[test]

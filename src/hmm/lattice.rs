@@ -5,16 +5,19 @@
 //! The passes work on blocks of frames so that log-densities and posteriors live in a cache-sized
 //! buffer: the caller computes a block's log-densities, runs [`forward_block`] on it, and later hands
 //! each block of posteriors from [`backward_block`] straight to the M-step statistics. Only α (f64) and
-//! the exponentiated emissions b (f32, already single precision) are stored for the whole sequence.
+//! the exponentiated emissions b (f32, already single precision) are stored for the whole sequence, in
+//! rows of SP = S rounded up to a multiple of 8 (`Tables::sp`; padding states have no transitions and
+//! stay 0), so that the recursions run on whole 4-lane vectors ([`super::simd`]).
 //!
 //! **Forward** (scaled): per frame the emission row is shifted by its maximum log-density `o_t` and
-//! exponentiated, α̂_t = pred_t ⊙ b̂_t is normalised by c_t = Σ α̂_t, and
-//! log P(F) = Σ_t (ln c_t + o_t) [+ ln Σ_s α_T(s) w(s), w the terminal weights]. Nothing grows with T,
-//! so T = 10^6 and beyond is fine.
+//! exponentiated, α̃_t = pred(α̂_{t−1}) ⊙ b̂_t has the sum c_t and α̂_t = α̃_t / c_t, and
+//! log P(F) = Σ_t (ln c_t + o_t) [+ ln Σ_s α̂_T(s) w(s), w the terminal weights]. The stored rows are α̃
+//! (the division by c_t is folded into the next frame). Nothing grows with T, so T = 10^6 and beyond is
+//! fine.
 //!
-//! **Backward**: β is renormalised to max 1 per frame (any per-frame scale cancels), and
-//! γ_t = α_t ⊙ β_t / ⟨α_t, β_t⟩, ξ_t(s→s) = α_t(s) a_s b_{t+1}(s) β_{t+1}(s) / ⟨α_t, β_t⟩ are accumulated in
-//! the same sweep.
+//! **Backward** (Rabiner's scaling, u_t = b̂_t ⊙ β_t / c_t, with a power-of-two correction when max β
+//! drifts), and γ_t = α_t ⊙ β_t / ⟨α_t, β_t⟩, ξ_t(s→s) = α_t(s) a_s b_{t+1}(s) β_{t+1}(s) / ⟨α_t, β_t⟩
+//! are accumulated in the same sweep (any per-frame scale of α or β cancels).
 //!
 //! **Subnormals** are never produced: values below 1e-150 are flushed to 0 (see [`forward_block`] for
 //! the error bound), which keeps the passes at full SIMD speed.
@@ -30,12 +33,10 @@
 //! **Viterbi**: log-space, renormalised per frame, 1-byte back-pointers (stay / move in) plus the branch
 //! whose last state fed s_s at each frame.
 
-use super::kernels::{dot, exp_f32, exp_fast, max, max_f32, multiversion};
+use super::kernels::{exp_f32, exp_fast, max, max_f32, multiversion};
+use super::simd::{self, F64x4, FLUSH, W};
 use super::topology::Tables;
 
-/// Values below this are flushed to exactly 0 in the scaled passes, so that no product of two of them is
-/// subnormal (subnormal arithmetic costs ~100 cycles per operation on x86).
-const FLUSH: f64 = 1e-150;
 /// Below this a per-frame normaliser (or the complete-end weight) may have lost the mass that matters
 /// to flushing or underflow: part of the sequence is redone in log space by [`log_window`].
 const SMALL: f64 = 1e-100;
@@ -47,76 +48,111 @@ fn flush(x: f64) -> f64 {
     if x < FLUSH { 0.0 } else { x }
 }
 
-multiversion! {
+/// Calls the generic kernel `$f::<V>` with the AVX2 + FMA backend when the CPU has both (the kernel is
+/// then compiled with those features), else with the portable one.
+macro_rules! dispatch {
+    ($f:ident($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[target_feature(enable = "avx2,fma")]
+            #[allow(clippy::too_many_arguments)]
+            fn avx2($($arg: $ty),*) -> $ret {
+                $f::<simd::Avx2>($($arg),*)
+            }
+            if simd::avx2_fma() {
+                // SAFETY: the CPU supports AVX2 and FMA (just checked).
+                return unsafe { avx2($($arg),*) };
+            }
+        }
+        $f::<simd::Portable>($($arg),*)
+    }};
+}
+
+/// Defines `$vis fn $name(args) -> ret` running the body, a kernel generic over the vector type `$v`,
+/// through [`dispatch!`]: the signature is written once.
+macro_rules! simd_kernel {
+    ($(#[$m:meta])* $vis:vis fn $name:ident<$v:ident>($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty $body:block) => {
+        $(#[$m])*
+        #[allow(clippy::too_many_arguments)]
+        $vis fn $name($($arg: $ty),*) -> $ret {
+            #[allow(clippy::too_many_arguments)]
+            #[inline(always)]
+            fn kernel<$v: F64x4>($($arg: $ty),*) -> $ret $body
+            dispatch!(kernel($($arg: $ty),*) -> $ret)
+        }
+    };
+}
+
+simd_kernel! {
     /// Scaled forward pass over one block of frames. `logb` holds the block's log-densities (r×S).
-    /// `alpha` holds the previous frame's normalised α in its first row when `has_prev`, followed by r
-    /// rows that receive the block's α. `b` (r×S) receives the exponentiated, shifted emissions for the
-    /// backward pass and `scales` the per-frame log normalisers ln c_t + o_t. `work` needs S values.
-    /// Returns Σ scales, or the row at which the scaled representation gives up.
+    /// `alpha` holds the previous frame's α̃ in its first row when `has_prev`, followed by r rows
+    /// (of SP values) that receive the block's α̃; `inv_c` likewise holds 1/c of the previous frame
+    /// (when `has_prev`) and receives 1/c_t of the block's frames. `b` (r×SP) receives the
+    /// exponentiated, shifted emissions for the backward pass and `scales` the per-frame log
+    /// normalisers ln c_t + o_t. `work` needs S values. Returns Σ scales, or the row at which the
+    /// scaled representation gives up.
     ///
-    /// Error bound: emissions are exponentiated in single precision (relative error ~1e-7 per frame's
-    /// normaliser, ~1e-8 relative on a long sequence's log-likelihood) and terms more than 87 nats below a
-    /// frame's best state are dropped (≤ 1.6e-38 of the mass, ≤ 1.6e-14 of it once c > 1e-24); forward
-    /// masses below `FLUSH` are dropped (≤ S·1e-150). A frame whose normaliser falls below 1e-24 is redone
-    /// in double precision around its best reachable state.
-    pub(crate) fn forward_block(
+    /// Normalisation is lazy: the stored row is α̃_t = pred(α̂_{t−1}) ⊙ b̂_t with c_t = Σ α̃_t,
+    /// i.e. c_t times the normalised α̂_t; the division by c_t is folded into the next frame's
+    /// emissions, so the sum and the division run beside the recursion instead of in its dependency
+    /// chain.
+    ///
+    /// Error bound: emissions are exponentiated in single precision (relative error ~1e-7 per
+    /// frame's normaliser, ~1e-8 relative on a long sequence's log-likelihood) and terms more than
+    /// 87 nats below a frame's best state are dropped (≤ 1.6e-38 of the mass, ≤ 1.6e-14 of it once
+    /// c > 1e-24); forward masses below `FLUSH` are dropped (≤ S·1e-150 absolute, ≤ S·1e-126 of a
+    /// frame's mass c_t > 1e-24). A frame whose normaliser falls below 1e-24 is redone in double
+    /// precision around its best reachable state.
+    pub(crate) fn forward_block<V>(
         tab: &Tables,
         logb: &[f32],
         alpha: &mut [f64],
+        inv_c: &mut [f64],
         has_prev: bool,
         b: &mut [f32],
         scales: &mut [f64],
         work: &mut [f64],
     ) -> Result<f64, usize> {
-        let s_n = tab.s;
+        let (s_n, sp) = (tab.s, tab.sp);
         let rows = logb.len() / s_n;
-        // Phase 1, independent of the recursion: per-frame offsets and single-precision exponentials.
+        let first = usize::from(has_prev);
         for r in 0..rows {
+            // Per-frame offset and single-precision exponentials: independent of the recursion, so
+            // the CPU overlaps them with the previous frame's dependency chain.
             let row = &logb[r * s_n..(r + 1) * s_n];
             let off = max_f32(row);
             if off == f32::NEG_INFINITY {
                 return Err(r);
             }
-            scales[r] = off as f64;
-            let brow = &mut b[r * s_n..(r + 1) * s_n];
+            let brow = &mut b[r * sp..(r + 1) * sp];
             for s in 0..s_n {
                 brow[s] = exp_f32(row[s] - off);
             }
-        }
-        // Phase 2: the recursion, a short chain per frame.
-        let pred = &mut work[..s_n];
-        let stay = &tab.stay[..s_n];
-        let lead = &tab.lead_in[..s_n];
-        let start = &tab.start[..s_n];
-        let (m_n, n_n) = (tab.m, tab.n);
-        let first = usize::from(has_prev);
-        let mut total = 0.0;
-        for r in 0..rows {
-            let (before, rest) = alpha.split_at_mut((r + first) * s_n);
-            let cur = &mut rest[..s_n];
-            let brow = &mut b[r * s_n..(r + 1) * s_n];
-            let mut c = if r + first == 0 {
-                pred.copy_from_slice(start);
-                let mut acc = 0.0;
-                for s in 0..s_n {
-                    cur[s] = start[s] * brow[s] as f64;
-                    acc += cur[s];
-                }
-                acc
+            brow[s_n..].fill(0.0);
+            let (before, rest) = alpha.split_at_mut((r + first) * sp);
+            let cur = &mut rest[..sp];
+            let prev = if r + first == 0 {
+                None
             } else {
-                let prev = &before[(r + first - 1) * s_n..(r + first) * s_n];
-                let mut entry = 0.0;
-                for m in 0..m_n {
-                    entry += prev[m * n_n + n_n - 1] * tab.exit[m];
-                }
-                predict(prev, stay, lead, start, entry, brow, pred, cur)
+                let g = inv_c[r + first - 1];
+                Some((&before[(r + first - 1) * sp..(r + first) * sp], g))
             };
+            let mut c = match prev {
+                None => init::<V>(&tab.start[..sp], brow, cur),
+                Some((prev, g)) => predict::<V>(tab, prev, g, brow, cur),
+            };
+            let mut offset = off as f64;
             if !(c > SMALL_F32) {
-                // The states the past can reach sit far below the frame's best one: redo the frame in
-                // double precision, shifted by the best reachable joint term ln pred + log b, so that
-                // c ≥ 1. Emissions of unreachable states never carry posterior mass and are stored as 0;
-                // reachable ones must fit single precision for the backward pass (else: log space).
-                let row = &logb[r * s_n..(r + 1) * s_n];
+                // The states the past can reach sit far below the frame's best one: redo the frame
+                // in double precision, shifted by the best reachable joint term ln pred + log b, so
+                // that c ≥ 1. Emissions of unreachable states never carry posterior mass and are
+                // stored as 0; reachable ones must fit single precision for the backward pass
+                // (else: log space).
+                let pred = &mut work[..s_n];
+                match prev {
+                    None => pred.copy_from_slice(&tab.start[..s_n]),
+                    Some((prev, g)) => prediction(tab, prev, g, pred),
+                }
                 let mut best = f64::NEG_INFINITY;
                 for s in 0..s_n {
                     if pred[s] > 0.0 && row[s] > f32::NEG_INFINITY {
@@ -134,160 +170,273 @@ multiversion! {
                     }
                     let e = if pred[s] > 0.0 { x.exp() } else { 0.0 };
                     brow[s] = if e < 1e-37 { 0.0 } else { e as f32 };
-                    cur[s] = pred[s] * brow[s] as f64;
-                    c += cur[s];
+                    let v = pred[s] * brow[s] as f64;
+                    c += v;
+                    cur[s] = flush(v);
                 }
-                scales[r] = best;
+                offset = best;
                 if !(c > SMALL && c.is_finite()) {
                     return Err(r);
                 }
             }
-            let inv = 1.0 / c;
-            for v in cur.iter_mut() {
-                *v = flush(*v * inv);
-            }
-            scales[r] += c.ln();
+            inv_c[r + first] = 1.0 / c;
+            scales[r] = offset;
         }
-        for sc in scales.iter() {
+        // scales[r] += ln c_r = −ln(1/c_r), vectorised.
+        let ic = &inv_c[first..first + rows];
+        for (sc, &i) in scales[..rows].iter_mut().zip(ic) {
+            *sc -= ln_pos(i);
+        }
+        let mut total = 0.0;
+        for sc in scales[..rows].iter() {
             total += sc;
         }
         Ok(total)
     }
 }
 
-/// pred[s] = prev[s]·a_s + prev[s−1]·(1 − a_{s−1}) + entry·π(s) and cur[s] = pred[s]·b[s]; returns
-/// Σ cur. The shifted operand prev[s−1] is assembled in registers from aligned 4-lane loads (carrying
-/// the last lane over): a misaligned load of the row the previous frame has just stored would stall on
-/// store forwarding every vector.
-#[allow(clippy::too_many_arguments)]
+/// ln x for a positive normal x, vectorisable: exponent from the bits, ln of the mantissa m ∈ [1, 2)
+/// by [`ln1p_unit`] (relative error < 1e-15; absolute < 2e-16 near x = 1).
 #[inline(always)]
-fn predict(
-    prev: &[f64],
-    stay: &[f64],
-    lead: &[f64],
-    start: &[f64],
-    entry: f64,
-    b: &[f32],
-    pred: &mut [f64],
-    cur: &mut [f64],
-) -> f64 {
-    let n = pred.len();
-    let (prev, stay, lead, start) = (&prev[..n], &stay[..n], &lead[..n], &start[..n]);
-    let (b, cur) = (&b[..n], &mut cur[..n]);
-    let mut carry = 0.0;
-    let mut acc = [0.0f64; 4];
-    let whole = n / 4 * 4;
-    for c in (0..whole).step_by(4) {
-        let v = [prev[c], prev[c + 1], prev[c + 2], prev[c + 3]];
-        let sh = [carry, v[0], v[1], v[2]];
-        carry = v[3];
-        for l in 0..4 {
-            let p = v[l].mul_add(
-                stay[c + l],
-                sh[l].mul_add(lead[c + l], entry * start[c + l]),
-            );
-            pred[c + l] = p;
-            let x = p * b[c + l] as f64;
-            cur[c + l] = x;
-            acc[l] += x;
-        }
-    }
-    let mut total = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for s in whole..n {
-        let p = prev[s] * stay[s] + carry * lead[s] + entry * start[s];
-        carry = prev[s];
-        pred[s] = p;
-        cur[s] = p * b[s] as f64;
-        total += cur[s];
-    }
-    total
+fn ln_pos(x: f64) -> f64 {
+    const MANTISSA: u64 = (1 << 52) - 1;
+    let bits = x.to_bits();
+    let m = f64::from_bits((bits & MANTISSA) | (1023 << 52));
+    // The biased exponent, converted without a 64-bit integer conversion (which AVX2 lacks).
+    let e =
+        f64::from_bits((bits >> 52) | 0x4330_0000_0000_0000) - (4_503_599_627_370_496.0 + 1023.0);
+    e.mul_add(std::f64::consts::LN_2, ln1p_unit(m - 1.0))
 }
 
-/// ln Σ_s α_T(s) w(s) for the complete end (None if it is too small for the scaled representation).
-pub(crate) fn end_log_weight(tab: &Tables, last_alpha: &[f64]) -> Option<f64> {
+/// Σ_m v(last state of m)·(1 − a): the mass entering s_s (two partial sums).
+#[inline(always)]
+fn entry_mass(tab: &Tables, prev: &[f64]) -> f64 {
+    let (exit, n_n) = (&tab.exit[..tab.m], tab.n);
+    let (mut e0, mut e1) = (0.0, 0.0);
+    let mut m = 0;
+    while m + 1 < exit.len() {
+        e0 = prev[m * n_n + n_n - 1].mul_add(exit[m], e0);
+        e1 = prev[(m + 1) * n_n + n_n - 1].mul_add(exit[m + 1], e1);
+        m += 2;
+    }
+    if m < exit.len() {
+        e0 = prev[m * n_n + n_n - 1].mul_add(exit[m], e0);
+    }
+    e0 + e1
+}
+
+/// Σ_m π_m v(first state of m): the mass leaving s_s (two partial sums).
+#[inline(always)]
+fn start_mass(tab: &Tables, v: &[f64]) -> f64 {
+    let (start, m_n, n_n) = (&tab.start, tab.m, tab.n);
+    let (mut e0, mut e1) = (0.0, 0.0);
+    let mut m = 0;
+    while m + 1 < m_n {
+        e0 = start[m * n_n].mul_add(v[m * n_n], e0);
+        e1 = start[(m + 1) * n_n].mul_add(v[(m + 1) * n_n], e1);
+        m += 2;
+    }
+    if m < m_n {
+        e0 = start[m * n_n].mul_add(v[m * n_n], e0);
+    }
+    e0 + e1
+}
+
+/// pred[s] = g·(prev[s]·a_s + prev[s−1]·(1 − a_{s−1}) + entry·π(s)) for s < S: the prediction, for the
+/// double-precision redo of a frame.
+fn prediction(tab: &Tables, prev: &[f64], g: f64, pred: &mut [f64]) {
+    let entry = entry_mass(tab, prev);
+    let mut carry = 0.0;
+    for s in 0..pred.len() {
+        pred[s] = g * (prev[s] * tab.stay[s] + carry * tab.lead_in[s] + entry * tab.start[s]);
+        carry = prev[s];
+    }
+}
+
+/// cur = flush(π ⊙ b) for the first frame; returns Σ π ⊙ b.
+#[inline(always)]
+fn init<V: F64x4>(start: &[f64], b: &[f32], cur: &mut [f64]) -> f64 {
+    let mut acc = V::zero();
+    for c in (0..cur.len()).step_by(W) {
+        let x = V::load(&start[c..]).mul(V::load_f32(&b[c..]));
+        acc = acc.add(x);
+        x.flush().store(&mut cur[c..]);
+    }
+    acc.sum()
+}
+
+/// cur[s] = flush(g·b[s]·(prev[s]·a_s + prev[s−1]·(1 − a_{s−1}) + entry·π(s))) over the SP states,
+/// entry = the mass entering s_s; returns Σ cur before flushing (two accumulators keep the sum's
+/// dependency chain short).
+#[inline(always)]
+fn predict<V: F64x4>(tab: &Tables, prev: &[f64], g: f64, b: &[f32], cur: &mut [f64]) -> f64 {
+    let sp = cur.len();
+    let entry = V::splat(entry_mass(tab, prev));
+    let vg = V::splat(g);
+    let (prev, stay, lead, start) = (
+        &prev[..sp],
+        &tab.stay[..sp],
+        &tab.lead_in[..sp],
+        &tab.start[..sp],
+    );
+    let b = &b[..sp];
+    let mut carry = V::zero();
+    let (mut acc0, mut acc1) = (V::zero(), V::zero());
+    for c in (0..sp).step_by(2 * W) {
+        let v0 = V::load(&prev[c..]);
+        let v1 = V::load(&prev[c + W..]);
+        let (sh0, sh1) = (v0.shift_in(carry), v1.shift_in(v0));
+        carry = v1;
+        let p0 = v0.fma(
+            V::load(&stay[c..]),
+            sh0.fma(V::load(&lead[c..]), entry.mul(V::load(&start[c..]))),
+        );
+        let p1 = v1.fma(
+            V::load(&stay[c + W..]),
+            sh1.fma(V::load(&lead[c + W..]), entry.mul(V::load(&start[c + W..]))),
+        );
+        let x0 = p0.mul(vg.mul(V::load_f32(&b[c..])));
+        let x1 = p1.mul(vg.mul(V::load_f32(&b[c + W..])));
+        x0.flush().store(&mut cur[c..]);
+        x1.flush().store(&mut cur[c + W..]);
+        acc0 = acc0.add(x0);
+        acc1 = acc1.add(x1);
+    }
+    acc0.add(acc1).sum()
+}
+
+/// ln Σ_s α̂_T(s) w(s) for the complete end, from the last stored row α̃_T and 1/c_T (None if it is
+/// too small for the scaled representation).
+pub(crate) fn end_log_weight(tab: &Tables, last_alpha: &[f64], inv_c: f64) -> Option<f64> {
     if !tab.complete {
         return Some(0.0);
     }
     let (m_n, n_n) = (tab.m, tab.n);
     let z: f64 = (0..m_n)
         .map(|m| last_alpha[m * n_n + n_n - 1] * tab.exit[m])
-        .sum();
+        .sum::<f64>()
+        * inv_c;
     if z > SMALL { Some(z.ln()) } else { None }
 }
 
-// Backward state carried in `work` between frames and blocks: β_t (≤ 1, not normalised) in [0, S), two
-// u buffers in [S, 3S) (u_{t+1} on β_t's scale, alternating), and the scalars k_t = 1/max β_t,
-// n_t = ⟨α_t, β_t⟩ (if known), a flag for n and the u parity in [3S, 3S + 4).
-const K: usize = 0;
+// Backward state carried in `work` between frames and blocks (rows of SP values): β_t (any scale) in
+// [0, SP), two u buffers in [SP, 3SP) (u_{t+1} on β_t's scale, alternating), the scalars f (a one-off
+// rescaling of the next u), n_t = ⟨α̃_t, β_t⟩ (if known), a flag for n and the u parity in
+// [3SP, 3SP + 4), and per-block count accumulators in [3SP + 4, 6SP + 4).
+const F: usize = 0;
 const N: usize = 1;
 const N_KNOWN: usize = 2;
 const FLIP: usize = 3;
+/// β is rescaled (by a power of two, one frame late) when its maximum leaves [2^−100, 2^100].
+const BETA_HI: f64 = 1.267_650_600_228_229_4e30;
+const BETA_LO: f64 = 1.0 / BETA_HI;
 
-/// Starts the backward pass at the last frame: β_T = terminal weights.
+/// Values of `work` the scaled passes need for S states (padded to `sp`).
+pub(crate) fn work_len(sp: usize) -> usize {
+    6 * sp + 4
+}
+
+/// Starts the backward pass at the last frame: β_T = terminal weights / max.
 pub(crate) fn backward_start(tab: &Tables, work: &mut [f64]) {
-    let s_n = tab.s;
-    work[..s_n].copy_from_slice(&tab.end_w[..s_n]);
-    let mx = max(&work[..s_n]);
-    let sc = &mut work[3 * s_n..3 * s_n + 4];
-    sc[K] = if mx > 0.0 { 1.0 / mx } else { 1.0 };
+    let sp = tab.sp;
+    let mx = max(&tab.end_w[..sp]);
+    let k = if mx > 0.0 { 1.0 / mx } else { 1.0 };
+    for (w, &e) in work[..sp].iter_mut().zip(&tab.end_w[..sp]) {
+        *w = e * k;
+    }
+    let sc = &mut work[3 * sp..3 * sp + 4];
+    sc[F] = 1.0;
     sc[N_KNOWN] = 0.0;
     sc[FLIP] = 0.0;
 }
 
-/// Continues the backward pass below a log-space window: `work` holds β_{t0} (max 1, from
+/// Continues the backward pass below a log-space window: `work` holds β_{t0} (max 1, S values, from
 /// [`log_window`]) and `b_t0` is the stored emission row of frame t0; sets up β_{t0−1}.
 pub(crate) fn backward_resume(tab: &Tables, b_t0: &[f32], work: &mut [f64]) {
-    let s_n = tab.s;
-    let (beta, rest) = work.split_at_mut(s_n);
-    let (ua, rest) = rest.split_at_mut(s_n);
-    let (ub, sc) = rest.split_at_mut(s_n);
+    let (s_n, sp) = (tab.s, tab.sp);
+    let (beta, rest) = work.split_at_mut(sp);
+    let (ua, rest) = rest.split_at_mut(sp);
+    let (_, sc) = rest.split_at_mut(sp);
+    beta[s_n..].fill(0.0);
     // backward_block's first frame will read u_prev = ua (FLIP = 0).
-    let mut e = 0.0;
-    for s in 0..s_n {
+    for s in 0..sp {
         ua[s] = flush(b_t0[s] as f64 * beta[s]);
-        e += tab.start[s] * ua[s];
     }
-    let _ = ub;
-    sc[K] = descend(tab, ua, e, beta);
+    descend_any(tab, ua, beta);
+    sc[F] = 1.0;
     sc[N_KNOWN] = 0.0;
     sc[FLIP] = 0.0;
 }
 
-/// β ← A u (u = b_t ⊙ β_t·k_t, e = Σ π u): the move right within branches and the exit of last states
-/// into s_s; returns the new k = 1/max β (β ≤ 1 because u ≤ 1).
-#[inline(always)]
-fn descend(tab: &Tables, u: &[f64], e: f64, beta: &mut [f64]) -> f64 {
-    let s_n = tab.s;
-    let (m_n, n_n) = (tab.m, tab.n);
-    retreat(
-        u,
-        &tab.stay[..s_n],
-        &tab.lead_in[1..s_n + 1],
-        &mut beta[..s_n],
-    );
-    for m in 0..m_n {
-        beta[m * n_n + n_n - 1] += tab.exit[m] * e;
-    }
-    let mx = max(&beta[..s_n]);
-    if mx > 0.0 { 1.0 / mx } else { 1.0 }
+/// [`descend`] with the best backend.
+fn descend_any(tab: &Tables, u: &[f64], beta: &mut [f64]) {
+    dispatch!(descend(tab: &Tables, u: &[f64], beta: &mut [f64]) -> ())
 }
 
-multiversion! {
-    /// Backward pass over the block of frames `t0..t0+r`, last frame first, after [`backward_start`],
-    /// [`backward_resume`] or the block after it. `b` and `alpha` are the block's rows of the stored
-    /// emissions and forward variables; `gamma` (r×S) receives the posteriors. Adds Σ γ_t(s) to `occ`,
-    /// Σ ξ_t(s→s) to `self_count` and γ_T to `last` (for frames t + 1 < `t_len` and t + 1 = `t_len`).
-    /// `work` carries the backward state between blocks (3·S + 4 values). Errors with the frame where the
-    /// posterior normaliser gets too small for the scaled representation.
+/// β ← A u: the move right within branches and the exit of last states into s_s (whose mass is
+/// Σ_m π_m u(first state of m)), assembled in vectors (one FMA more than scalar updates of the last
+/// states, but no partial store in front of the next frame's vector loads).
+#[inline(always)]
+fn descend<V: F64x4>(tab: &Tables, u: &[f64], beta: &mut [f64]) {
+    let sp = tab.sp;
+    let e = V::splat(start_mass(tab, u));
+    let (u, beta) = (&u[..sp], &mut beta[..sp]);
+    let (stay, lead_next, exit_at) = (&tab.stay[..sp], &tab.lead_in[1..sp + 1], &tab.exit_at[..sp]);
+    let mut next = V::zero();
+    for c in (0..sp).step_by(W).rev() {
+        let v = V::load(&u[c..]);
+        let sh = v.shift_out(next);
+        next = v;
+        let x = v.fma(
+            V::load(&stay[c..]),
+            sh.fma(V::load(&lead_next[c..]), e.mul(V::load(&exit_at[c..]))),
+        );
+        x.store(&mut beta[c..]);
+    }
+}
+
+/// Σ a ⊙ b over SP values (two accumulators).
+#[inline(always)]
+fn dot_v<V: F64x4>(a: &[f64], b: &[f64]) -> f64 {
+    let (mut a0, mut a1) = (V::zero(), V::zero());
+    for c in (0..a.len()).step_by(2 * W) {
+        a0 = V::load(&a[c..]).fma(V::load(&b[c..]), a0);
+        a1 = V::load(&a[c + W..]).fma(V::load(&b[c + W..]), a1);
+    }
+    a0.add(a1).sum()
+}
+
+/// max v over SP values (two accumulators).
+#[inline(always)]
+fn max_v<V: F64x4>(v: &[f64]) -> f64 {
+    let (mut a0, mut a1) = (V::zero(), V::zero());
+    for c in (0..v.len()).step_by(2 * W) {
+        a0 = a0.max(V::load(&v[c..]));
+        a1 = a1.max(V::load(&v[c + W..]));
+    }
+    a0.max(a1).hmax()
+}
+
+simd_kernel! {
+    /// Backward pass over the block of frames `t0..t0+r`, last frame first, after
+    /// [`backward_start`], [`backward_resume`] or the block after it. `b`, `alpha` (rows of SP) and
+    /// `inv_c` are the block's rows of the stored emissions, forward variables and inverse
+    /// normalisers; `gamma` (r×SP) receives the posteriors. Adds Σ γ_t(s) to `occ`, Σ ξ_t(s→s) to
+    /// `self_count` and γ_T to `last` (S values each; for frames t + 1 < `t_len` and t + 1 =
+    /// `t_len`). `work` carries the backward state between blocks ([`work_len`] values). Errors
+    /// with the frame where the posterior normaliser gets too small for the scaled representation:
+    /// ⟨α̂_t, β_t / max β_t⟩ < 1e-100 means the forward flushed the states the future needs.
     ///
-    /// Per frame this is two passes over the states: posteriors, counts and the next u in one, β_{t−1}
-    /// (with its maximum) and ⟨α_{t−1}, β_{t−1}⟩ in the other; β's normalisation is applied lazily (γ is
-    /// scale-free, u absorbs k).
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn backward_block(
+    /// Scaling (Rabiner's): u_t = b̂_t ⊙ β_t / c_t with the forward's c_t, so β stays near 1 where
+    /// the posterior mass is, without a per-frame reduction in the recursion's dependency chain; a
+    /// maximum outside [2^−100, 2^100] is corrected one frame late by a power of two. γ and ξ are
+    /// scale-free (normalised by n_t per frame). Per frame this is two passes over the states:
+    /// posteriors, counts and the next u in one, β_{t−1} and ⟨α̃_{t−1}, β_{t−1}⟩ in the other.
+    pub(crate) fn backward_block<V>(
         tab: &Tables,
         b: &[f32],
         alpha: &[f64],
+        inv_c: &[f64],
         gamma: &mut [f64],
         t0: usize,
         t_len: usize,
@@ -296,96 +445,102 @@ multiversion! {
         self_count: &mut [f64],
         last: &mut [f64],
     ) -> Result<(), usize> {
-        let s_n = tab.s;
-        let rows = alpha.len() / s_n;
-        let (beta, rest) = work[..3 * s_n + 4].split_at_mut(s_n);
-        let (ua, rest) = rest.split_at_mut(s_n);
-        let (ub, sc) = rest.split_at_mut(s_n);
-        let (occ, self_count, last) = (&mut occ[..s_n], &mut self_count[..s_n], &mut last[..s_n]);
-        let stay = &tab.stay[..s_n];
-        let start = &tab.start[..s_n];
-        let (mut k, mut n, mut n_known, mut flip) = (sc[K], sc[N], sc[N_KNOWN] != 0.0, sc[FLIP] != 0.0);
+        let (s_n, sp) = (tab.s, tab.sp);
+        let rows = alpha.len() / sp;
+        let (beta, rest) = work[..work_len(sp)].split_at_mut(sp);
+        let (ua, rest) = rest.split_at_mut(sp);
+        let (ub, rest) = rest.split_at_mut(sp);
+        let (sc, rest) = rest.split_at_mut(4);
+        let (occ_v, rest) = rest.split_at_mut(sp);
+        let (self_v, last_v) = rest.split_at_mut(sp);
+        occ_v.fill(0.0);
+        self_v.fill(0.0);
+        last_v.fill(0.0);
+        let stay = &tab.stay[..sp];
+        let (mut f, mut n, mut n_known, mut flip) =
+            (sc[F], sc[N], sc[N_KNOWN] != 0.0, sc[FLIP] != 0.0);
+        let mut result = Ok(());
         for r in (0..rows).rev() {
             let t = t0 + r;
-            let a = &alpha[r * s_n..(r + 1) * s_n];
+            let a = &alpha[r * sp..(r + 1) * sp];
+            let mx = max_v::<V>(beta);
             if !n_known {
-                n = dot(a, beta);
+                n = dot_v::<V>(a, beta);
             }
-            if !(n * k > SMALL && n.is_finite()) {
-                return Err(t);
+            if !(n * inv_c[r] > SMALL * mx && n.is_finite() && mx.is_finite()) {
+                result = Err(t);
+                break;
             }
-            let inv = 1.0 / n;
-            let (u_prev, u_new) = if flip { (&mut *ub, &mut *ua) } else { (&mut *ua, &mut *ub) };
-            let g = &mut gamma[r * s_n..(r + 1) * s_n];
-            let bt = &b[r * s_n..(r + 1) * s_n];
-            let mut e = 0.0;
-            if t + 1 < t_len {
-                for s in 0..s_n {
-                    let v = a[s] * beta[s] * inv;
-                    self_count[s] = (a[s] * stay[s]).mul_add(u_prev[s] * inv, self_count[s]);
-                    g[s] = v;
-                    occ[s] += v;
-                    let un = flush(bt[s] as f64 * beta[s] * k);
-                    u_new[s] = un;
-                    e = start[s].mul_add(un, e);
-                }
+            let inv = V::splat(1.0 / n);
+            let gt = V::splat(inv_c[r] * f);
+            // One frame late: β_{t−1} has about β_t's scale, so a drifting maximum is corrected in
+            // the next u by a power of two (exact).
+            f = if (BETA_LO..=BETA_HI).contains(&mx) {
+                1.0
             } else {
-                for s in 0..s_n {
-                    let v = a[s] * beta[s] * inv;
-                    g[s] = v;
-                    occ[s] += v;
-                    last[s] += v;
-                    let un = flush(bt[s] as f64 * beta[s] * k);
-                    u_new[s] = un;
-                    e += start[s] * un;
+                pow2_inverse(mx)
+            };
+            let (u_prev, u_new) = if flip {
+                (&mut *ub, &mut *ua)
+            } else {
+                (&mut *ua, &mut *ub)
+            };
+            let g = &mut gamma[r * sp..(r + 1) * sp];
+            let bt = &b[r * sp..(r + 1) * sp];
+            let not_last = t + 1 < t_len;
+            for c in (0..sp).step_by(W) {
+                let (av, bv) = (V::load(&a[c..]), V::load(&beta[c..]));
+                let v = av.mul(bv).mul(inv);
+                v.store(&mut g[c..]);
+                V::load(&occ_v[c..]).add(v).store(&mut occ_v[c..]);
+                if not_last {
+                    let sv = av.mul(V::load(&stay[c..]));
+                    sv.fma(V::load(&u_prev[c..]).mul(inv), V::load(&self_v[c..]))
+                        .store(&mut self_v[c..]);
+                } else {
+                    V::load(&last_v[c..]).add(v).store(&mut last_v[c..]);
                 }
+                V::load_f32(&bt[c..])
+                    .mul(bv.mul(gt))
+                    .flush()
+                    .store(&mut u_new[c..]);
             }
             if t > 0 {
-                k = descend(tab, u_new, e, beta);
+                descend::<V>(tab, u_new, beta);
                 flip = !flip;
                 if r > 0 {
-                    n = dot(&alpha[(r - 1) * s_n..r * s_n], beta);
+                    n = dot_v::<V>(&alpha[(r - 1) * sp..r * sp], beta);
                     n_known = true;
                 } else {
                     n_known = false;
                 }
             }
         }
-        sc[K] = k;
+        sc[F] = f;
         sc[N] = n;
         sc[N_KNOWN] = if n_known { 1.0 } else { 0.0 };
         sc[FLIP] = if flip { 1.0 } else { 0.0 };
-        Ok(())
+        for s in 0..s_n {
+            occ[s] += occ_v[s];
+            self_count[s] += self_v[s];
+            last[s] += last_v[s];
+        }
+        result
     }
 }
 
-/// beta[s] = u[s]·a_s + u[s+1]·(1 − a_s) (0 past the end), with the shifted operand assembled in
-/// registers from aligned loads (see [`predict`]). `lead_next[s]` = lead_in[s+1].
+/// 2^−e for the exponent e of x (positive, finite, normal): brings x into [1, 2).
 #[inline(always)]
-fn retreat(u: &[f64], stay: &[f64], lead_next: &[f64], beta: &mut [f64]) {
-    let n = beta.len();
-    let (u, stay, lead_next) = (&u[..n], &stay[..n], &lead_next[..n]);
-    let whole = n / 4 * 4;
-    let mut carry = 0.0;
-    for s in (whole..n).rev() {
-        beta[s] = u[s] * stay[s] + carry * lead_next[s];
-        carry = u[s];
-    }
-    for c in (0..whole).step_by(4).rev() {
-        let v = [u[c], u[c + 1], u[c + 2], u[c + 3]];
-        let sh = [v[1], v[2], v[3], carry];
-        carry = v[0];
-        for l in 0..4 {
-            beta[c + l] = v[l].mul_add(stay[c + l], sh[l] * lead_next[c + l]);
-        }
-    }
+fn pow2_inverse(x: f64) -> f64 {
+    let e = ((x.to_bits() >> 52) & 0x7ff) as i64 - 1023;
+    f64::from_bits(((1023 - e) as u64) << 52)
 }
 
 multiversion! {
-    /// Viterbi recursion over one block of frames starting at frame `t0` (the first block initialises
-    /// from π). `work` carries δ between blocks (3·S values); `bp` (r×S) and `entry_from` (r) receive the
-    /// block's back-pointers. Returns the sum of the per-frame renormalisation offsets, or the frame at
-    /// which every path has probability 0.
+    /// Viterbi recursion over one block of frames starting at frame `t0` (the first block
+    /// initialises from π). `work` carries δ between blocks (3·S values); `bp` (r×S) and
+    /// `entry_from` (r) receive the block's back-pointers. Returns the sum of the per-frame
+    /// renormalisation offsets, or the frame at which every path has probability 0.
     pub(crate) fn viterbi_block(
         tab: &Tables,
         logb: &[f32],
@@ -595,22 +750,24 @@ fn lse(v: &[f64]) -> f64 {
 }
 
 multiversion! {
-    /// Forward–backward in log space over a window of frames t0..T: the fallback for sequences where the
-    /// scaled passes lose the mass that matters (typically a complete end costing hundreds of nats
-    /// because the recording stops in the middle of a pattern, which no per-frame scaling can represent).
-    /// All buffers are indexed from the window's first frame.
+    /// Forward–backward in log space over a window of frames t0..T: the fallback for sequences
+    /// where the scaled passes lose the mass that matters (typically a complete end costing
+    /// hundreds of nats because the recording stops in the middle of a pattern, which no per-frame
+    /// scaling can represent). All buffers are indexed from the window's first frame.
     ///
-    /// With `from_start` (t0 = 0) the window starts from the start distribution. Otherwise the first row
-    /// of `la` must hold the scaled forward's normalised α_{t0}, and the identity
-    /// P(F) ∝ Σ_s α_{t0}(s) β_{t0}(s) validates it: if that sum is below `SMALL` with β_{t0} normalised to
-    /// max 1, the states the end needs were flushed from α_{t0}, and `Ok(None)` asks for a larger window.
+    /// With `from_start` (t0 = 0) the window starts from the start distribution. Otherwise the
+    /// first row of `la` must hold the scaled forward's normalised α_{t0}, and the identity P(F) ∝
+    /// Σ_s α_{t0}(s) β_{t0}(s) validates it: if that sum is below `SMALL` with β_{t0} normalised to
+    /// max 1, the states the end needs were flushed from α_{t0}, and `Ok(None)` asks for a larger
+    /// window.
     ///
-    /// `logb` holds the window's log-densities (its first row is not read unless `from_start`). Rows of
-    /// log α are renormalised to max 0 per frame and posteriors are normalised per frame, so nothing
-    /// grows with T. `la` receives γ when `with_stats`; `work` needs 6·S values and returns β_{t0}
-    /// (max 1) in its first S. Counts are added for the window's frames when `with_stats`. Returns
-    /// ln P(F | Λ) when `from_start`, else ln P(F | Λ) − Σ_{t ≤ t0} scale_t (what the window adds to the
-    /// scaled forward up to t0); or the window row at which the probability becomes 0.
+    /// `logb` holds the window's log-densities (its first row is not read unless `from_start`).
+    /// Rows of log α are renormalised to max 0 per frame and posteriors are normalised per frame,
+    /// so nothing grows with T. `la` receives γ when `with_stats`; `work` needs 6·S values and
+    /// returns β_{t0} (max 1) in its first S. Counts are added for the window's frames when
+    /// `with_stats`. Returns ln P(F | Λ) when `from_start`, else ln P(F | Λ) − Σ_{t ≤ t0} scale_t
+    /// (what the window adds to the scaled forward up to t0); or the window row at which the
+    /// probability becomes 0.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn log_window(
         tab: &Tables,
@@ -673,7 +830,7 @@ multiversion! {
             }
             offset += mx;
         }
-        let ln_end: Vec<f64> = tab.end_w.iter().map(|w| w.ln()).collect();
+        let ln_end: Vec<f64> = tab.end_w[..s_n].iter().map(|w| w.ln()).collect();
         let fin = &la[(t_len - 1) * s_n..t_len * s_n];
         for s in 0..s_n {
             tmp[s] = fin[s] + ln_end[s];
@@ -764,6 +921,28 @@ mod tests {
             let e = f64::ln_1p(y);
             assert!((ln1p_unit(y) - e).abs() <= 1e-15 * e.max(1e-300), "{y}");
         }
+        // ln_pos against libm over the range of the forward's 1/c_t (and beyond), including exact
+        // powers of two and values just either side of 1.
+        for x in [
+            1e-300f64,
+            1e-38,
+            1e-24,
+            0.5,
+            0.999_999_999,
+            1.0,
+            1.000_000_001,
+            2.0,
+            3.7,
+            1e24,
+            1e300,
+        ] {
+            let e = x.ln();
+            assert!(
+                (ln_pos(x) - e).abs() <= 2e-16 + 1e-15 * e.abs(),
+                "{x}: {} vs {e}",
+                ln_pos(x)
+            );
+        }
         for (a, b) in [
             (0.0, 0.0),
             (-3.0, 2.0),
@@ -783,28 +962,32 @@ mod tests {
         );
     }
 
-    /// Scaled passes in blocks of `block` frames; returns (log-likelihood, γ, counts, α, b, scales).
+    /// Scaled passes in blocks of `block` frames; returns (log-likelihood, γ, counts, α̂, b,
+    /// scales), γ with rows of S values, α̂ and b with rows of SP values.
     #[allow(clippy::type_complexity)]
     fn scaled(
         tab: &Tables,
         logb: &[f32],
         block: usize,
     ) -> (f64, Vec<f64>, [Vec<f64>; 3], Vec<f64>, Vec<f32>, Vec<f64>) {
-        let s = tab.s;
+        let (s, sp) = (tab.s, tab.sp);
         let t = logb.len() / s;
-        let mut alpha = vec![0.0; t * s];
-        let mut b = vec![0.0f32; t * s];
+        let mut alpha = vec![0.0; t * sp];
+        let mut inv_c = vec![0.0; t];
+        let mut b = vec![0.0f32; t * sp];
         let mut scales = vec![0.0; t];
-        let mut work = vec![0.0; 6 * s + 4];
+        let mut work = vec![0.0; work_len(sp)];
         let mut ll = 0.0;
         for t0 in (0..t).step_by(block) {
             let t1 = (t0 + block).min(t);
-            let a = &mut alpha[t0.saturating_sub(1) * s..t1 * s];
-            let (bb, sc) = (&mut b[t0 * s..t1 * s], &mut scales[t0..t1]);
-            ll += forward_block(tab, &logb[t0 * s..t1 * s], a, t0 > 0, bb, sc, &mut work).unwrap();
+            let a = &mut alpha[t0.saturating_sub(1) * sp..t1 * sp];
+            let ic = &mut inv_c[t0.saturating_sub(1)..t1];
+            let (bb, sc) = (&mut b[t0 * sp..t1 * sp], &mut scales[t0..t1]);
+            let lb = &logb[t0 * s..t1 * s];
+            ll += forward_block(tab, lb, a, ic, t0 > 0, bb, sc, &mut work).unwrap();
         }
-        ll += end_log_weight(tab, &alpha[(t - 1) * s..]).unwrap();
-        let mut gamma = vec![0.0; t * s];
+        ll += end_log_weight(tab, &alpha[(t - 1) * sp..], inv_c[t - 1]).unwrap();
+        let mut gamma = vec![0.0; t * sp];
         let mut c = [vec![0.0; s], vec![0.0; s], vec![0.0; s]];
         backward_start(tab, &mut work);
         let mut t1 = t;
@@ -812,14 +995,58 @@ mod tests {
             let t0 = t1.saturating_sub(block);
             let [o, sc, l] = &mut c;
             let (bb, a, g) = (
-                &b[t0 * s..t1 * s],
-                &alpha[t0 * s..t1 * s],
-                &mut gamma[t0 * s..t1 * s],
+                &b[t0 * sp..t1 * sp],
+                &alpha[t0 * sp..t1 * sp],
+                &mut gamma[t0 * sp..t1 * sp],
             );
-            backward_block(tab, bb, a, g, t0, t, &mut work, o, sc, l).unwrap();
+            let ic = &inv_c[t0..t1];
+            backward_block(tab, bb, a, ic, g, t0, t, &mut work, o, sc, l).unwrap();
             t1 = t0;
         }
-        (ll, gamma, c, alpha, b, scales)
+        // Callers see the normalised α̂.
+        for (row, ic) in alpha.chunks_mut(sp).zip(&inv_c) {
+            row.iter_mut().for_each(|a| *a *= ic);
+        }
+        (ll, compact(&gamma, s, sp), c, alpha, b, scales)
+    }
+
+    /// The first S values of every row of SP.
+    fn compact(v: &[f64], s: usize, sp: usize) -> Vec<f64> {
+        v.chunks(sp).flat_map(|r| r[..s].iter().copied()).collect()
+    }
+
+    /// The portable backend gives the AVX2 backend's results bit for bit on whole passes (on a CPU
+    /// without AVX2 both runs are portable and the test is trivially true).
+    #[test]
+    fn portable_and_avx2_passes_agree() {
+        let topo = Topology::new(
+            3,
+            3,
+            vec![0.6, 0.3, 0.8, 0.5, 0.7, 0.4, 0.9, 0.2, 0.65],
+            vec![0.2, 0.5, 0.3],
+            SequenceEnd::Complete,
+        )
+        .unwrap();
+        let tab = topo.tables();
+        let (t, s) = (40, 9);
+        let logb: Vec<f32> = (0..t * s).map(|i| -((i * 37 % 13) as f32) * 1.9).collect();
+        let run = || {
+            let (ll, gamma, c, alpha, b, scales) = scaled(&tab, &logb, 7);
+            let mut bits: Vec<u64> = [ll]
+                .iter()
+                .chain(&gamma)
+                .chain(c.iter().flatten())
+                .map(|x| x.to_bits())
+                .collect();
+            bits.extend(alpha.iter().chain(&scales).map(|x| x.to_bits()));
+            bits.extend(b.iter().map(|x| u64::from(x.to_bits())));
+            bits
+        };
+        let native = run();
+        simd::FORCE_PORTABLE.store(true, std::sync::atomic::Ordering::Relaxed);
+        let portable = run();
+        simd::FORCE_PORTABLE.store(false, std::sync::atomic::Ordering::Relaxed);
+        assert_eq!(native, portable);
     }
 
     #[test]
@@ -848,7 +1075,8 @@ mod tests {
                 assert!((x - y).abs() < 1e-12);
             }
             // The whole sequence in log space.
-            let mut work = vec![0.0; 6 * s + 4];
+            let sp = tab.sp;
+            let mut work = vec![0.0; work_len(sp)];
             let mut la = vec![0.0; t * s];
             let mut c2 = [vec![0.0; s], vec![0.0; s], vec![0.0; s]];
             let [o2, s2, l2] = &mut c2;
@@ -866,19 +1094,20 @@ mod tests {
             let t0 = t - 9;
             let mut win = logb[t0 * s..].to_vec();
             let mut la = vec![0.0; 9 * s];
-            la[..s].copy_from_slice(&alpha[t0 * s..(t0 + 1) * s]);
+            la[..s].copy_from_slice(&alpha[t0 * sp..t0 * sp + s]);
             let mut c3 = [vec![0.0; s], vec![0.0; s], vec![0.0; s]];
             let [o3, s3, l3] = &mut c3;
             let tail = log_window(&tab, &win, &mut la, &mut work, false, true, o3, s3, l3)
                 .unwrap()
                 .unwrap();
             win.clear();
-            backward_resume(&tab, &b[t0 * s..(t0 + 1) * s], &mut work);
-            let mut g3 = vec![0.0; t0 * s];
+            backward_resume(&tab, &b[t0 * sp..(t0 + 1) * sp], &mut work);
+            let mut g3 = vec![0.0; t0 * sp];
             backward_block(
                 &tab,
-                &b[..t0 * s],
-                &alpha[..t0 * s],
+                &b[..t0 * sp],
+                &alpha[..t0 * sp],
+                &vec![1.0; t0],
                 &mut g3,
                 0,
                 t,
@@ -888,6 +1117,7 @@ mod tests {
                 l3,
             )
             .unwrap();
+            let mut g3 = compact(&g3, s, sp);
             g3.extend_from_slice(&la);
             let ll3 = scales[..=t0].iter().sum::<f64>() + tail;
             assert!((ll - ll3).abs() < 1e-7 * ll.abs());

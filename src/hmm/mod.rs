@@ -74,6 +74,7 @@ mod lattice;
 pub mod model;
 mod params;
 pub mod reference;
+mod simd;
 mod sweep;
 mod topology;
 pub mod train;

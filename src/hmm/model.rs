@@ -127,6 +127,8 @@ pub(crate) struct Workspace {
     pub alpha: Vec<f64>,
     pub b: Vec<f32>,
     pub scales: Vec<f64>,
+    /// 1/c_t of the scaled forward (c_t = Σ_s α̃_t(s), the stored row's sum).
+    pub inv_c: Vec<f64>,
     /// One block of log-densities.
     pub block: Vec<f32>,
     /// One block of posteriors.
@@ -149,13 +151,14 @@ fn grow<T: Clone + Default>(v: &mut Vec<T>, n: usize) {
 
 impl Workspace {
     /// Buffers for the scaled passes on T frames of S states.
-    pub fn ensure(&mut self, t: usize, s: usize) {
-        grow(&mut self.alpha, t * s);
-        grow(&mut self.b, t * s);
+    pub fn ensure(&mut self, t: usize, s: usize, sp: usize) {
+        grow(&mut self.alpha, t * sp);
+        grow(&mut self.b, t * sp);
         grow(&mut self.scales, t);
+        grow(&mut self.inv_c, t);
         grow(&mut self.block, BLOCK * s);
-        grow(&mut self.gamma, BLOCK * s);
-        grow(&mut self.work, 6 * s + 4);
+        grow(&mut self.gamma, BLOCK * sp);
+        grow(&mut self.work, lattice::work_len(sp));
     }
 
     /// Buffers for Viterbi on T frames of S states.
@@ -173,8 +176,9 @@ impl Workspace {
 pub(crate) trait GammaSink {
     /// Forget everything received so far (the pass is being redone).
     fn reset(&mut self);
-    /// Posteriors of frames `rows` (row-major, `rows.len()` × S).
-    fn add(&mut self, rows: Range<usize>, gamma: &[f64]);
+    /// Posteriors of frames `rows` (row-major, `rows.len()` rows of `stride` ≥ S values, the first S
+    /// of each row are the states).
+    fn add(&mut self, rows: Range<usize>, gamma: &[f64], stride: usize);
 }
 
 /// Sink accumulating the emission statistics of one sequence.
@@ -189,9 +193,9 @@ impl<E: Emissions> GammaSink for StatsSink<'_, E> {
         self.stats = self.emissions.new_stats();
     }
 
-    fn add(&mut self, rows: Range<usize>, gamma: &[f64]) {
+    fn add(&mut self, rows: Range<usize>, gamma: &[f64], stride: usize) {
         self.emissions
-            .add_soft(&mut self.stats, self.p, rows, gamma);
+            .add_soft(&mut self.stats, self.p, rows, gamma, stride);
     }
 }
 
@@ -204,8 +208,12 @@ struct MatrixSink {
 impl GammaSink for MatrixSink {
     fn reset(&mut self) {}
 
-    fn add(&mut self, rows: Range<usize>, gamma: &[f64]) {
-        self.gamma[rows.start * self.s..rows.end * self.s].copy_from_slice(gamma);
+    fn add(&mut self, rows: Range<usize>, gamma: &[f64], stride: usize) {
+        let s = self.s;
+        let out = &mut self.gamma[rows.start * s..rows.end * s];
+        for (o, g) in out.chunks_exact_mut(s).zip(gamma.chunks(stride)) {
+            o.copy_from_slice(&g[..s]);
+        }
     }
 }
 
@@ -307,7 +315,7 @@ impl<E: Emissions> ParallelHmm<E> {
         let s = tab.s;
         let mut ll = 0.0;
         for (i, p) in data.iter().enumerate() {
-            ws.ensure(E::frames(p), s);
+            ws.ensure(E::frames(p), s, tab.sp);
             let mut counts = TransitionCounts::new(s);
             if let Some((total, es)) = stats.as_mut() {
                 let mut sink = StatsSink {
@@ -340,7 +348,7 @@ impl<E: Emissions> ParallelHmm<E> {
         sink: Option<&mut dyn GammaSink>,
         counts: &mut TransitionCounts,
     ) -> Result<f64, usize> {
-        let (s, t) = (tab.s, E::frames(p));
+        let (s, sp, t) = (tab.s, tab.sp, E::frames(p));
         let kernel = self.emissions.kernel(p);
         // Forward, block by block.
         let mut ll = 0.0;
@@ -349,9 +357,10 @@ impl<E: Emissions> ParallelHmm<E> {
             let t1 = (t0 + BLOCK).min(t);
             let blk = &mut ws.block[..(t1 - t0) * s];
             self.emissions.log_densities(&kernel, p, t0..t1, blk);
-            let alpha = &mut ws.alpha[t0.saturating_sub(1) * s..t1 * s];
-            let (b, scales) = (&mut ws.b[t0 * s..t1 * s], &mut ws.scales[t0..t1]);
-            match lattice::forward_block(tab, blk, alpha, t0 > 0, b, scales, &mut ws.work) {
+            let alpha = &mut ws.alpha[t0.saturating_sub(1) * sp..t1 * sp];
+            let inv_c = &mut ws.inv_c[t0.saturating_sub(1)..t1];
+            let (b, scales) = (&mut ws.b[t0 * sp..t1 * sp], &mut ws.scales[t0..t1]);
+            match lattice::forward_block(tab, blk, alpha, inv_c, t0 > 0, b, scales, &mut ws.work) {
                 Ok(l) => ll += l,
                 Err(_) => {
                     failed = Some(t);
@@ -360,7 +369,7 @@ impl<E: Emissions> ParallelHmm<E> {
             }
         }
         if failed.is_none() {
-            match lattice::end_log_weight(tab, &ws.alpha[(t - 1) * s..t * s]) {
+            match lattice::end_log_weight(tab, &ws.alpha[(t - 1) * sp..t * sp], ws.inv_c[t - 1]) {
                 Some(l) => ll += l,
                 None => failed = Some(FIRST_WINDOW),
             }
@@ -387,23 +396,36 @@ impl<E: Emissions> ParallelHmm<E> {
         sink: &mut dyn GammaSink,
         counts: &mut TransitionCounts,
     ) -> bool {
-        let s = tab.s;
+        let sp = tab.sp;
         let mut t1 = t_end;
         while t1 > 0 {
             let t0 = t1.saturating_sub(BLOCK);
-            let gamma = &mut ws.gamma[..(t1 - t0) * s];
+            let gamma = &mut ws.gamma[..(t1 - t0) * sp];
             let (o, sc, l) = (
                 &mut counts.occupancy,
                 &mut counts.self_count,
                 &mut counts.last,
             );
-            let (b, alpha) = (&ws.b[t0 * s..t1 * s], &ws.alpha[t0 * s..t1 * s]);
-            if lattice::backward_block(tab, b, alpha, gamma, t0, t_len, &mut ws.work, o, sc, l)
-                .is_err()
+            let (b, alpha) = (&ws.b[t0 * sp..t1 * sp], &ws.alpha[t0 * sp..t1 * sp]);
+            let inv_c = &ws.inv_c[t0..t1];
+            if lattice::backward_block(
+                tab,
+                b,
+                alpha,
+                inv_c,
+                gamma,
+                t0,
+                t_len,
+                &mut ws.work,
+                o,
+                sc,
+                l,
+            )
+            .is_err()
             {
                 return false;
             }
-            sink.add(t0..t1, gamma);
+            sink.add(t0..t1, gamma, sp);
             t1 = t0;
         }
         true
@@ -422,7 +444,7 @@ impl<E: Emissions> ParallelHmm<E> {
         counts: &mut TransitionCounts,
         mut window: usize,
     ) -> Result<f64, usize> {
-        let (s, t) = (tab.s, E::frames(p));
+        let (s, sp, t) = (tab.s, tab.sp, E::frames(p));
         loop {
             *counts = TransitionCounts::new(s);
             if let Some(k) = sink.as_mut() {
@@ -435,7 +457,11 @@ impl<E: Emissions> ParallelHmm<E> {
             let (wl, la) = (&mut ws.win_logb[..w * s], &mut ws.win[..w * s]);
             self.emissions.log_densities(kernel, p, t0..t, wl);
             if t0 > 0 {
-                la[..s].copy_from_slice(&ws.alpha[t0 * s..(t0 + 1) * s]);
+                // The window starts from the normalised α̂_{t0}.
+                let ic = ws.inv_c[t0];
+                for (d, &a) in la[..s].iter_mut().zip(&ws.alpha[t0 * sp..t0 * sp + s]) {
+                    *d = a * ic;
+                }
             }
             let (o, sc, l) = (
                 &mut counts.occupancy,
@@ -457,11 +483,11 @@ impl<E: Emissions> ParallelHmm<E> {
             let Some(k) = sink.as_mut() else {
                 return Ok(ll);
             };
-            k.add(t0..t, &ws.win[..w * s]);
+            k.add(t0..t, &ws.win[..w * s], s);
             if t0 == 0 {
                 return Ok(ll);
             }
-            lattice::backward_resume(tab, &ws.b[t0 * s..(t0 + 1) * s], &mut ws.work);
+            lattice::backward_resume(tab, &ws.b[t0 * sp..(t0 + 1) * sp], &mut ws.work);
             if self.backward_blocks(tab, ws, t0, t, &mut **k, counts) {
                 return Ok(ll);
             }
@@ -576,7 +602,7 @@ impl<E: Emissions> ParallelHmm<E> {
         let tab = self.topology.tables();
         let (s, t) = (tab.s, E::frames(&p));
         let mut ws = Workspace::default();
-        ws.ensure(t, s);
+        ws.ensure(t, s, tab.sp);
         let mut sink = MatrixSink {
             s,
             gamma: vec![0.0; t * s],

@@ -490,11 +490,16 @@ impl Topology {
     pub(crate) fn tables(&self) -> Tables {
         let (mm, n) = (self.n_branches, self.n_states);
         let s = mm * n;
-        let mut lead_in = vec![0.0; s + 1];
-        let mut start = vec![0.0; s];
-        let mut end_w = vec![0.0; s];
+        let sp = s.div_ceil(PAD) * PAD;
+        let mut lead_in = vec![0.0; sp + 1];
+        let mut start = vec![0.0; sp];
+        let mut end_w = vec![0.0; sp];
+        let mut exit_at = vec![0.0; sp];
+        let mut stay = self.self_loop.clone();
+        stay.resize(sp, 0.0);
         for m in 0..mm {
             start[m * n] = self.entry[m];
+            exit_at[m * n + n - 1] = self.exit(m);
             for k in 0..n {
                 let i = m * n + k;
                 if k > 0 {
@@ -528,16 +533,18 @@ impl Topology {
             .collect();
         Tables {
             s,
+            sp,
             m: mm,
             n,
             ln_adv,
             ln_stay: self.self_loop.iter().map(|a| a.ln()).collect(),
             ln_exit: exit.iter().map(|e| e.ln()).collect(),
             ln_lead,
-            stay: self.self_loop.clone(),
+            stay,
             lead_in,
             start,
             exit,
+            exit_at,
             end_w,
             complete: self.end == SequenceEnd::Complete,
         }
@@ -596,17 +603,22 @@ pub struct DenseChain {
 #[derive(Clone, Debug)]
 pub(crate) struct Tables {
     pub s: usize,
+    /// S rounded up to a multiple of [`PAD`]: the row length of the scaled passes' buffers. The tables
+    /// below marked "padded" have SP entries (zeros past S), so padding states never carry mass.
+    pub sp: usize,
     pub m: usize,
     pub n: usize,
-    /// a_s.
+    /// a_s (padded).
     pub stay: Vec<f64>,
-    /// `lead_in[s]` = 1 − a_{s−1} if s is not a first state, else 0; length S + 1 (last entry 0).
+    /// `lead_in[s]` = 1 − a_{s−1} if s is not a first state, else 0 (padded; length SP + 1).
     pub lead_in: Vec<f64>,
-    /// π_m on first states, 0 elsewhere.
+    /// π_m on first states, 0 elsewhere (padded).
     pub start: Vec<f64>,
     /// 1 − a of the last state, per branch.
     pub exit: Vec<f64>,
-    /// Terminal weight per state.
+    /// 1 − a on last states, 0 elsewhere (padded).
+    pub exit_at: Vec<f64>,
+    /// Terminal weight per state (padded).
     pub end_w: Vec<f64>,
     pub ln_stay: Vec<f64>,
     /// ln(1 − a_{s−1}) for non-first states, ln π_m for first states.
@@ -616,6 +628,9 @@ pub(crate) struct Tables {
     pub ln_exit: Vec<f64>,
     pub complete: bool,
 }
+
+/// Row padding of the scaled passes (states per pair of 4-lane f64 vectors).
+pub(crate) const PAD: usize = 8;
 
 /// Expected (or hard) transition counts of one or more sequences.
 #[derive(Clone, Debug, Default)]
