@@ -35,6 +35,9 @@ enum Command {
     /// Corpora: check a manifest, import talking-head clips, generate the synthetic speaker.
     #[command(subcommand)]
     Corpus(cli::corpus::CorpusCommand),
+    /// Open the workbench on a workspace file (without one: the built-in demo workspace).
+    #[cfg(feature = "gui")]
+    Gui(cli::gui::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -48,12 +51,24 @@ fn main() -> anyhow::Result<()> {
         Some(Command::Render(args)) => cli::render::run(args),
         Some(Command::Export(target)) => cli::export::run(target),
         Some(Command::Corpus(cmd)) => cli::corpus::run(cmd),
+        #[cfg(feature = "gui")]
+        Some(Command::Gui(args)) => cli::gui::run(args),
     }
 }
 
+/// No subcommand: the workbench on the built-in demo workspace.
+#[cfg(feature = "gui")]
+fn no_subcommand() -> anyhow::Result<()> {
+    headgesture::app::run(headgesture::app::Start::Demo)
+}
+
+/// No subcommand in a build without the workbench: say how to get it.
+#[cfg(not(feature = "gui"))]
 fn no_subcommand() -> anyhow::Result<()> {
     eprintln!(
-        "headgesture: the workbench is not built yet; run `headgesture --help` for the subcommands."
+        "headgesture: this build has no workbench (it was built without the `gui` feature).\n\
+         Build it with the default features (`cargo build --release`) to open the workbench, or run\n\
+         `headgesture --help` for the command-line interface, which does everything the workbench does."
     );
     Ok(())
 }

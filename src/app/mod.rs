@@ -1,1 +1,63 @@
-//! The eframe workbench (feature `gui`). Filled by the workbench issue.
+//! The eframe workbench (feature `gui`): the analyst's, annotator's and presenter's window onto every
+//! stage of the paper — import (§5.1), tracking (§2.1), prosody (§2.2), Stage I patterns (§3.1, Figs. 6–9),
+//! segments, the Stage II joint model (§3.2, Figs. 10–11), synthesis (§4, Table 1) and the transplant
+//! demonstrations.
+//!
+//! - [`Workbench`] (in [`workbench`]): the `eframe::App`; top bar, panel list, status bar with the jobs.
+//! - [`panels`]: one file per panel.
+//! - [`jobs`]: named background tasks with progress, cancel and an error list; the UI never blocks.
+//! - [`workspace`]: the workspace file (format_version, relative paths, atomic save, autosave, undo).
+//! - [`session`]: the loaded corpus; [`demo`]: the built-in demo speaker; [`playback`]: one transport
+//!   with sound; [`frames`]: video frames through ffmpeg; [`plots`], [`theme`]: shared drawing.
+//!
+//! The workbench calls the core through the same functions the CLI calls.
+
+pub mod demo;
+pub mod frames;
+pub mod jobs;
+pub mod panels;
+pub mod playback;
+pub mod plots;
+pub mod session;
+pub mod theme;
+pub mod workbench;
+pub mod workspace;
+
+pub use workbench::{Options, Panel, Start, State, Workbench};
+
+/// Opens the workbench window (blocks until it closes).
+pub fn run(start: Start) -> anyhow::Result<()> {
+    run_with(start, None, None)
+}
+
+/// [`run`] with the first panel and the window size (points) chosen.
+pub fn run_with(start: Start, panel: Option<Panel>, size: Option<[f32; 2]>) -> anyhow::Result<()> {
+    let options = eframe::NativeOptions {
+        renderer: eframe::Renderer::Wgpu,
+        viewport: egui::ViewportBuilder::default()
+            .with_title("headgesture")
+            .with_app_id("headgesture")
+            .with_inner_size(size.unwrap_or([1500.0, 920.0]))
+            .with_min_inner_size([900.0, 600.0]),
+        centered: true,
+        ..Default::default()
+    };
+    eframe::run_native(
+        "headgesture",
+        options,
+        Box::new(move |cc| {
+            let wb = Workbench::new(
+                &cc.egui_ctx,
+                cc.wgpu_render_state.as_ref(),
+                Options {
+                    start,
+                    panel,
+                    ready_file: std::env::var_os("HEADGESTURE_READY_FILE").map(Into::into),
+                    ..Options::default()
+                },
+            );
+            Ok(Box::new(wb))
+        }),
+    )
+    .map_err(|e| anyhow::anyhow!("cannot open the workbench window: {e}"))
+}

@@ -9,6 +9,8 @@ pub mod bench;
 pub mod bench_pitch;
 pub mod corpus;
 pub mod export;
+#[cfg(feature = "gui")]
+pub mod gui;
 pub mod pitch;
 pub mod prosody;
 #[cfg(feature = "gui")]

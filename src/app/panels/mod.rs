@@ -1,0 +1,240 @@
+//! The eight panels, one file each, and what they share: the story picker, file dialogs (run as jobs so
+//! the UI never waits on them), the analysis results of the session.
+
+pub mod import;
+pub mod joint;
+pub mod patterns;
+pub mod prosody;
+pub mod segments;
+pub mod synthesis;
+pub mod tracking;
+pub mod transplant;
+
+use std::path::PathBuf;
+
+use egui::RichText;
+
+use super::jobs::{Jobs, apply};
+use super::theme;
+use super::workbench::{Action, AppCtx, Panel, State};
+
+/// Per-panel UI state.
+#[derive(Default)]
+pub struct Panels {
+    pub import: import::ImportPanel,
+    pub tracking: tracking::TrackingPanel,
+    pub prosody: prosody::ProsodyPanel,
+    pub patterns: patterns::PatternsPanel,
+    pub segments: segments::SegmentsPanel,
+    pub joint: joint::JointPanel,
+    pub synthesis: synthesis::SynthesisPanel,
+    pub transplant: transplant::TransplantPanel,
+}
+
+/// The analysis results of this session (Stage I, Stage II, synthesis), filled by jobs.
+#[derive(Default)]
+pub struct AnalysisState {}
+
+/// What a chosen file is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pick {
+    OpenWorkspace,
+    SaveWorkspaceAs,
+    Corpus,
+    NewCorpus,
+    ImportAudio,
+    ImportLeft,
+    ImportRight,
+    ImportVideo,
+    ImportAngles,
+    SynthesisWav,
+    SecondMesh,
+}
+
+/// Shows a file-open dialog on a worker thread; the choice arrives as [`Action::Picked`].
+pub fn pick_file(jobs: &mut Jobs<State>, purpose: Pick, filters: &[(&str, &[&str])]) {
+    let filters: Vec<(String, Vec<String>)> = filters
+        .iter()
+        .map(|(n, e)| (n.to_string(), e.iter().map(|x| x.to_string()).collect()))
+        .collect();
+    jobs.spawn("dialog", "Choosing a file", move |_| {
+        let mut d = rfd::FileDialog::new();
+        for (n, e) in &filters {
+            d = d.add_filter(n, e);
+        }
+        let chosen = d.pick_file();
+        Ok(apply(move |s: &mut State| {
+            if let Some(p) = chosen {
+                s.actions.push(Action::Picked(purpose, p));
+            }
+            Ok(())
+        }))
+    });
+}
+
+/// Shows a file-save dialog on a worker thread.
+pub fn save_file(jobs: &mut Jobs<State>, purpose: Pick, default_name: &str) {
+    let name = default_name.to_owned();
+    jobs.spawn("dialog", "Choosing a file", move |_| {
+        let chosen = rfd::FileDialog::new().set_file_name(&name).save_file();
+        Ok(apply(move |s: &mut State| {
+            if let Some(p) = chosen {
+                s.actions.push(Action::Picked(purpose, p));
+            }
+            Ok(())
+        }))
+    });
+}
+
+/// Routes a chosen file to whoever asked for it.
+pub fn picked(panels: &mut Panels, cx: &mut AppCtx<'_>, purpose: Pick, path: PathBuf) {
+    match purpose {
+        Pick::OpenWorkspace => cx.state.actions.push(Action::Open(path)),
+        Pick::SaveWorkspaceAs => match cx.state.ws.save_as(&path) {
+            Ok(p) => cx.state.messages.push(format!("Saved {}", p.display())),
+            Err(e) => cx.jobs.report_error("Saving the workspace", e.to_string()),
+        },
+        Pick::Corpus
+        | Pick::NewCorpus
+        | Pick::ImportAudio
+        | Pick::ImportLeft
+        | Pick::ImportRight
+        | Pick::ImportVideo
+        | Pick::ImportAngles => panels.import.picked(cx, purpose, path),
+        Pick::SynthesisWav => panels.synthesis.picked(cx, path),
+        Pick::SecondMesh => panels.transplant.picked(cx, path),
+    }
+}
+
+/// Draws the current panel.
+pub fn show(panels: &mut Panels, panel: Panel, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) {
+    let preparing = cx.state.generating_demo
+        || (cx.state.session.stories.is_empty() && cx.jobs.is_busy("load"));
+    if preparing && panel != Panel::Import {
+        waiting(ui, cx);
+        return;
+    }
+    match panel {
+        Panel::Import => panels.import.ui(ui, cx),
+        Panel::Tracking => panels.tracking.ui(ui, cx),
+        Panel::Prosody => panels.prosody.ui(ui, cx),
+        Panel::Patterns => panels.patterns.ui(ui, cx),
+        Panel::Segments => panels.segments.ui(ui, cx),
+        Panel::Joint => panels.joint.ui(ui, cx),
+        Panel::Synthesis => panels.synthesis.ui(ui, cx),
+        Panel::Transplant => panels.transplant.ui(ui, cx),
+    }
+}
+
+/// The first-launch screen while the demo speaker is generated and loaded.
+fn waiting(ui: &mut egui::Ui, cx: &mut AppCtx<'_>) {
+    ui.vertical_centered(|ui| {
+        ui.add_space(ui.available_height() * 0.25);
+        ui.heading(if cx.state.generating_demo {
+            "Preparing the demo workspace"
+        } else {
+            "Loading the corpus"
+        });
+        ui.add_space(6.0);
+        ui.label(
+            "A synthetic speaker with planted head-gesture and prosody patterns is being generated in \
+             your data folder; the panels fill as soon as it is ready.",
+        );
+        ui.add_space(12.0);
+        for st in cx.jobs.status() {
+            let frac = st.progress.as_ref().map(|p| p.fraction()).unwrap_or(0.0);
+            ui.label(RichText::new(&st.name).strong());
+            if let Some(p) = &st.progress {
+                ui.weak(&p.stage);
+            }
+            ui.add(
+                egui::ProgressBar::new(frac)
+                    .desired_width(420.0)
+                    .show_percentage(),
+            );
+            ui.add_space(6.0);
+        }
+    });
+}
+
+/// A combo box choosing the story the panels show; returns the chosen story's index.
+pub fn story_picker(ui: &mut egui::Ui, cx: &mut AppCtx<'_>) -> Option<usize> {
+    let stories = &cx.state.session.stories;
+    if stories.is_empty() {
+        return None;
+    }
+    let idx = cx
+        .story
+        .as_deref()
+        .and_then(|id| stories.iter().position(|s| s.id == id))
+        .unwrap_or(0);
+    let mut chosen = idx;
+    ui.label("Story");
+    egui::ComboBox::from_id_salt("story picker")
+        .selected_text(story_label(cx.state, idx))
+        .width(180.0)
+        .show_ui(ui, |ui| {
+            for i in 0..cx.state.session.stories.len() {
+                ui.selectable_value(&mut chosen, i, story_label(cx.state, i));
+            }
+        });
+    *cx.story = Some(cx.state.session.stories[chosen].id.clone());
+    Some(chosen)
+}
+
+fn story_label(state: &State, i: usize) -> String {
+    let s = &state.session.stories[i];
+    let split = state.session.split_of(&state.ws.file, &s.id);
+    format!(
+        "{} ({}, {})",
+        s.id,
+        match split {
+            crate::corpus::Split::Train => "train",
+            crate::corpus::Split::Test => "test",
+        },
+        super::playback::clock(s.duration_s())
+    )
+}
+
+/// True (after saying so) when no story is loaded.
+pub fn no_corpus(ui: &mut egui::Ui, cx: &AppCtx<'_>) -> bool {
+    let none = cx.state.session.stories.is_empty();
+    if none {
+        empty(
+            ui,
+            "No corpus loaded",
+            "Open or build a corpus in the Import panel.",
+        );
+    }
+    none
+}
+
+/// Loads story `idx` (all of it, with its speech) into the transport under `key_prefix:<story>`.
+pub fn load_story_clip(cx: &mut AppCtx<'_>, idx: usize, key_prefix: &str) {
+    let story = &cx.state.session.stories[idx];
+    cx.player.load(super::playback::Clip {
+        key: format!("{key_prefix}:{}", story.id),
+        audio: Some(story.audio.clone()),
+        start_s: 0.0,
+        end_s: story.duration_s(),
+    });
+}
+
+/// A panel's title row.
+pub fn header(ui: &mut egui::Ui, title: &str, subtitle: &str) {
+    ui.horizontal(|ui| {
+        ui.heading(title);
+        ui.add_space(8.0);
+        ui.label(RichText::new(subtitle).weak());
+    });
+    ui.add_space(4.0);
+}
+
+/// A notice box for an empty or not-yet-computed view.
+pub fn empty(ui: &mut egui::Ui, title: &str, body: &str) {
+    theme::card(ui, |ui| {
+        ui.set_width(ui.available_width());
+        ui.label(RichText::new(title).strong());
+        ui.label(RichText::new(body).weak());
+    });
+}

@@ -1,0 +1,263 @@
+//! Transplant panel (the presenter's view): two rendered heads side by side under one play/pause/scrub,
+//! with the speech in sync.
+//!
+//! - **Gesture transplant**: speaker A's head motion and speech animate head mesh A and a second mesh B
+//!   (the built-in head in another skin, or a glTF/OBJ file).
+//! - **Prosody transplant**: model A driven by speaker B's speech — the left head shows B's own motion,
+//!   the right head the motion synthesized from B's speech by A's model (needs a trained model: the
+//!   Synthesis panel).
+//!
+//! Full screen hides everything but the heads and the transport (Esc leaves it).
+
+use std::path::PathBuf;
+
+use egui::RichText;
+
+use crate::render::HeadView;
+use crate::render::egui_view;
+
+use super::super::theme;
+use super::super::workbench::AppCtx;
+use super::{Pick, empty, header, load_story_clip, no_corpus, pick_file, story_picker};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    Gesture,
+    Prosody,
+}
+
+/// A started transplant: what each head shows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Run {
+    pub mode: Mode,
+    pub story: String,
+    pub left: String,
+    pub right: String,
+}
+
+pub struct TransplantPanel {
+    pub mode: Mode,
+    pub running: Option<Run>,
+    /// A loaded second mesh (replaces the built-in second skin).
+    pub mesh_b: Option<crate::render::MeshHandle>,
+    pub mesh_b_error: Option<String>,
+    pub yaw_deg: f32,
+}
+
+impl Default for TransplantPanel {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Gesture,
+            running: None,
+            mesh_b: None,
+            mesh_b_error: None,
+            yaw_deg: 0.0,
+        }
+    }
+}
+
+impl TransplantPanel {
+    pub fn picked(&mut self, cx: &mut AppCtx<'_>, path: PathBuf) {
+        match crate::mesh::load(&path, &crate::mesh::Placement::default()) {
+            Ok(m) => {
+                self.mesh_b = Some(crate::render::MeshHandle::new(m));
+                self.mesh_b_error = None;
+                cx.state.ws.file.second_mesh = Some(cx.state.ws.store_path(&path));
+            }
+            Err(e) => self.mesh_b_error = Some(e.to_string()),
+        }
+    }
+
+    pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) {
+        let presenter = *cx.presenter;
+        if !presenter {
+            header(
+                ui,
+                "Transplant",
+                "two heads, one story: the same motion on another face, or another speaker's speech",
+            );
+        }
+        if no_corpus(ui, cx) {
+            return;
+        }
+        // A saved second mesh is loaded once.
+        if self.mesh_b.is_none()
+            && self.mesh_b_error.is_none()
+            && let Some(p) = cx.state.ws.file.second_mesh.clone()
+        {
+            let path = cx.state.ws.resolve(&p);
+            match crate::mesh::load(&path, &crate::mesh::Placement::default()) {
+                Ok(m) => self.mesh_b = Some(crate::render::MeshHandle::new(m)),
+                Err(e) => self.mesh_b_error = Some(e.to_string()),
+            }
+        }
+        let mut idx = 0;
+        if !presenter {
+            ui.horizontal(|ui| {
+                ui.selectable_value(&mut self.mode, Mode::Gesture, "Gesture transplant")
+                    .on_hover_text("Speaker A's motion and speech on head A and head B");
+                ui.selectable_value(&mut self.mode, Mode::Prosody, "Prosody transplant")
+                    .on_hover_text("Model A driven by speaker B's speech");
+                ui.separator();
+                idx = story_picker(ui, cx).unwrap_or(0);
+                ui.separator();
+                ui.label("Head B");
+                let name = self
+                    .mesh_b
+                    .as_ref()
+                    .map(|m| m.mesh().name.clone())
+                    .unwrap_or_else(|| "built-in head (second skin)".into());
+                ui.label(RichText::new(name).weak());
+                if ui.button("Load mesh…").clicked() {
+                    pick_file(
+                        cx.jobs,
+                        Pick::SecondMesh,
+                        &[("Head mesh", &["glb", "gltf", "obj"])],
+                    );
+                }
+                if self.mesh_b.is_some() && ui.small_button("Built-in").clicked() {
+                    self.mesh_b = None;
+                    cx.state.ws.file.second_mesh = None;
+                }
+            });
+            if let Some(e) = &self.mesh_b_error {
+                ui.colored_label(theme::BAD, e);
+            }
+        } else if let Some(r) = &self.running {
+            idx = cx.state.session.index_of(&r.story).unwrap_or(0);
+        }
+        let story = &cx.state.session.stories[idx];
+        let story_id = story.id.clone();
+        let Some(angles) = story.angles.clone() else {
+            empty(
+                ui,
+                "No head motion for this story",
+                "Track its video (Tracking panel) or pick another story.",
+            );
+            return;
+        };
+        let synthesized = super::synthesis::synthesized_for(cx.state, &story_id);
+        if self.mode == Mode::Prosody && synthesized.is_none() {
+            empty(
+                ui,
+                "Prosody transplant needs a trained model",
+                "Train Stages I and II (Patterns, Joint model) and synthesize from a speech file in the \
+                 Synthesis panel; then this view plays the model's motion next to the speaker's own.",
+            );
+            return;
+        }
+        if !presenter {
+            ui.horizontal(|ui| {
+                let start = ui.add(
+                    egui::Button::new(RichText::new("▶ Start transplant").strong())
+                        .fill(theme::ACCENT.gamma_multiply(0.6)),
+                );
+                if start.clicked() {
+                    let (left, right) = match self.mode {
+                        Mode::Gesture => (
+                            format!("{story_id} on head A"),
+                            format!("{story_id} on head B"),
+                        ),
+                        Mode::Prosody => (
+                            format!("{story_id}: recorded motion"),
+                            format!("{story_id}: synthesized from its speech"),
+                        ),
+                    };
+                    self.running = Some(Run {
+                        mode: self.mode,
+                        story: story_id.clone(),
+                        left,
+                        right,
+                    });
+                    load_story_clip(cx, idx, "transplant");
+                    cx.player.seek(0.0);
+                    cx.player.play();
+                }
+                if ui.button("⛶ Full screen").clicked() {
+                    *cx.presenter = true;
+                    ui.ctx()
+                        .send_viewport_cmd(egui::ViewportCommand::Fullscreen(true));
+                }
+                ui.separator();
+                ui.label("camera yaw");
+                ui.add(egui::Slider::new(&mut self.yaw_deg, -60.0..=60.0).suffix("°"));
+            });
+        } else if ui.button("Leave full screen (Esc)").clicked() {
+            *cx.presenter = false;
+            ui.ctx()
+                .send_viewport_cmd(egui::ViewportCommand::Fullscreen(false));
+        }
+        load_story_clip(cx, idx, "transplant");
+        cx.player.transport_ui(ui);
+        let t = cx.player.position_s();
+        let frame_of = |a: &crate::gesture::angles::HeadAngles| -> [f64; 3] {
+            if a.is_empty() {
+                return [0.0; 3];
+            }
+            let k = ((t * a.rate_hz).floor().max(0.0) as usize).min(a.len() - 1);
+            a.deg[k]
+        };
+        let left_angles = frame_of(&angles.angles);
+        let right_angles = match (self.mode, &synthesized) {
+            (Mode::Prosody, Some(s)) => frame_of(s),
+            _ => left_angles,
+        };
+        let Some(heads) = cx.heads else {
+            empty(
+                ui,
+                "No 3D renderer",
+                "The head views need the wgpu renderer (run the workbench window).",
+            );
+            return;
+        };
+        let mesh_b = self.mesh_b.clone().unwrap_or_else(|| heads.b.clone());
+        let (left_mesh, right_mesh) = match self.mode {
+            Mode::Gesture => (heads.a.clone(), mesh_b),
+            Mode::Prosody => (heads.a.clone(), heads.a.clone()),
+        };
+        let captions = match &self.running {
+            Some(r) if r.story == story_id && r.mode == self.mode => {
+                (r.left.clone(), r.right.clone())
+            }
+            _ => match self.mode {
+                Mode::Gesture => ("head A".to_owned(), "head B".to_owned()),
+                Mode::Prosody => ("recorded".to_owned(), "synthesized".to_owned()),
+            },
+        };
+        let yaw = self.yaw_deg;
+        ui.add_space(6.0);
+        let avail = ui.available_size();
+        ui.horizontal(|ui| {
+            let w = (avail.x - 12.0) / 2.0;
+            let h = (avail.y - 28.0).max(120.0);
+            for (i, (mesh, ang, caption)) in [
+                (left_mesh, left_angles, &captions.0),
+                (right_mesh, right_angles, &captions.1),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                ui.vertical(|ui| {
+                    let (rect, _) = ui.allocate_exact_size(egui::vec2(w, h), egui::Sense::hover());
+                    ui.painter()
+                        .rect_filled(rect, 6.0, egui::Color32::from_rgb(0x20, 0x24, 0x2b));
+                    let mut view = HeadView::new(mesh).with_angles(ang);
+                    view.camera = view.camera.orbit(yaw, 0.0);
+                    egui_view::paint(
+                        ui.painter(),
+                        egui::Id::unique(("transplant head", i)),
+                        rect,
+                        view,
+                    );
+                    ui.horizontal(|ui| {
+                        ui.label(RichText::new(caption).strong());
+                        ui.monospace(format!(
+                            "θ {:+5.1}°  φ {:+5.1}°  ψ {:+5.1}°",
+                            ang[0], ang[1], ang[2]
+                        ));
+                    });
+                });
+            }
+        });
+    }
+}

@@ -1,0 +1,233 @@
+//! What the workbench has loaded from the workspace's corpus: the check report, and per story its speech
+//! (with a waveform envelope), head angles, prosody stream and video files. Loading runs as background
+//! jobs through the same core functions the CLI uses (`corpus::check_manifest`, `audio::load_wav`,
+//! `corpus::import_angles`, `gesture::angles::HeadAngles::read_csv`, `prosody::prosody_features`).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::audio::{self, Audio};
+use crate::corpus::import_angles;
+use crate::corpus::manifest::{CheckOptions, CheckReport, Manifest, Motion, Split, check_manifest};
+use crate::gesture::angles::HeadAngles;
+use crate::progress::Control;
+use crate::prosody::{ProsodyFeatures, ProsodyParams, prosody_features};
+
+use super::plots::Envelope;
+use super::workspace::{AnglesSource, WorkspaceFile};
+
+/// A story's head angles and where they came from.
+pub struct AnglesData {
+    pub angles: HeadAngles,
+    /// For the UI: "angles CSV (talking_heads)", "tracked", "true angles (synthetic speaker)".
+    pub source: String,
+    pub lost: Vec<bool>,
+}
+
+/// The video files of a story.
+#[derive(Debug, Clone)]
+pub struct VideoFiles {
+    pub left: PathBuf,
+    /// The right view of a stereo pair.
+    pub right: Option<PathBuf>,
+    pub rate_hz: f64,
+}
+
+pub struct StoryData {
+    pub id: String,
+    pub manifest_split: Split,
+    pub audio_path: PathBuf,
+    pub audio: Arc<Audio>,
+    pub waveform: Arc<Envelope>,
+    pub motion_kind: &'static str,
+    pub angles: Option<Arc<AnglesData>>,
+    /// Why there are no angles (e.g. "not tracked yet").
+    pub angles_note: Option<String>,
+    pub prosody: Option<Arc<ProsodyFeatures>>,
+    pub video: Option<VideoFiles>,
+    pub truth_dir: Option<PathBuf>,
+}
+
+impl StoryData {
+    pub fn duration_s(&self) -> f64 {
+        self.audio.duration_s()
+    }
+}
+
+/// The loaded corpus.
+#[derive(Default)]
+pub struct Session {
+    pub corpus_path: Option<PathBuf>,
+    pub report: Option<CheckReport>,
+    pub manifest: Option<Manifest>,
+    pub stories: Vec<StoryData>,
+    /// Bumped on every (re)load: results of jobs started for an older load are dropped.
+    pub generation: u64,
+    /// A reason the corpus could not be read at all.
+    pub load_error: Option<String>,
+}
+
+impl Session {
+    pub fn story(&self, id: &str) -> Option<&StoryData> {
+        self.stories.iter().find(|s| s.id == id)
+    }
+
+    pub fn story_mut(&mut self, id: &str) -> Option<&mut StoryData> {
+        self.stories.iter_mut().find(|s| s.id == id)
+    }
+
+    pub fn index_of(&self, id: &str) -> Option<usize> {
+        self.stories.iter().position(|s| s.id == id)
+    }
+
+    /// The split in effect: the workspace's choice, else the manifest's.
+    pub fn split_of(&self, ws: &WorkspaceFile, id: &str) -> Split {
+        ws.params.splits.get(id).copied().unwrap_or_else(|| {
+            self.story(id)
+                .map(|s| s.manifest_split)
+                .unwrap_or(Split::Train)
+        })
+    }
+
+    pub fn total_duration_s(&self) -> f64 {
+        self.stories.iter().map(StoryData::duration_s).sum()
+    }
+}
+
+/// Checks the manifest and loads every story without problems (speech, angles, video paths). Stories the
+/// check found problems with are left out; the report lists why.
+pub fn load(
+    corpus_path: &Path,
+    ws: &WorkspaceFile,
+    ws_dir: &Path,
+    ctl: Control,
+) -> anyhow::Result<Session> {
+    ctl.report("checking the corpus", 0, 1);
+    let report = check_manifest(corpus_path, CheckOptions::default());
+    ctl.check()?;
+    // An unreadable or invalid manifest is not an error here: the report lists why.
+    let manifest: Option<Manifest> = std::fs::read_to_string(corpus_path)
+        .ok()
+        .and_then(|text| serde_json::from_str(&text).ok());
+    let dir = match corpus_path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut stories = Vec::new();
+    if let Some(m) = &manifest {
+        let n = m.stories.len() as u64;
+        for (i, s) in m.stories.iter().enumerate() {
+            ctl.report("loading stories", i as u64, n);
+            ctl.check()?;
+            let broken = report
+                .problems
+                .iter()
+                .any(|p| p.story.as_deref() == Some(&s.id));
+            if broken {
+                continue;
+            }
+            stories.push(load_story(&dir, s, ws, ws_dir)?);
+        }
+        ctl.report("loading stories", n, n);
+    }
+    Ok(Session {
+        corpus_path: Some(corpus_path.to_path_buf()),
+        report: Some(report),
+        manifest,
+        stories,
+        generation: 0,
+        load_error: None,
+    })
+}
+
+fn load_story(
+    dir: &Path,
+    s: &crate::corpus::Story,
+    ws: &WorkspaceFile,
+    ws_dir: &Path,
+) -> anyhow::Result<StoryData> {
+    let audio_path = dir.join(&s.audio);
+    let audio = audio::load_wav(&audio_path)?;
+    let waveform = Arc::new(Envelope::new(&audio.samples, audio.sample_rate_hz as f64));
+    let mut angles = None;
+    let mut angles_note = None;
+    let mut video = None;
+    match &s.motion {
+        Motion::Angles { path, format, .. } => {
+            let imported = import_angles(&dir.join(path), *format)?;
+            let lost = vec![false; imported.angles.len()];
+            angles = Some(Arc::new(AnglesData {
+                angles: imported.angles,
+                source: format!("angles CSV ({})", format.name()),
+                lost,
+            }));
+        }
+        Motion::Stereo {
+            left,
+            right,
+            rate_hz,
+            ..
+        } => {
+            video = Some(VideoFiles {
+                left: dir.join(left),
+                right: Some(dir.join(right)),
+                rate_hz: rate_hz.unwrap_or(crate::time::GESTURE_RATE_HZ),
+            });
+        }
+        Motion::Video { path, rate_hz, .. } => {
+            video = Some(VideoFiles {
+                left: dir.join(path),
+                right: None,
+                rate_hz: rate_hz.unwrap_or(crate::time::GESTURE_RATE_HZ),
+            });
+        }
+    }
+    if angles.is_none() {
+        match ws.tracked.get(&s.id) {
+            Some(t) => {
+                let path = ws_dir.join(&t.path);
+                let a = HeadAngles::read_csv(&path)?;
+                let mut lost = vec![false; a.len()];
+                for &k in &t.lost_frames {
+                    if k < lost.len() {
+                        lost[k] = true;
+                    }
+                }
+                let source = match t.source {
+                    AnglesSource::Tracker => "tracked from the video".to_owned(),
+                    AnglesSource::GroundTruth => {
+                        "true angles of the synthetic speaker (not tracked)".to_owned()
+                    }
+                };
+                angles = Some(Arc::new(AnglesData {
+                    angles: a,
+                    source,
+                    lost,
+                }));
+            }
+            None => angles_note = Some("not tracked yet (Tracking panel)".into()),
+        }
+    }
+    Ok(StoryData {
+        id: s.id.clone(),
+        manifest_split: s.split,
+        audio_path,
+        audio: Arc::new(audio),
+        waveform,
+        motion_kind: s.motion.kind(),
+        angles,
+        angles_note,
+        prosody: None,
+        video,
+        truth_dir: s.truth.as_ref().map(|t| dir.join(t)),
+    })
+}
+
+/// The §2.2 prosody stream of one story's speech.
+pub fn story_prosody(
+    audio: &Audio,
+    params: &ProsodyParams,
+    ctl: Control,
+) -> anyhow::Result<ProsodyFeatures> {
+    Ok(prosody_features(audio, params, &ctl)?)
+}

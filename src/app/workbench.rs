@@ -1,0 +1,1085 @@
+//! The workbench shell: [`Workbench`] is the `eframe::App`. Each frame it applies finished jobs (within a
+//! time budget), runs queued [`Action`]s, handles shortcuts and the quit guard, and draws the top bar
+//! (workspace menu, undo/redo), the panel list, the status bar (jobs with progress and cancel, errors,
+//! sound) and the current panel.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use egui::{Align, Layout, RichText};
+
+use crate::mesh::builtin;
+use crate::render::MeshHandle;
+
+use super::jobs::{Jobs, Waker, apply};
+use super::panels::{self, Panels};
+use super::playback::Player;
+use super::session::{self, Session};
+use super::workspace::{Workspace, WorkspaceFile};
+use super::{demo, theme};
+
+/// Time the UI spends applying finished jobs per frame.
+pub const DRAIN_BUDGET: Duration = Duration::from_millis(4);
+
+/// The panels, in the order of the work.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Panel {
+    Import,
+    Tracking,
+    Prosody,
+    Patterns,
+    Segments,
+    Joint,
+    Synthesis,
+    Transplant,
+}
+
+impl Panel {
+    pub const ALL: [Panel; 8] = [
+        Panel::Import,
+        Panel::Tracking,
+        Panel::Prosody,
+        Panel::Patterns,
+        Panel::Segments,
+        Panel::Joint,
+        Panel::Synthesis,
+        Panel::Transplant,
+    ];
+
+    pub fn title(self) -> &'static str {
+        match self {
+            Panel::Import => "Import",
+            Panel::Tracking => "Tracking",
+            Panel::Prosody => "Prosody",
+            Panel::Patterns => "Patterns",
+            Panel::Segments => "Segments",
+            Panel::Joint => "Joint model",
+            Panel::Synthesis => "Synthesis",
+            Panel::Transplant => "Transplant",
+        }
+    }
+
+    pub fn icon(self) -> &'static str {
+        match self {
+            Panel::Import => "📂",
+            Panel::Tracking => "🎥",
+            Panel::Prosody => "🔊",
+            Panel::Patterns => "📈",
+            Panel::Segments => "✂",
+            Panel::Joint => "🔗",
+            Panel::Synthesis => "✨",
+            Panel::Transplant => "👥",
+        }
+    }
+
+    /// The lower-case name used on the command line (`--panel joint`).
+    pub fn key(self) -> &'static str {
+        match self {
+            Panel::Import => "import",
+            Panel::Tracking => "tracking",
+            Panel::Prosody => "prosody",
+            Panel::Patterns => "patterns",
+            Panel::Segments => "segments",
+            Panel::Joint => "joint",
+            Panel::Synthesis => "synthesis",
+            Panel::Transplant => "transplant",
+        }
+    }
+
+    pub fn subtitle(self) -> &'static str {
+        match self {
+            Panel::Import => "corpus, split, check",
+            Panel::Tracking => "video to Euler angles (§2.1)",
+            Panel::Prosody => "pitch, intensity (§2.2)",
+            Panel::Patterns => "Stage I, α/β vs M (§3.1)",
+            Panel::Segments => "annotate gesture labels",
+            Panel::Joint => "Stage II, Γgp (§3.2)",
+            Panel::Synthesis => "speech to head motion (§4)",
+            Panel::Transplant => "two heads, one story",
+        }
+    }
+}
+
+/// How the workbench starts.
+#[derive(Debug, Clone)]
+pub enum Start {
+    /// The built-in demo workspace (generated on first launch).
+    Demo,
+    /// A saved workspace file.
+    File(PathBuf),
+    /// A workspace document not read from disk (tests); `path` is where it would be saved.
+    Document {
+        file: Box<WorkspaceFile>,
+        path: Option<PathBuf>,
+    },
+}
+
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub start: Start,
+    /// Open a sound device for playback (off in tests and benchmarks).
+    pub sound: bool,
+    /// Write the autosave copy after this long with unsaved changes.
+    pub autosave_after: Duration,
+    /// Parameters of the demo speaker (smaller in tests).
+    pub demo_params: Option<crate::corpus::synthetic::SynthParams>,
+    /// The panel shown first (default: Prosody).
+    pub panel: Option<Panel>,
+    /// Written (empty) once the corpus is loaded and no job is pending: scripts wait for it.
+    pub ready_file: Option<PathBuf>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            start: Start::Demo,
+            sound: true,
+            autosave_after: Duration::from_secs(20),
+            demo_params: None,
+            panel: None,
+            ready_file: None,
+        }
+    }
+}
+
+/// Follow-up work queued by job results and panels, run by the workbench (which owns the job list).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    /// (Re)load the corpus of the workspace.
+    LoadCorpus,
+    /// Compute the prosody stream of every loaded story.
+    ProsodyAll,
+    /// Open another workspace (after the unsaved-changes guard).
+    Open(PathBuf),
+    /// Open the demo workspace (generating it when missing).
+    OpenDemo,
+    /// Show a panel.
+    Show(Panel),
+    /// A file chosen in a dialog, for the given purpose.
+    Picked(panels::Pick, PathBuf),
+}
+
+/// Everything job results are applied to.
+pub struct State {
+    pub ws: Workspace,
+    pub session: Session,
+    pub actions: Vec<Action>,
+    /// Set while the demo speaker is being generated.
+    pub generating_demo: bool,
+    /// Non-error messages for the status bar (most recent last).
+    pub messages: Vec<String>,
+    /// Errors found by job results (source, message), moved to the error list each frame.
+    pub errors: Vec<(String, String)>,
+    /// The analysis results (Stage I, II, synthesis) of this session.
+    pub analysis: panels::AnalysisState,
+}
+
+/// The shared head meshes of the 3D views (present when the wgpu renderer is).
+pub struct Heads {
+    pub a: MeshHandle,
+    pub b: MeshHandle,
+}
+
+/// What panels get each frame.
+pub struct AppCtx<'a> {
+    pub state: &'a mut State,
+    pub jobs: &'a mut Jobs<State>,
+    pub player: &'a mut Player,
+    pub heads: Option<&'a Heads>,
+    pub waker: &'a Waker,
+    /// The story the panels show (chosen in any panel's story picker).
+    pub story: &'a mut Option<String>,
+    pub presenter: &'a mut bool,
+}
+
+pub struct Workbench {
+    pub state: State,
+    pub jobs: Jobs<State>,
+    pub panel: Panel,
+    pub panels: Panels,
+    pub player: Player,
+    pub heads: Option<Heads>,
+    pub story: Option<String>,
+    /// Presenter mode: only the current panel, full screen.
+    pub presenter: bool,
+    waker: Waker,
+    opts: Options,
+    /// The unsaved-changes dialog is open; with `Some`, it was opened to switch workspace.
+    guard: Option<Option<Action>>,
+    allow_close: bool,
+    recover: Option<WorkspaceFile>,
+    show_errors: bool,
+    last_prosody_params: Option<crate::prosody::ProsodyParams>,
+    /// Durations of the last frames' UI code (seconds), for the benchmark.
+    pub frame_times: Vec<f64>,
+}
+
+impl Workbench {
+    /// Builds the workbench. `render_state`: the wgpu renderer, for the 3D head views (None: no heads).
+    pub fn new(
+        ctx: &egui::Context,
+        render_state: Option<&egui_wgpu::RenderState>,
+        opts: Options,
+    ) -> Self {
+        theme::apply(ctx);
+        let heads = render_state.map(|rs| {
+            crate::render::egui_view::install(
+                rs,
+                crate::render::egui_view::EguiTarget::from_render_state(rs),
+            );
+            let a = builtin::head();
+            let mut b = a.clone();
+            recolor_second_head(&mut b);
+            Heads {
+                a: MeshHandle::new(a),
+                b: MeshHandle::new(b),
+            }
+        });
+        let c2 = ctx.clone();
+        let waker: Waker = Arc::new(move || c2.request_repaint());
+        let mut wb = Self {
+            state: State {
+                ws: Workspace::new(WorkspaceFile::default(), None),
+                session: Session::default(),
+                actions: Vec::new(),
+                generating_demo: false,
+                messages: Vec::new(),
+                errors: Vec::new(),
+                analysis: panels::AnalysisState::default(),
+            },
+            jobs: Jobs::new(waker.clone()),
+            panel: opts.panel.unwrap_or(Panel::Prosody),
+            panels: Panels::default(),
+            player: Player::new(opts.sound),
+            heads,
+            story: None,
+            presenter: false,
+            waker,
+            guard: None,
+            allow_close: false,
+            recover: None,
+            show_errors: false,
+            last_prosody_params: None,
+            frame_times: Vec::new(),
+            opts: opts.clone(),
+        };
+        wb.start(opts.start);
+        wb
+    }
+
+    fn start(&mut self, start: Start) {
+        self.player.unload();
+        self.story = None;
+        self.state.session = Session {
+            generation: self.state.session.generation + 1,
+            ..Session::default()
+        };
+        self.state.analysis = panels::AnalysisState::default();
+        self.recover = None;
+        match start {
+            Start::Demo => {
+                let path = demo::workspace_path();
+                if demo::exists(&path) {
+                    self.open_file(path);
+                } else {
+                    self.generate_demo(path);
+                }
+            }
+            Start::File(path) => self.open_file(path),
+            Start::Document { file, path } => {
+                self.state.ws = Workspace::new(*file, path);
+                self.state.actions.push(Action::LoadCorpus);
+            }
+        }
+    }
+
+    fn open_file(&mut self, path: PathBuf) {
+        match Workspace::open(&path) {
+            Ok(ws) => {
+                self.recover = ws.recoverable();
+                self.state.ws = ws;
+                self.state.actions.push(Action::LoadCorpus);
+            }
+            Err(e) => {
+                self.jobs
+                    .report_error("Opening the workspace", e.to_string());
+                self.state.ws = Workspace::new(WorkspaceFile::default(), Some(path));
+                self.panel = Panel::Import;
+            }
+        }
+    }
+
+    fn generate_demo(&mut self, path: PathBuf) {
+        self.state.ws = Workspace::new(WorkspaceFile::default(), Some(path.clone()));
+        self.state.generating_demo = true;
+        let params = self
+            .opts
+            .demo_params
+            .clone()
+            .unwrap_or_else(demo::synth_params);
+        let name = format!(
+            "Generating the demo speaker ({} stories × {:.0} s{})",
+            params.stories,
+            params.story_seconds,
+            if params.video { ", stereo video" } else { "" }
+        );
+        self.jobs.spawn("demo", name, move |ctl| {
+            let file = demo::generate(&path, &params, ctl)?;
+            Ok(apply(move |s: &mut State| {
+                s.generating_demo = false;
+                s.ws = Workspace::new(file, Some(path));
+                s.actions.push(Action::LoadCorpus);
+                Ok(())
+            }))
+        });
+    }
+
+    /// The panels and what they get, borrowed apart.
+    pub fn panels_and_ctx(&mut self) -> (&mut Panels, AppCtx<'_>) {
+        (
+            &mut self.panels,
+            AppCtx {
+                state: &mut self.state,
+                jobs: &mut self.jobs,
+                player: &mut self.player,
+                heads: self.heads.as_ref(),
+                waker: &self.waker,
+                story: &mut self.story,
+                presenter: &mut self.presenter,
+            },
+        )
+    }
+
+    /// Runs queued actions (they may start jobs).
+    fn run_actions(&mut self) {
+        for (source, message) in std::mem::take(&mut self.state.errors) {
+            self.jobs.report_error(source, message);
+        }
+        let actions = std::mem::take(&mut self.state.actions);
+        for a in actions {
+            match a {
+                Action::LoadCorpus => self.load_corpus(),
+                Action::ProsodyAll => self.prosody_all(),
+                Action::Open(p) => self.switch(Action::Open(p)),
+                Action::OpenDemo => self.switch(Action::OpenDemo),
+                Action::Show(p) => self.panel = p,
+                Action::Picked(purpose, path) => {
+                    let (panels, mut cx) = self.panels_and_ctx();
+                    panels::picked(panels, &mut cx, purpose, path);
+                }
+            }
+        }
+        // Prosody parameters edited (and the edit settled): recompute.
+        let p = &self.state.ws.file.params.prosody;
+        if self.last_prosody_params.as_ref() != Some(p)
+            && !self.state.session.stories.is_empty()
+            && !self.state.ws.history.is_editing(Instant::now())
+        {
+            self.prosody_all();
+        }
+    }
+
+    /// Opens another workspace, asking about unsaved changes first.
+    fn switch(&mut self, action: Action) {
+        if self.state.ws.is_dirty() && self.state.ws.path.is_some() {
+            self.guard = Some(Some(action));
+            return;
+        }
+        self.do_switch(action);
+    }
+
+    fn do_switch(&mut self, action: Action) {
+        self.jobs.cancel_all();
+        match action {
+            Action::Open(p) => self.start(Start::File(p)),
+            Action::OpenDemo => self.start(Start::Demo),
+            _ => {}
+        }
+    }
+
+    fn load_corpus(&mut self) {
+        let Some(corpus) = self.state.ws.corpus_path() else {
+            self.state.session = Session {
+                generation: self.state.session.generation + 1,
+                ..Session::default()
+            };
+            return;
+        };
+        let file = self.state.ws.file.clone();
+        let dir = self.state.ws.dir();
+        let generation = self.state.session.generation + 1;
+        self.state.session.generation = generation;
+        let name = format!("Loading the corpus {}", short(&corpus));
+        self.jobs.spawn("load", name, move |ctl| {
+            let mut session = session::load(&corpus, &file, &dir, ctl)?;
+            session.generation = generation;
+            Ok(apply(move |s: &mut State| {
+                if s.session.generation != generation {
+                    return Ok(());
+                }
+                if let Some(r) = session.report.as_ref().filter(|r| !r.ok) {
+                    s.errors.push(("Checking the corpus".into(), r.to_string()));
+                    if session.stories.is_empty() {
+                        s.actions.push(Action::Show(Panel::Import));
+                    }
+                }
+                s.session = session;
+                s.analysis = panels::AnalysisState::default();
+                s.actions.push(Action::ProsodyAll);
+                Ok(())
+            }))
+        });
+    }
+
+    fn prosody_all(&mut self) {
+        let params = self.state.ws.file.params.prosody.clone();
+        self.last_prosody_params = Some(params.clone());
+        let generation = self.state.session.generation;
+        for story in &self.state.session.stories {
+            let audio = story.audio.clone();
+            let id = story.id.clone();
+            let params = params.clone();
+            self.jobs.spawn(
+                &format!("prosody:{id}"),
+                format!("Prosody of {id}"),
+                move |ctl| {
+                    let f = Arc::new(session::story_prosody(&audio, &params, ctl)?);
+                    Ok(apply(move |s: &mut State| {
+                        if s.session.generation != generation {
+                            return Ok(());
+                        }
+                        if let Some(st) = s.session.story_mut(&id) {
+                            st.prosody = Some(f);
+                        }
+                        Ok(())
+                    }))
+                },
+            );
+        }
+    }
+
+    /// Draws one frame of the whole window.
+    pub fn ui(&mut self, ui: &mut egui::Ui) {
+        let t0 = Instant::now();
+        let ctx = ui.ctx().clone();
+        self.jobs.drain(&mut self.state, DRAIN_BUDGET);
+        self.run_actions();
+        self.shortcuts(&ctx);
+        self.close_guard(&ctx);
+        if let Some(e) = self.state.ws.tick(Instant::now(), self.opts.autosave_after) {
+            self.jobs.report_error("Autosave", e);
+        }
+        self.player.tick(&ctx);
+
+        if !self.presenter {
+            egui::Panel::top("top bar")
+                .frame(
+                    egui::Frame::new()
+                        .fill(egui::Color32::from_rgb(0x11, 0x13, 0x16))
+                        .inner_margin(egui::Margin::symmetric(10, 6)),
+                )
+                .show(ui, |ui| self.top_bar(ui));
+            egui::Panel::bottom("status bar")
+                .frame(
+                    egui::Frame::new()
+                        .fill(egui::Color32::from_rgb(0x11, 0x13, 0x16))
+                        .inner_margin(egui::Margin::symmetric(10, 4)),
+                )
+                .show(ui, |ui| self.status_bar(ui));
+            egui::Panel::left("panel list")
+                .resizable(false)
+                .exact_size(196.0)
+                .frame(
+                    egui::Frame::new()
+                        .fill(egui::Color32::from_rgb(0x13, 0x15, 0x19))
+                        .inner_margin(egui::Margin::symmetric(8, 10)),
+                )
+                .show(ui, |ui| self.panel_list(ui));
+        }
+        egui::CentralPanel::default()
+            .frame(
+                egui::Frame::central_panel(ui.style())
+                    .fill(egui::Color32::from_rgb(0x16, 0x18, 0x1c))
+                    .inner_margin(egui::Margin::same(14)),
+            )
+            .show(ui, |ui| {
+                let panel = self.panel;
+                let (panels, mut cx) = self.panels_and_ctx();
+                panels::show(panels, panel, ui, &mut cx);
+            });
+        self.dialogs(&ctx);
+        if self.jobs.pending() > 0 {
+            // Keep elapsed times and progress moving even between reports.
+            ctx.request_repaint_after(Duration::from_millis(250));
+        }
+        if let Some(f) = &self.opts.ready_file
+            && self.is_ready()
+        {
+            if let Err(e) = std::fs::write(f, b"ready\n") {
+                self.jobs
+                    .report_error("Writing the ready file", e.to_string());
+            }
+            self.opts.ready_file = None;
+        }
+        self.frame_times.push(t0.elapsed().as_secs_f64());
+        if self.frame_times.len() > 600 {
+            self.frame_times.drain(..300);
+        }
+    }
+
+    fn shortcuts(&mut self, ctx: &egui::Context) {
+        use egui::{Key, KeyboardShortcut, Modifiers};
+        let save = KeyboardShortcut::new(Modifiers::COMMAND, Key::S);
+        let undo = KeyboardShortcut::new(Modifiers::COMMAND, Key::Z);
+        let redo = KeyboardShortcut::new(Modifiers::COMMAND | Modifiers::SHIFT, Key::Z);
+        let typing = ctx.egui_wants_keyboard_input();
+        let (s, r, u, space, esc) = ctx.input_mut(|i| {
+            (
+                i.consume_shortcut(&save),
+                i.consume_shortcut(&redo),
+                i.consume_shortcut(&undo),
+                !typing && i.key_pressed(Key::Space),
+                i.key_pressed(Key::Escape),
+            )
+        });
+        if s {
+            self.save();
+        }
+        if r {
+            self.state.ws.redo();
+        } else if u && !typing {
+            self.state.ws.undo();
+        }
+        if space {
+            self.player.toggle();
+        }
+        if esc && self.presenter {
+            self.set_presenter(ctx, false);
+        }
+    }
+
+    pub fn set_presenter(&mut self, ctx: &egui::Context, on: bool) {
+        self.presenter = on;
+        ctx.send_viewport_cmd(egui::ViewportCommand::Fullscreen(on));
+    }
+
+    fn save(&mut self) {
+        match self.state.ws.save() {
+            Ok(p) => self.state.messages.push(format!("Saved {}", p.display())),
+            Err(e) => self
+                .jobs
+                .report_error("Saving the workspace", e.to_string()),
+        }
+    }
+
+    fn close_guard(&mut self, ctx: &egui::Context) {
+        if ctx.input(|i| i.viewport().close_requested()) {
+            if self.state.ws.is_dirty() && self.state.ws.path.is_some() && !self.allow_close {
+                ctx.send_viewport_cmd(egui::ViewportCommand::CancelClose);
+                self.guard = Some(None);
+            } else {
+                self.jobs.cancel_all();
+            }
+        }
+    }
+
+    fn dialogs(&mut self, ctx: &egui::Context) {
+        if let Some(after) = self.guard.clone() {
+            let name = self
+                .state
+                .ws
+                .path
+                .as_deref()
+                .map(short)
+                .unwrap_or_else(|| "the workspace".into());
+            let mut choice = None;
+            egui::Modal::new(egui::Id::unique("unsaved changes")).show(ctx, |ui| {
+                ui.set_width(380.0);
+                ui.heading("Unsaved changes");
+                ui.label(format!(
+                    "{name} has changes that are not saved. Save them before {}?",
+                    if after.is_some() {
+                        "opening another workspace"
+                    } else {
+                        "quitting"
+                    }
+                ));
+                ui.add_space(8.0);
+                ui.horizontal(|ui| {
+                    if ui.button("Save").clicked() {
+                        choice = Some(0);
+                    }
+                    if ui.button("Don't save").clicked() {
+                        choice = Some(1);
+                    }
+                    if ui.button("Cancel").clicked() {
+                        choice = Some(2);
+                    }
+                });
+            });
+            match choice {
+                Some(c @ (0 | 1)) => {
+                    if c == 0 {
+                        self.save();
+                    } else {
+                        self.state.ws.discard_autosave();
+                    }
+                    self.guard = None;
+                    match after {
+                        Some(action) => self.do_switch(action),
+                        None => {
+                            self.allow_close = true;
+                            self.jobs.cancel_all();
+                            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                        }
+                    }
+                }
+                Some(_) => self.guard = None,
+                None => {}
+            }
+        }
+        if let Some(copy) = self.recover.clone() {
+            let mut choice = None;
+            egui::Modal::new(egui::Id::unique("recover autosave")).show(ctx, |ui| {
+                ui.set_width(400.0);
+                ui.heading("Recover unsaved changes?");
+                ui.label(
+                    "This workspace has an autosaved copy with changes that were never saved \
+                     (the workbench closed without saving).",
+                );
+                ui.horizontal(|ui| {
+                    if ui.button("Recover").clicked() {
+                        choice = Some(true);
+                    }
+                    if ui.button("Discard").clicked() {
+                        choice = Some(false);
+                    }
+                });
+            });
+            match choice {
+                Some(true) => {
+                    self.state.ws.file = copy;
+                    self.recover = None;
+                    self.state.actions.push(Action::LoadCorpus);
+                }
+                Some(false) => {
+                    self.state.ws.discard_autosave();
+                    self.recover = None;
+                }
+                None => {}
+            }
+        }
+        if self.show_errors {
+            let mut open = true;
+            let mut dismiss = None;
+            let mut clear = false;
+            egui::Window::new("Errors")
+                .open(&mut open)
+                .default_width(560.0)
+                .collapsible(false)
+                .show(ctx, |ui| {
+                    if self.jobs.errors().is_empty() {
+                        ui.weak("No errors.");
+                    }
+                    egui::ScrollArea::vertical()
+                        .max_height(360.0)
+                        .show(ui, |ui| {
+                            for (i, e) in self.jobs.errors().iter().enumerate() {
+                                ui.horizontal_top(|ui| {
+                                    ui.colored_label(theme::BAD, "•");
+                                    ui.vertical(|ui| {
+                                        ui.label(RichText::new(&e.job).strong());
+                                        ui.label(&e.message);
+                                        ui.weak(format!(
+                                            "{:.0} s ago",
+                                            e.at.elapsed().as_secs_f64()
+                                        ));
+                                    });
+                                    ui.with_layout(Layout::right_to_left(Align::Min), |ui| {
+                                        if ui.small_button("Dismiss").clicked() {
+                                            dismiss = Some(i);
+                                        }
+                                    });
+                                });
+                                ui.separator();
+                            }
+                        });
+                    if !self.jobs.errors().is_empty() && ui.button("Clear all").clicked() {
+                        clear = true;
+                    }
+                });
+            if let Some(i) = dismiss {
+                self.jobs.dismiss_error(i);
+            }
+            if clear {
+                self.jobs.clear_errors();
+            }
+            self.show_errors = open;
+        }
+    }
+
+    fn top_bar(&mut self, ui: &mut egui::Ui) {
+        let s = &self.state.session;
+        let summary = (!s.stories.is_empty()).then(|| {
+            let speaker = s
+                .manifest
+                .as_ref()
+                .and_then(|m| m.speaker.clone())
+                .unwrap_or_else(|| "speaker".into());
+            format!(
+                "{speaker} · {} stories · {}",
+                s.stories.len(),
+                super::playback::clock(s.total_duration_s())
+            )
+        });
+        let (can_undo, can_redo) = (
+            self.state.ws.history.can_undo(),
+            self.state.ws.history.can_redo(),
+        );
+        let (mut undo, mut redo) = (false, false);
+        egui::Sides::new().show(
+            ui,
+            |ui| {
+                ui.label(
+                    RichText::new("headgesture")
+                        .strong()
+                        .size(16.0)
+                        .color(theme::ACCENT),
+                );
+                ui.add_space(6.0);
+                egui::MenuBar::new().ui(ui, |ui| {
+                    ui.menu_button("Workspace", |ui| {
+                        if ui.button("Open…").clicked() {
+                            panels::pick_file(
+                                &mut self.jobs,
+                                panels::Pick::OpenWorkspace,
+                                &[("Workspace", &["json"])],
+                            );
+                            ui.close();
+                        }
+                        if ui.button("Open the demo").clicked() {
+                            self.state.actions.push(Action::OpenDemo);
+                            ui.close();
+                        }
+                        ui.separator();
+                        if ui
+                            .add(egui::Button::new("Save").shortcut_text("Ctrl+S"))
+                            .clicked()
+                        {
+                            self.save();
+                            ui.close();
+                        }
+                        if ui.button("Save as…").clicked() {
+                            panels::save_file(
+                                &mut self.jobs,
+                                panels::Pick::SaveWorkspaceAs,
+                                "workspace.json",
+                            );
+                            ui.close();
+                        }
+                        ui.separator();
+                        if ui.button("Quit").clicked() {
+                            ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+                            ui.close();
+                        }
+                    });
+                    ui.menu_button("Edit", |ui| {
+                        let h = &self.state.ws.history;
+                        let (cu, cr) = (h.can_undo(), h.can_redo());
+                        if ui
+                            .add_enabled(cu, egui::Button::new("Undo").shortcut_text("Ctrl+Z"))
+                            .clicked()
+                        {
+                            self.state.ws.undo();
+                            ui.close();
+                        }
+                        if ui
+                            .add_enabled(
+                                cr,
+                                egui::Button::new("Redo").shortcut_text("Ctrl+Shift+Z"),
+                            )
+                            .clicked()
+                        {
+                            self.state.ws.redo();
+                            ui.close();
+                        }
+                    });
+                    ui.menu_button("View", |ui| {
+                        if ui.button("Presenter mode (full screen)").clicked() {
+                            let ctx = ui.ctx().clone();
+                            self.set_presenter(&ctx, true);
+                            ui.close();
+                        }
+                        if ui.button("Errors").clicked() {
+                            self.show_errors = true;
+                            ui.close();
+                        }
+                    });
+                });
+                ui.separator();
+                let name = match &self.state.ws.path {
+                    Some(p) => short(p),
+                    None => "unsaved workspace".into(),
+                };
+                let dirty = if self.state.ws.is_dirty() { " •" } else { "" };
+                ui.label(
+                    RichText::new(format!("{name}{dirty}")).color(egui::Color32::from_gray(200)),
+                )
+                .on_hover_text(
+                    self.state
+                        .ws
+                        .path
+                        .as_deref()
+                        .map(|p| p.display().to_string())
+                        .unwrap_or_default(),
+                );
+            },
+            |ui| {
+                if let Some(summary) = &summary {
+                    ui.weak(summary);
+                }
+                if ui
+                    .add_enabled(can_redo, egui::Button::new("↪").frame(false))
+                    .on_hover_text("Redo parameter edit (Ctrl+Shift+Z)")
+                    .clicked()
+                {
+                    redo = true;
+                }
+                if ui
+                    .add_enabled(can_undo, egui::Button::new("↩").frame(false))
+                    .on_hover_text("Undo parameter edit (Ctrl+Z)")
+                    .clicked()
+                {
+                    undo = true;
+                }
+            },
+        );
+        if undo {
+            self.state.ws.undo();
+        }
+        if redo {
+            self.state.ws.redo();
+        }
+    }
+
+    fn panel_list(&mut self, ui: &mut egui::Ui) {
+        ui.add_space(2.0);
+        for p in Panel::ALL {
+            if nav_item(ui, p, self.panel == p).clicked() {
+                self.panel = p;
+            }
+        }
+        ui.with_layout(Layout::bottom_up(Align::Min), |ui| {
+            ui.weak("Sargin et al., TPAMI 2008");
+            ui.separator();
+            let s = &self.state.session;
+            let prosody = s.stories.iter().filter(|x| x.prosody.is_some()).count();
+            let angles = s.stories.iter().filter(|x| x.angles.is_some()).count();
+            let n = s.stories.len();
+            if n > 0 {
+                ui.weak(format!("angles {angles}/{n} · prosody {prosody}/{n}"));
+            }
+        });
+    }
+
+    fn status_bar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            let status = self.jobs.status();
+            if status.is_empty() {
+                ui.colored_label(theme::GOOD, "•");
+                ui.weak(
+                    self.state
+                        .messages
+                        .last()
+                        .cloned()
+                        .unwrap_or_else(|| "Ready".into()),
+                );
+            }
+            let mut cancel = Vec::new();
+            // The newest jobs first; at most three shown in full.
+            for st in status.iter().rev().take(3) {
+                ui.spinner();
+                let frac = st.progress.as_ref().map(|p| p.fraction()).unwrap_or(0.0);
+                let stage = st
+                    .progress
+                    .as_ref()
+                    .map(|p| format!(" — {} ({}/{})", p.stage, p.done, p.total))
+                    .unwrap_or_default();
+                ui.add(
+                    egui::ProgressBar::new(frac)
+                        .desired_width(150.0)
+                        .show_percentage(),
+                );
+                ui.label(format!("{}{stage}", st.name))
+                    .on_hover_text(format!("{:.0} s", st.elapsed.as_secs_f64()));
+                if st.cancelling {
+                    ui.weak("cancelling…");
+                } else if ui.small_button("Cancel").clicked() {
+                    cancel.push(st.id);
+                }
+                ui.separator();
+            }
+            if status.len() > 3 {
+                ui.weak(format!("+{} more", status.len() - 3));
+            }
+            for id in cancel {
+                self.jobs.cancel(id);
+            }
+            ui.with_layout(Layout::right_to_left(Align::Center), |ui| {
+                let n = self.jobs.errors().len();
+                let label = if n == 0 {
+                    RichText::new("No errors").weak()
+                } else {
+                    RichText::new(format!("⚠ {n} error{}", if n == 1 { "" } else { "s" }))
+                        .color(theme::BAD)
+                };
+                if ui.add(egui::Button::new(label).frame(false)).clicked() {
+                    self.show_errors = !self.show_errors;
+                }
+                if let Some(n) = self.player.sound_notice() {
+                    ui.colored_label(ui.visuals().warn_fg_color, "🔇")
+                        .on_hover_text(n.to_owned());
+                }
+            });
+        });
+    }
+
+    /// Applies finished jobs and runs the actions they queued, without drawing (tests, benchmarks).
+    pub fn pump(&mut self) {
+        self.jobs.drain(&mut self.state, Duration::from_secs(1));
+        self.run_actions();
+    }
+
+    /// Pumps until [`Workbench::is_ready`] (or `timeout`); true when ready.
+    pub fn settle(&mut self, timeout: Duration) -> bool {
+        let t0 = Instant::now();
+        loop {
+            self.pump();
+            if self.is_ready() {
+                return true;
+            }
+            if t0.elapsed() > timeout {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// True once a corpus is loaded and no job is running or waiting.
+    pub fn is_ready(&self) -> bool {
+        self.jobs.pending() == 0
+            && !self.state.generating_demo
+            && !self.state.session.stories.is_empty()
+    }
+
+    /// Median of the recorded UI frame times (seconds).
+    pub fn median_frame_s(&self) -> f64 {
+        median(&self.frame_times)
+    }
+}
+
+impl eframe::App for Workbench {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        Workbench::ui(self, ui);
+    }
+
+    fn on_exit(&mut self) {
+        self.jobs.cancel_all();
+    }
+}
+
+/// One entry of the panel list: icon, title and a one-line subtitle; an accent bar marks the current one.
+fn nav_item(ui: &mut egui::Ui, p: Panel, selected: bool) -> egui::Response {
+    let size = egui::vec2(ui.available_width(), 44.0);
+    let (rect, resp) = ui.allocate_exact_size(size, egui::Sense::click());
+    resp.widget_info(|| {
+        egui::WidgetInfo::selected(egui::accesskit::Role::Button, true, selected, p.title())
+    });
+    let painter = ui.painter();
+    let hovered = resp.hovered();
+    if selected || hovered {
+        let fill = if selected {
+            egui::Color32::from_rgb(0x24, 0x2b, 0x36)
+        } else {
+            egui::Color32::from_rgb(0x1d, 0x21, 0x28)
+        };
+        painter.rect_filled(rect, 5.0, fill);
+    }
+    if selected {
+        let bar = egui::Rect::from_min_size(
+            rect.left_top() + egui::vec2(0.0, 8.0),
+            egui::vec2(3.0, rect.height() - 16.0),
+        );
+        painter.rect_filled(bar, 1.5, theme::ACCENT);
+    }
+    let (icon, title) = if selected {
+        (theme::ACCENT, egui::Color32::WHITE)
+    } else {
+        (egui::Color32::from_gray(150), egui::Color32::from_gray(210))
+    };
+    let texts = [
+        (
+            egui::vec2(16.0, 22.0),
+            egui::Align2::CENTER_CENTER,
+            p.icon(),
+            17.0,
+            icon,
+        ),
+        (
+            egui::vec2(34.0, 7.0),
+            egui::Align2::LEFT_TOP,
+            p.title(),
+            14.5,
+            title,
+        ),
+        (
+            egui::vec2(34.0, 26.0),
+            egui::Align2::LEFT_TOP,
+            p.subtitle(),
+            11.0,
+            egui::Color32::from_gray(125),
+        ),
+    ];
+    for (offset, align, text, size, color) in texts {
+        painter.text(
+            rect.left_top() + offset,
+            align,
+            text,
+            egui::FontId::proportional(size),
+            color,
+        );
+    }
+    resp.on_hover_cursor(egui::CursorIcon::PointingHand)
+}
+
+/// The file name (or the path when it has none).
+pub fn short(p: &std::path::Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
+}
+
+fn median(xs: &[f64]) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => 0.0,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// The second head of the transplant view: the built-in head with another skin and hair colour.
+fn recolor_second_head(m: &mut crate::mesh::Mesh) {
+    m.name = "built-in head (second skin)".into();
+    for c in &mut m.colors {
+        // Hair (dark) becomes lighter brown-blond; skin becomes darker.
+        let lum = 0.3 * c[0] + 0.59 * c[1] + 0.11 * c[2];
+        if lum < 0.08 {
+            *c = [0.35, 0.22, 0.09];
+        } else {
+            *c = [c[0] * 0.62, c[1] * 0.55, c[2] * 0.5];
+        }
+    }
+}

@@ -1,0 +1,723 @@
+//! The workspace file: one JSON document (`format_version`) holding what an analyst chose — the corpus
+//! manifest, every parameter, the trained models, tracked angle files and the user's label names. Paths
+//! inside are relative to the workspace file's folder. Saved atomically ([`crate::fsutil::atomic_write`]);
+//! an autosave copy (`<name>.autosave.json`) is written while there are unsaved changes and offered for
+//! recovery when the workspace is opened again; parameter edits have undo/redo ([`History`]).
+//!
+//! ```json
+//! { "format_version": 1,
+//!   "corpus": "corpus/corpus.json",
+//!   "params": { "prosody": { … }, "stage1": { "gesture_m": 5, … }, "stage2": { … }, "splits": {} },
+//!   "models": { "gesture": "models/gesture.json" },
+//!   "tracked": { "story1": "tracks/story1.csv" },
+//!   "labels": { "gesture": { "0": "Nod" }, "prosody": {}, "joint": {} } }
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::corpus::Split;
+use crate::fsutil::{self, FileError};
+use crate::prosody::ProsodyParams;
+
+/// The workspace layout version this build reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+
+#[derive(Debug, thiserror::Error)]
+pub enum WorkspaceError {
+    #[error(transparent)]
+    File(#[from] FileError),
+    #[error("{}: not a workspace file: {reason}", path.display())]
+    Parse { path: PathBuf, reason: String },
+    #[error(
+        "{}: workspace format_version {found} is not supported (this build reads {FORMAT_VERSION}); \
+         open it with a newer headgesture",
+        path.display()
+    )]
+    Version { path: PathBuf, found: u32 },
+}
+
+/// Stage I (§3.1): one parallel HMM per stream, M branches of N states, chosen by α/β against M.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Stage1Params {
+    /// States per branch of Λg (paper: 10, the shortest gesture is 1/3 s).
+    pub gesture_states: usize,
+    /// States per branch of Λp (paper: 5).
+    pub prosody_states: usize,
+    /// Model orders swept, inclusive.
+    pub m_min: usize,
+    pub m_max: usize,
+    /// The chosen number of gesture patterns (None: the suggested one).
+    pub gesture_m: Option<usize>,
+    pub prosody_m: Option<usize>,
+    pub restarts: usize,
+    pub seed: u64,
+}
+
+impl Default for Stage1Params {
+    fn default() -> Self {
+        Self {
+            gesture_states: 10,
+            prosody_states: 5,
+            m_min: 2,
+            m_max: 8,
+            gesture_m: None,
+            prosody_m: None,
+            restarts: 3,
+            seed: 1,
+        }
+    }
+}
+
+/// Stage II (§3.2): the joint multistream discrete HMM Γgp.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Stage2Params {
+    /// States per branch (paper: 4).
+    pub states: usize,
+    pub m_min: usize,
+    pub m_max: usize,
+    pub joint_m: Option<usize>,
+    /// Stream weights κg, κp of eq. 18.
+    pub kappa_gesture: f64,
+    pub kappa_prosody: f64,
+    pub seed: u64,
+}
+
+impl Default for Stage2Params {
+    fn default() -> Self {
+        Self {
+            states: 4,
+            m_min: 2,
+            m_max: 10,
+            joint_m: None,
+            kappa_gesture: 1.0,
+            kappa_prosody: 1.0,
+            seed: 1,
+        }
+    }
+}
+
+/// Synthesis (§4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SynthesisParams {
+    /// Overlap Δ at segment boundaries (frames, §4.1.4).
+    pub overlap_frames: usize,
+    /// Median filter length (frames, §4.1.5: 11).
+    pub median_frames: usize,
+    /// Gaussian smoothing length (frames, §4.1.5: 15).
+    pub gaussian_frames: usize,
+    pub trials: usize,
+    pub seed: u64,
+}
+
+impl Default for SynthesisParams {
+    fn default() -> Self {
+        Self {
+            overlap_frames: 2,
+            median_frames: 11,
+            gaussian_frames: 15,
+            trials: 100,
+            seed: 1,
+        }
+    }
+}
+
+/// Every parameter the analyst can change (the undo history covers exactly this).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Params {
+    pub prosody: ProsodyParams,
+    pub stage1: Stage1Params,
+    pub stage2: Stage2Params,
+    pub synthesis: SynthesisParams,
+    /// Per-story train/test split chosen here (overrides the manifest's split).
+    pub splits: BTreeMap<String, Split>,
+}
+
+/// Trained models saved next to the workspace (relative paths).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Models {
+    pub gesture: Option<String>,
+    pub prosody: Option<String>,
+    pub joint: Option<String>,
+}
+
+/// Where a story's angle file came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AnglesSource {
+    /// The head tracker of §2.1 on the story's video.
+    Tracker,
+    /// The synthetic speaker's true angles (the demo, until the tracker has run).
+    GroundTruth,
+}
+
+/// An angle CSV ([`crate::gesture::angles::HeadAngles`] layout) for one story, relative path.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackedAngles {
+    pub path: String,
+    pub source: AnglesSource,
+    /// Frames the tracker lost (0-based), marked in the plots.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lost_frames: Vec<usize>,
+}
+
+/// The user's names for pattern labels, by label index ("Nod", "Tilt left").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct LabelNames {
+    pub gesture: BTreeMap<usize, String>,
+    pub prosody: BTreeMap<usize, String>,
+    pub joint: BTreeMap<usize, String>,
+}
+
+/// Which stream a label belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stream {
+    Gesture,
+    Prosody,
+    Joint,
+}
+
+impl Stream {
+    pub fn title(self) -> &'static str {
+        match self {
+            Stream::Gesture => "gesture",
+            Stream::Prosody => "prosody",
+            Stream::Joint => "joint",
+        }
+    }
+    fn prefix(self) -> &'static str {
+        match self {
+            Stream::Gesture => "G",
+            Stream::Prosody => "P",
+            Stream::Joint => "J",
+        }
+    }
+}
+
+impl LabelNames {
+    fn map(&self, stream: Stream) -> &BTreeMap<usize, String> {
+        match stream {
+            Stream::Gesture => &self.gesture,
+            Stream::Prosody => &self.prosody,
+            Stream::Joint => &self.joint,
+        }
+    }
+
+    pub fn map_mut(&mut self, stream: Stream) -> &mut BTreeMap<usize, String> {
+        match stream {
+            Stream::Gesture => &mut self.gesture,
+            Stream::Prosody => &mut self.prosody,
+            Stream::Joint => &mut self.joint,
+        }
+    }
+
+    /// The display name of a label: the user's name, else `G3` style (1-based, as in the paper's figures).
+    pub fn name(&self, stream: Stream, label: usize) -> String {
+        match self.map(stream).get(&label) {
+            Some(n) if !n.trim().is_empty() => n.trim().to_owned(),
+            _ => format!("{}{}", stream.prefix(), label + 1),
+        }
+    }
+
+    /// Names for labels `0..count` (for exports such as TextGrid).
+    pub fn names(&self, stream: Stream, count: usize) -> Vec<String> {
+        (0..count).map(|l| self.name(stream, l)).collect()
+    }
+}
+
+/// The workspace document as stored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorkspaceFile {
+    pub format_version: u32,
+    /// The corpus manifest, relative to the workspace folder.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corpus: Option<String>,
+    #[serde(default)]
+    pub params: Params,
+    #[serde(default)]
+    pub models: Models,
+    /// Head angles per story for stories whose motion source is video: made by tracking (or, for the
+    /// synthetic demo before tracking, its true angles).
+    #[serde(default)]
+    pub tracked: BTreeMap<String, TrackedAngles>,
+    #[serde(default)]
+    pub labels: LabelNames,
+    /// A speech file to synthesize from (Synthesis panel), relative.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub synthesis_wav: Option<String>,
+    /// A second head mesh (glTF/OBJ) for the gesture transplant, relative; None = the built-in head.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second_mesh: Option<String>,
+}
+
+impl Default for WorkspaceFile {
+    fn default() -> Self {
+        Self {
+            format_version: FORMAT_VERSION,
+            corpus: None,
+            params: Params::default(),
+            models: Models::default(),
+            tracked: BTreeMap::new(),
+            labels: LabelNames::default(),
+            synthesis_wav: None,
+            second_mesh: None,
+        }
+    }
+}
+
+impl WorkspaceFile {
+    pub fn parse(text: &str, path: &Path) -> Result<Self, WorkspaceError> {
+        let value: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| WorkspaceError::Parse {
+                path: path.to_path_buf(),
+                reason: e.to_string(),
+            })?;
+        let found = value
+            .get("format_version")
+            .and_then(|v| v.as_u64())
+            .ok_or_else(|| WorkspaceError::Parse {
+                path: path.to_path_buf(),
+                reason: "no `format_version` number".into(),
+            })?;
+        if found != u64::from(FORMAT_VERSION) {
+            return Err(WorkspaceError::Version {
+                path: path.to_path_buf(),
+                found: found.min(u64::from(u32::MAX)) as u32,
+            });
+        }
+        serde_json::from_value(value).map_err(|e| WorkspaceError::Parse {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })
+    }
+
+    pub fn load(path: &Path) -> Result<Self, WorkspaceError> {
+        let text = fsutil::read_to_string(path)?;
+        Self::parse(&text, path)
+    }
+
+    pub fn to_json(&self) -> String {
+        // Serialising plain data with string keys cannot fail.
+        let mut text = serde_json::to_string_pretty(self).unwrap_or_else(|_| "{}".into());
+        text.push('\n');
+        text
+    }
+
+    pub fn save(&self, path: &Path) -> Result<(), FileError> {
+        fsutil::atomic_write(path, self.to_json().as_bytes())
+    }
+}
+
+/// The autosave copy of a workspace file.
+pub fn autosave_path(path: &Path) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "workspace".into());
+    path.with_file_name(format!("{stem}.autosave.json"))
+}
+
+/// A path relative to `base` when it lies under it, else absolute (as given).
+pub fn relative_to(base: &Path, target: &Path) -> String {
+    let rel = crate::corpus::talking_heads::relative_path(base, target);
+    rel.to_string_lossy().replace('\\', "/")
+}
+
+/// An open workspace: the document, where it lives, what was last saved, and the edit history.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    pub file: WorkspaceFile,
+    /// None until first saved ("Save as").
+    pub path: Option<PathBuf>,
+    saved: Option<WorkspaceFile>,
+    pub history: History,
+    /// When the document first differed from the saved one (for autosave).
+    dirty_since: Option<std::time::Instant>,
+    autosaved: Option<WorkspaceFile>,
+}
+
+impl Workspace {
+    pub fn new(file: WorkspaceFile, path: Option<PathBuf>) -> Self {
+        let history = History::new(file.params.clone());
+        Self {
+            saved: path.is_some().then(|| file.clone()),
+            file,
+            path,
+            history,
+            dirty_since: None,
+            autosaved: None,
+        }
+    }
+
+    pub fn open(path: &Path) -> Result<Self, WorkspaceError> {
+        Ok(Self::new(
+            WorkspaceFile::load(path)?,
+            Some(path.to_path_buf()),
+        ))
+    }
+
+    /// The folder relative paths are resolved against.
+    pub fn dir(&self) -> PathBuf {
+        match self.path.as_deref().and_then(Path::parent) {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        }
+    }
+
+    pub fn resolve(&self, rel: &str) -> PathBuf {
+        self.dir().join(rel)
+    }
+
+    pub fn corpus_path(&self) -> Option<PathBuf> {
+        self.file.corpus.as_deref().map(|c| self.resolve(c))
+    }
+
+    /// A path to store: relative to the workspace folder when possible.
+    pub fn store_path(&self, p: &Path) -> String {
+        relative_to(&self.dir(), p)
+    }
+
+    pub fn is_dirty(&self) -> bool {
+        self.saved.as_ref() != Some(&self.file)
+    }
+
+    pub fn save(&mut self) -> Result<PathBuf, FileError> {
+        let path = self
+            .path
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("workspace.json"));
+        self.file.save(&path)?;
+        self.saved = Some(self.file.clone());
+        self.path = Some(path.clone());
+        self.dirty_since = None;
+        let auto = autosave_path(&path);
+        if auto.exists() {
+            // A stale autosave would be offered for recovery next time; failing to remove it is harmless.
+            let _ = std::fs::remove_file(&auto);
+        }
+        Ok(path)
+    }
+
+    /// Saves under a new path; relative paths are rewritten to stay valid from the new folder.
+    pub fn save_as(&mut self, path: &Path) -> Result<PathBuf, FileError> {
+        let old_dir = self.dir();
+        let new_dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let rebase = |rel: &mut String| {
+            *rel = relative_to(&new_dir, &old_dir.join(&*rel));
+        };
+        let f = &mut self.file;
+        for p in f
+            .corpus
+            .iter_mut()
+            .chain(f.models.gesture.iter_mut())
+            .chain(f.models.prosody.iter_mut())
+            .chain(f.models.joint.iter_mut())
+            .chain(f.tracked.values_mut().map(|t| &mut t.path))
+            .chain(f.synthesis_wav.iter_mut())
+            .chain(f.second_mesh.iter_mut())
+        {
+            rebase(p);
+        }
+        self.path = Some(path.to_path_buf());
+        self.save()
+    }
+
+    /// Call once per frame: records parameter edits in the history and writes the autosave copy after
+    /// `autosave_after` of unsaved changes. Returns an error message when the autosave failed.
+    pub fn tick(
+        &mut self,
+        now: std::time::Instant,
+        autosave_after: std::time::Duration,
+    ) -> Option<String> {
+        self.history.observe(&self.file.params, now);
+        if !self.is_dirty() {
+            self.dirty_since = None;
+            return None;
+        }
+        let since = *self.dirty_since.get_or_insert(now);
+        let path = self.path.as_ref()?;
+        if now.duration_since(since) >= autosave_after
+            && self.autosaved.as_ref() != Some(&self.file)
+        {
+            self.autosaved = Some(self.file.clone());
+            if let Err(e) = self.file.save(&autosave_path(path)) {
+                return Some(e.to_string());
+            }
+        }
+        None
+    }
+
+    /// An autosave copy newer than the file and different from it, when there is one.
+    pub fn recoverable(&self) -> Option<WorkspaceFile> {
+        let path = self.path.as_ref()?;
+        let auto = autosave_path(path);
+        let newer = match (std::fs::metadata(&auto), std::fs::metadata(path)) {
+            (Ok(a), Ok(f)) => match (a.modified(), f.modified()) {
+                (Ok(am), Ok(fm)) => am >= fm,
+                _ => true,
+            },
+            (Ok(_), Err(_)) => true,
+            _ => false,
+        };
+        if !newer {
+            return None;
+        }
+        let copy = WorkspaceFile::load(&auto).ok()?;
+        (copy != self.file).then_some(copy)
+    }
+
+    pub fn discard_autosave(&self) {
+        if let Some(p) = &self.path {
+            let _ = std::fs::remove_file(autosave_path(p));
+        }
+    }
+
+    pub fn undo(&mut self) -> bool {
+        match self.history.undo(&self.file.params) {
+            Some(p) => {
+                self.file.params = p;
+                true
+            }
+            None => false,
+        }
+    }
+
+    pub fn redo(&mut self) -> bool {
+        match self.history.redo(&self.file.params) {
+            Some(p) => {
+                self.file.params = p;
+                true
+            }
+            None => false,
+        }
+    }
+}
+
+/// Undo/redo of parameter edits. Panels edit `Params` in place; [`History::observe`] notices changes and
+/// records one undo step per burst of edits (a slider drag or typing in a field is one step: edits less
+/// than [`History::COALESCE`] apart merge).
+#[derive(Debug, Clone)]
+pub struct History {
+    undo: Vec<Params>,
+    redo: Vec<Params>,
+    /// The state before the current burst of edits, and the burst's last edit time.
+    committed: Params,
+    burst: Option<std::time::Instant>,
+    last_seen: Params,
+}
+
+impl History {
+    pub const COALESCE: std::time::Duration = std::time::Duration::from_millis(600);
+    const LIMIT: usize = 200;
+
+    pub fn new(params: Params) -> Self {
+        Self {
+            undo: Vec::new(),
+            redo: Vec::new(),
+            committed: params.clone(),
+            burst: None,
+            last_seen: params,
+        }
+    }
+
+    pub fn observe(&mut self, current: &Params, now: std::time::Instant) {
+        if *current != self.last_seen {
+            let continuing = self
+                .burst
+                .is_some_and(|t| now.duration_since(t) < Self::COALESCE);
+            if !continuing {
+                self.close_burst();
+                self.committed = self.last_seen.clone();
+            }
+            self.burst = Some(now);
+            self.last_seen = current.clone();
+            self.redo.clear();
+        } else if self
+            .burst
+            .is_some_and(|t| now.duration_since(t) >= Self::COALESCE)
+        {
+            self.close_burst();
+        }
+    }
+
+    fn close_burst(&mut self) {
+        if self.burst.take().is_some() && self.committed != self.last_seen {
+            self.undo.push(self.committed.clone());
+            if self.undo.len() > Self::LIMIT {
+                self.undo.remove(0);
+            }
+            self.committed = self.last_seen.clone();
+        }
+    }
+
+    /// True while a burst of edits is open (the user is still dragging or typing).
+    pub fn is_editing(&self, now: std::time::Instant) -> bool {
+        self.burst
+            .is_some_and(|t| now.duration_since(t) < Self::COALESCE)
+    }
+
+    pub fn can_undo(&self) -> bool {
+        !self.undo.is_empty() || (self.burst.is_some() && self.committed != self.last_seen)
+    }
+
+    pub fn can_redo(&self) -> bool {
+        !self.redo.is_empty()
+    }
+
+    /// The parameters before the last edit (and records `current` for redo).
+    pub fn undo(&mut self, current: &Params) -> Option<Params> {
+        self.close_burst();
+        let prev = self.undo.pop()?;
+        self.redo.push(current.clone());
+        self.committed = prev.clone();
+        self.last_seen = prev.clone();
+        Some(prev)
+    }
+
+    pub fn redo(&mut self, current: &Params) -> Option<Params> {
+        self.close_burst();
+        let next = self.redo.pop()?;
+        self.undo.push(current.clone());
+        self.committed = next.clone();
+        self.last_seen = next.clone();
+        Some(next)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::{Duration, Instant};
+
+    #[test]
+    fn round_trips_and_rejects_other_versions() {
+        let mut f = WorkspaceFile {
+            corpus: Some("corpus/corpus.json".into()),
+            ..Default::default()
+        };
+        f.params.stage1.gesture_m = Some(5);
+        f.labels.gesture.insert(2, "Nod".into());
+        f.params.splits.insert("story1".into(), Split::Test);
+        let p = Path::new("w.json");
+        let back = WorkspaceFile::parse(&f.to_json(), p).unwrap();
+        assert_eq!(back, f);
+        let v2 = f
+            .to_json()
+            .replace("\"format_version\": 1", "\"format_version\": 2");
+        assert!(matches!(
+            WorkspaceFile::parse(&v2, p),
+            Err(WorkspaceError::Version { found: 2, .. })
+        ));
+        let typo = f.to_json().replace("\"tracked\"", "\"trakced\"");
+        let e = WorkspaceFile::parse(&typo, p).unwrap_err().to_string();
+        assert!(e.contains("trakced"), "{e}");
+        assert!(WorkspaceFile::parse("{}", p).is_err());
+    }
+
+    #[test]
+    fn label_names_fall_back_to_paper_style() {
+        let mut l = LabelNames::default();
+        l.gesture.insert(0, "Nod".into());
+        l.gesture.insert(1, "  ".into());
+        assert_eq!(l.name(Stream::Gesture, 0), "Nod");
+        assert_eq!(l.name(Stream::Gesture, 1), "G2");
+        assert_eq!(l.name(Stream::Prosody, 4), "P5");
+        assert_eq!(l.names(Stream::Gesture, 3), vec!["Nod", "G2", "G3"]);
+    }
+
+    #[test]
+    fn history_coalesces_bursts_and_undoes_redoes() {
+        let t0 = Instant::now();
+        let mut p = Params::default();
+        let mut h = History::new(p.clone());
+        // A drag: three edits 100 ms apart form one step.
+        for (k, m) in [3usize, 4, 5].into_iter().enumerate() {
+            p.stage1.gesture_m = Some(m);
+            h.observe(&p, t0 + Duration::from_millis(100 * k as u64));
+        }
+        h.observe(&p, t0 + Duration::from_secs(2));
+        // A second, separate edit.
+        p.stage2.joint_m = Some(6);
+        h.observe(&p, t0 + Duration::from_secs(3));
+        h.observe(&p, t0 + Duration::from_secs(4));
+        assert!(h.can_undo());
+        let a = h.undo(&p).unwrap();
+        assert_eq!((a.stage1.gesture_m, a.stage2.joint_m), (Some(5), None));
+        let b = h.undo(&a).unwrap();
+        assert_eq!(b.stage1.gesture_m, None);
+        assert!(h.undo(&b).is_none());
+        let c = h.redo(&b).unwrap();
+        assert_eq!(c.stage1.gesture_m, Some(5));
+        // A new edit clears the redo list.
+        let mut d = c.clone();
+        d.synthesis.seed = 9;
+        h.observe(&d, t0 + Duration::from_secs(10));
+        assert!(!h.can_redo());
+        // Undo inside an open burst goes back to before the burst.
+        let e = h.undo(&d).unwrap();
+        assert_eq!(e, c);
+    }
+
+    #[test]
+    fn save_autosave_recover() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("ws.json");
+        let mut ws = Workspace::new(WorkspaceFile::default(), None);
+        assert!(ws.is_dirty(), "never saved");
+        ws.path = Some(path.clone());
+        ws.save().unwrap();
+        assert!(!ws.is_dirty());
+        ws.file.params.stage1.m_max = 12;
+        assert!(ws.is_dirty());
+        let t0 = Instant::now();
+        assert!(ws.tick(t0, Duration::from_secs(5)).is_none());
+        assert!(!autosave_path(&path).exists(), "not yet");
+        ws.tick(t0 + Duration::from_secs(6), Duration::from_secs(5));
+        assert!(autosave_path(&path).exists());
+        // Reopening offers the autosaved edit.
+        let reopened = Workspace::open(&path).unwrap();
+        let rec = reopened.recoverable().expect("autosave offered");
+        assert_eq!(rec.params.stage1.m_max, 12);
+        // Saving removes the autosave copy.
+        ws.save().unwrap();
+        assert!(!autosave_path(&path).exists());
+        assert!(Workspace::open(&path).unwrap().recoverable().is_none());
+    }
+
+    #[test]
+    fn save_as_rebases_relative_paths() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("a/corpus")).unwrap();
+        std::fs::create_dir_all(dir.path().join("b/deeper")).unwrap();
+        std::fs::write(dir.path().join("a/corpus/corpus.json"), "{}").unwrap();
+        let mut ws = Workspace::new(
+            WorkspaceFile {
+                corpus: Some("corpus/corpus.json".into()),
+                ..Default::default()
+            },
+            Some(dir.path().join("a/ws.json")),
+        );
+        ws.save().unwrap();
+        ws.save_as(&dir.path().join("b/deeper/ws.json")).unwrap();
+        let c = ws.corpus_path().unwrap();
+        assert!(c.exists(), "{} resolves", c.display());
+        assert_eq!(
+            ws.file.corpus.as_deref(),
+            Some("../../a/corpus/corpus.json")
+        );
+    }
+}

@@ -1,0 +1,208 @@
+//! The workbench in egui_kittest (AccessKit queries, headless wgpu on lavapipe) on a small synthetic
+//! workspace: every panel opens from the panel list and shows its content; a transplant starts and both
+//! heads render; a split edit is undoable and saved; a broken workspace ends up in the error list without
+//! a panic. Skips with a printed reason when there is no GPU adapter.
+
+#![cfg(feature = "gui")]
+
+mod gui_support;
+
+use std::time::Duration;
+
+use egui_kittest::kittest::Queryable;
+use gui_support::*;
+use headgesture::app::workspace::WorkspaceFile;
+use headgesture::app::{Panel, Start};
+use headgesture::corpus::Split;
+
+const SIZE: [f32; 2] = [1280.0, 800.0];
+
+#[test]
+fn every_panel_opens_from_the_panel_list() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let mut h = harness(Start::File(shared_workspace()), SIZE);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert_eq!(w.state.session.stories.len(), 2);
+        assert!(w.state.session.stories.iter().all(|s| s.prosody.is_some()));
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    }
+    // What each panel must show (an AccessKit label inside it).
+    let expect: [(Panel, &str); 8] = [
+        (Panel::Import, "Corpus check"),
+        (Panel::Tracking, "frame 0 / 239"),
+        (Panel::Prosody, "Active utterances"),
+        (Panel::Patterns, "Patterns (Stage I)"),
+        (Panel::Segments, "Segments"),
+        (Panel::Joint, "Joint model (Stage II)"),
+        (Panel::Synthesis, "Synthesis"),
+        (Panel::Transplant, "▶ Start transplant"),
+    ];
+    for (panel, text) in expect {
+        nav(&mut h, panel);
+        h.run_steps(3);
+        assert_eq!(wb(&mut h).panel, panel);
+        assert!(
+            h.query_all_by_label(text).next().is_some(),
+            "{} shows {text:?}",
+            panel.title()
+        );
+    }
+    // The Import panel lists the check's verdict and both stories.
+    nav(&mut h, Panel::Import);
+    h.run_steps(3);
+    assert!(h.query_by_label("✔ no problems").is_some());
+    assert!(h.query_by_label("story1").is_some() && h.query_by_label("story2").is_some());
+}
+
+#[test]
+fn starting_a_transplant_plays_both_heads() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let mut h = harness(Start::File(shared_workspace()), SIZE);
+    settle(&mut h);
+    nav(&mut h, Panel::Transplant);
+    h.run_steps(3);
+    assert!(!wb(&mut h).player.is_playing());
+    h.get_by_label("▶ Start transplant").click();
+    h.run_steps(3);
+    {
+        let w = wb(&mut h);
+        let run = w
+            .panels
+            .transplant
+            .running
+            .clone()
+            .expect("a transplant runs");
+        assert_eq!(run.story, "story1");
+        assert_eq!(w.player.clip_key(), Some("transplant:story1"));
+        assert!(w.player.is_playing());
+    }
+    // Both heads are drawn: warm (skin) pixels in each half of the head area.
+    let img = h.render().expect("frame renders");
+    let warm = |x0: u32, x1: u32| {
+        let mut n = 0usize;
+        for y in img.height() / 4..img.height() * 3 / 4 {
+            for x in x0..x1 {
+                let p = img.get_pixel(x, y);
+                if p[0] as i32 - p[2] as i32 > 40 && p[0] > 120 {
+                    n += 1;
+                }
+            }
+        }
+        n
+    };
+    let side = (200.0 * img.width() as f32 / SIZE[0]) as u32;
+    let mid = side + (img.width() - side) / 2;
+    let (l, r) = (warm(side, mid), warm(mid, img.width()));
+    assert!(l > 3000 && r > 3000, "both heads drawn: {l} {r} px");
+    // Pause from the transport.
+    h.get_by_label("⏸ Pause").click();
+    h.run_steps(2);
+    assert!(!wb(&mut h).player.is_playing());
+}
+
+#[test]
+fn split_edits_undo_and_save() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws_path) = workspace_copy();
+    let mut h = harness(Start::File(ws_path.clone()), SIZE);
+    settle(&mut h);
+    nav(&mut h, Panel::Import);
+    h.run_steps(3);
+    assert!(!wb(&mut h).state.ws.is_dirty());
+    // story1 is a training story; make it a test story through its split combo box (the first combo
+    // box of the story table), choosing "test" in the list that opens under it.
+    let combo = h
+        .get_all_by_role(egui::accesskit::Role::ComboBox)
+        .next()
+        .expect("a split combo box");
+    let under = combo.rect();
+    combo.click();
+    h.run_steps(3);
+    let item = h
+        .query_all_by_label("test")
+        .filter(|n| n.rect().top() >= under.bottom() - 1.0 && n.rect().left() < under.right())
+        .min_by(|a, b| a.rect().top().total_cmp(&b.rect().top()))
+        .expect("the popup's test item");
+    item.click();
+    h.run_steps(3);
+    {
+        let w = wb(&mut h);
+        assert_eq!(
+            w.state.ws.file.params.splits.get("story1"),
+            Some(&Split::Test)
+        );
+        assert!(w.state.ws.is_dirty());
+        assert!(w.state.ws.history.can_undo());
+    }
+    // Ctrl+Z undoes it.
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    h.run_steps(3);
+    assert!(wb(&mut h).state.ws.file.params.splits.is_empty());
+    // Redo, then Ctrl+S saves atomically; the file holds the split.
+    h.key_press_modifiers(
+        egui::Modifiers::COMMAND | egui::Modifiers::SHIFT,
+        egui::Key::Z,
+    );
+    h.run_steps(3);
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::S);
+    h.run_steps(3);
+    assert!(!wb(&mut h).state.ws.is_dirty());
+    let saved = WorkspaceFile::load(&ws_path).unwrap();
+    assert_eq!(saved.params.splits.get("story1"), Some(&Split::Test));
+    assert_eq!(saved.corpus.as_deref(), Some("corpus/corpus.json"));
+}
+
+#[test]
+fn a_broken_workspace_lands_in_the_error_list() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = WorkspaceFile {
+        corpus: Some("nowhere/corpus.json".into()),
+        ..WorkspaceFile::default()
+    };
+    let mut h = harness(
+        Start::Document {
+            file: Box::new(file),
+            path: Some(dir.path().join("ws.json")),
+        },
+        SIZE,
+    );
+    for _ in 0..100 {
+        wb(&mut h).pump();
+        h.run_steps(1);
+        if wb(&mut h).jobs.pending() == 0 && !wb(&mut h).jobs.errors().is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let errors = wb(&mut h).jobs.errors().to_vec();
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(
+        errors[0].message.contains("nowhere/corpus.json"),
+        "{}",
+        errors[0].message
+    );
+    // The status bar counts it; clicking opens the error list with the message.
+    h.get_by_label("⚠ 1 error").click();
+    h.run_steps(3);
+    assert!(h.query_by_label("Errors").is_some());
+    assert!(
+        h.query_all_by_label_contains("nowhere/corpus.json")
+            .next()
+            .is_some()
+    );
+    // The Import panel reports the missing manifest as a problem.
+    nav(&mut h, Panel::Import);
+    h.run_steps(3);
+    assert!(h.query_all_by_label_contains("problem").next().is_some());
+}
