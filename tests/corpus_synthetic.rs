@@ -2,8 +2,7 @@
 //! independent estimator, prosody shapes on the measured F0, gesture axes and signs, the asynchrony measured
 //! from the signals, determinism, physically consistent stereo, skin-coloured head on a non-skin background,
 //! and videos that decode to the rendered frames.
-//!
-//! Note for after the merge: add a test running `signal::pitch` on `story_audio` against `plan.f0_hz`.
+//! The project's own Praat-grade tracker (`signal::pitch`) is scored against the planted F0 too.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -101,6 +100,66 @@ fn load_story(dir: &Path, id: &str) -> Story {
 
 fn synth(dir: &Path, p: &SynthParams) -> synthetic::SynthReport {
     synthetic::synthesize(dir, p, Control::none()).unwrap()
+}
+
+/// The project's pitch tracker (Praat's "To Pitch (ac)") recovers the planted F0: gross pitch error and
+/// voicing decision error against the planted contour, frames scored at the nearest 10 ms truth frame and
+/// voicing transitions (±3 frames) left out, as the Keele scoring leaves out uncertain frames.
+#[test]
+fn pitch_tracker_recovers_the_planted_f0() {
+    use headgesture::signal::pitch::{PitchParams, to_pitch_ac};
+    for (voice, seed) in [(VoiceKind::Male, 3), (VoiceKind::Female, 4)] {
+        let dir = tempfile::tempdir().unwrap();
+        let p = SynthParams {
+            voice,
+            seed,
+            ..params(1, 30.0, false)
+        };
+        synth(dir.path(), &p);
+        let s = load_story(dir.path(), "story1");
+        let audio = headgesture::audio::Audio {
+            sample_rate_hz: s.fs as u32,
+            samples: s.audio.clone(),
+        };
+        let track = to_pitch_ac(
+            &audio,
+            &PitchParams::with_range(60.0, 420.0),
+            &Control::none(),
+        )
+        .unwrap();
+        let truth = &s.truth.f0_hz;
+        let (mut both, mut gross, mut scored, mut wrong_voicing) = (0usize, 0usize, 0usize, 0usize);
+        for (i, &f) in track.f0_hz.iter().enumerate() {
+            let k = (track.time_s(i) / 0.01).round() as usize;
+            if k < 3 || k + 3 >= truth.len() {
+                continue;
+            }
+            let stable = (k - 3..=k + 3).all(|j| (truth[j] > 0.0) == (truth[k] > 0.0));
+            if !stable {
+                continue;
+            }
+            scored += 1;
+            if (f > 0.0) != (truth[k] > 0.0) {
+                wrong_voicing += 1;
+            }
+            if f > 0.0 && truth[k] > 0.0 {
+                both += 1;
+                if (f - truth[k]).abs() > 0.2 * truth[k] {
+                    gross += 1;
+                }
+            }
+        }
+        let gpe = gross as f64 / both as f64;
+        let vde = wrong_voicing as f64 / scored as f64;
+        eprintln!(
+            "{voice:?}: signal::pitch on the synthetic voice: GPE {:.2}% over {both} frames, VDE {:.2}% over {scored}",
+            100.0 * gpe,
+            100.0 * vde
+        );
+        assert!(both > 500, "too few frames voiced in both: {both}");
+        assert!(gpe < 0.02, "gross pitch error {gpe}");
+        assert!(vde < 0.08, "voicing decision error {vde}");
+    }
 }
 
 /// The planted F0 (per 10 ms) is what an independent autocorrelation estimator measures on the WAV.
@@ -416,6 +475,18 @@ fn no_video_manifest_uses_the_true_angles_and_checks_clean() {
     let rep = synth(dir.path(), &params(3, 8.0, false));
     let report = check_manifest(&rep.manifest, CheckOptions::default());
     assert!(report.ok, "{report}");
+    let corpus = headgesture::corpus::Corpus::load(&rep.manifest).unwrap();
+    let s1 = &corpus.manifest.stories[0];
+    let truth = StoryTruth::load(&corpus.truth_dir(s1).unwrap()).unwrap();
+    assert_eq!(corpus.load_angles(s1).unwrap().angles, truth.angles);
+    assert_eq!(truth.gesture.len(), 240);
+    assert_eq!(truth.f0_hz.len(), 800);
+    std::fs::remove_dir_all(dir.path().join("truth/story2")).unwrap();
+    let report = check_manifest(&rep.manifest, CheckOptions::default());
+    assert!(
+        !report.ok && report.to_string().contains("truth folder not found"),
+        "{report}"
+    );
     let m: headgesture::corpus::Manifest =
         serde_json::from_str(&std::fs::read_to_string(&rep.manifest).unwrap()).unwrap();
     assert_eq!(m.stories.len(), 3);
@@ -765,29 +836,19 @@ fn face_texture_supports_optical_flow() {
             let r = rotation_from_euler(plan.angles_deg[k].map(f64::to_radians));
             let x = r * nalgebra::Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64);
             let t = plan.translation_m[k];
-            (
-                [x.x + t[0], x.y + t[1], x.z + t[2]],
-                r * nalgebra::Vector3::new(0.0, 0.0, 1.0),
-            )
+            [x.x + t[0], x.y + t[1], x.z + t[2]]
         };
         let head = scene.head();
-        for (i, (v, n)) in head
-            .positions
-            .iter()
-            .zip(&head.normals)
-            .enumerate()
-            .step_by(61)
-        {
-            let (pw, _) = world(k, v);
+        for (v, n) in head.positions.iter().zip(&head.normals).step_by(37) {
+            let pw = world(k, v);
             let r = rotation_from_euler(plan.angles_deg[k].map(f64::to_radians));
             let nw = r * nalgebra::Vector3::new(n[0] as f64, n[1] as f64, n[2] as f64);
             let view = nalgebra::Vector3::new(-pw[0], -pw[1], -pw[2]).normalize();
             if nw.dot(&view) < 0.7 {
                 continue; // facing away or grazing
             }
-            let _ = i;
             let q0 = scene.project(0, pw).unwrap();
-            let q1 = scene.project(0, world(k + 1, v).0).unwrap();
+            let q1 = scene.project(0, world(k + 1, v)).unwrap();
             let (cx, cy) = (q0[0].round() as i64, q0[1].round() as i64);
             if cx < 24 || cy < 24 || cx >= w - 24 || cy >= h - 24 {
                 continue;
