@@ -206,3 +206,107 @@ fn a_broken_workspace_lands_in_the_error_list() {
     h.run_steps(3);
     assert!(h.query_all_by_label_contains("problem").next().is_some());
 }
+
+#[test]
+fn quitting_with_unsaved_changes_asks_first() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws_path) = workspace_copy();
+    let mut h = harness(Start::File(ws_path.clone()), SIZE);
+    settle(&mut h);
+    wb(&mut h).state.ws.file.params.stage1.m_max = 11;
+    h.run_steps(2);
+    assert!(wb(&mut h).state.ws.is_dirty());
+    // The window's close button.
+    h.input_mut()
+        .viewports
+        .entry(egui::ViewportId::ROOT)
+        .or_default()
+        .events
+        .push(egui::ViewportEvent::Close);
+    h.run_steps(3);
+    assert!(
+        h.query_by_label("Unsaved changes").is_some(),
+        "the guard asks before quitting"
+    );
+    h.get_by_label("Save").click();
+    h.run_steps(3);
+    assert!(h.query_by_label("Unsaved changes").is_none());
+    assert!(!wb(&mut h).state.ws.is_dirty());
+    assert_eq!(
+        WorkspaceFile::load(&ws_path).unwrap().params.stage1.m_max,
+        11
+    );
+}
+
+#[test]
+fn an_autosaved_copy_is_offered_for_recovery() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws_path) = workspace_copy();
+    let mut copy = WorkspaceFile::load(&ws_path).unwrap();
+    copy.params.stage2.m_max = 7;
+    copy.labels.gesture.insert(0, "Nod".into());
+    // Written after the workspace file: newer.
+    std::thread::sleep(Duration::from_millis(20));
+    copy.save(&headgesture::app::workspace::autosave_path(&ws_path))
+        .unwrap();
+    let mut h = harness(Start::File(ws_path.clone()), SIZE);
+    h.run_steps(3);
+    assert!(h.query_by_label("Recover unsaved changes?").is_some());
+    h.get_by_label("Recover").click();
+    settle(&mut h);
+    let w = wb(&mut h);
+    assert_eq!(w.state.ws.file.params.stage2.m_max, 7);
+    assert_eq!(
+        w.state
+            .ws
+            .file
+            .labels
+            .name(headgesture::app::workspace::Stream::Gesture, 0),
+        "Nod"
+    );
+    assert!(w.state.ws.is_dirty(), "recovered edits are not saved yet");
+}
+
+#[test]
+fn editing_utterance_thresholds_recomputes_the_prosody() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let mut h = harness(Start::File(shared_workspace()), SIZE);
+    settle(&mut h);
+    let utterances = |h: &mut Bench<'_>| {
+        wb(h).state.session.stories[0]
+            .prosody
+            .as_ref()
+            .map(|p| (p.utterances.len(), p.params.utterance.min_pause_s))
+    };
+    let (n0, pause0) = utterances(&mut h).unwrap();
+    // Joining across pauses of up to 2 s leaves fewer utterances.
+    wb(&mut h)
+        .state
+        .ws
+        .file
+        .params
+        .prosody
+        .utterance
+        .min_pause_s = 2.0;
+    h.run_steps(2);
+    std::thread::sleep(Duration::from_millis(700));
+    h.run_steps(2);
+    settle(&mut h);
+    let (n1, pause1) = utterances(&mut h).unwrap();
+    assert_eq!((pause0, pause1), (0.15, 2.0));
+    assert!(
+        n1 < n0,
+        "{n1} utterances with 2 s pauses bridged, {n0} before"
+    );
+    // Undo brings the old parameters (and, recomputed, the old utterances) back.
+    assert!(wb(&mut h).state.ws.undo());
+    h.run_steps(2);
+    settle(&mut h);
+    assert_eq!(utterances(&mut h).unwrap(), (n0, 0.15));
+}

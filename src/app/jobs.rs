@@ -108,9 +108,9 @@ impl<S: 'static> Jobs<S> {
                     if let Ok(mut slot) = p2.lock() {
                         *slot = Some(p);
                     }
-                    // At most ~30 wake-ups a second from progress reports.
+                    // At most four wake-ups a second from progress reports (a redraw is not free on a software rasteriser).
                     if let Ok(mut last) = last_wake.lock()
-                        && last.elapsed() >= Duration::from_millis(33)
+                        && last.elapsed() >= Duration::from_millis(250)
                     {
                         *last = Instant::now();
                         waker();

@@ -14,6 +14,7 @@
 
 pub mod demo;
 pub mod frames;
+pub mod headless;
 pub mod jobs;
 pub mod panels;
 pub mod playback;

@@ -511,7 +511,7 @@ impl Workbench {
         self.dialogs(&ctx);
         if self.jobs.pending() > 0 {
             // Keep elapsed times and progress moving even between reports.
-            ctx.request_repaint_after(Duration::from_millis(250));
+            ctx.request_repaint_after(Duration::from_millis(500));
         }
         if let Some(f) = &self.opts.ready_file
             && self.is_ready()

@@ -15,6 +15,9 @@ pub enum BenchTarget {
     Pitch(super::bench_pitch::Args),
     /// HMM engine: ms per Baum–Welch iteration and per Viterbi pass at the paper's sizes, single-threaded.
     Hmm(HmmArgs),
+    /// The workbench driven headless with a 7-minute story: median frame time per panel.
+    #[cfg(feature = "gui")]
+    Gui(super::gui::BenchArgs),
 }
 
 #[derive(Args)]
@@ -36,6 +39,8 @@ pub fn run(target: BenchTarget) -> anyhow::Result<()> {
         BenchTarget::Render(args) => super::render::bench(args),
         BenchTarget::Pitch(args) => super::bench_pitch::run(args),
         BenchTarget::Hmm(args) => run_hmm(args),
+        #[cfg(feature = "gui")]
+        BenchTarget::Gui(args) => super::gui::bench(args),
     }
 }
 

@@ -7,10 +7,8 @@ use std::path::PathBuf;
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use egui_kittest::Harness;
-use egui_kittest::wgpu::{WgpuTestRenderer, create_render_state, default_wgpu_setup};
 use headgesture::app::workbench::Options;
-use headgesture::app::{Start, Workbench, demo};
+use headgesture::app::{Start, Workbench, demo, headless};
 use headgesture::corpus::synthetic::SynthParams;
 use headgesture::progress::Control;
 use headgesture::render::{Gpu, RenderError};
@@ -76,35 +74,18 @@ pub fn gpu_or_skip() -> Option<()> {
     }
 }
 
-pub type Bench<'a> = Harness<'a, Option<Workbench>>;
+pub type Bench<'a> = headless::HeadlessHarness;
 
 /// The workbench in a kittest harness, rendered with wgpu; `start` as `headgesture gui` would.
 pub fn harness(start: Start, size: [f32; 2]) -> Bench<'static> {
-    let render_state =
-        create_render_state(default_wgpu_setup(), egui_wgpu::RendererOptions::default());
-    let mut h = Harness::builder()
-        .with_size(egui::vec2(size[0], size[1]))
-        .with_max_steps(64)
-        .renderer(WgpuTestRenderer::from_render_state(render_state.clone()))
-        .build_ui_state(
-            |ui, wb: &mut Option<Workbench>| {
-                if let Some(wb) = wb {
-                    wb.ui(ui);
-                }
-            },
-            None,
-        );
-    let wb = Workbench::new(
-        &h.ctx,
-        Some(&render_state),
+    headless::harness(
         Options {
             start,
-            sound: false,
             ..Options::default()
         },
-    );
-    *h.state_mut() = Some(wb);
-    h
+        size,
+    )
+    .0
 }
 
 /// Clicks a panel in the panel list.
@@ -116,19 +97,13 @@ pub fn nav(h: &mut Bench<'_>, panel: headgesture::app::Panel) {
 }
 
 pub fn wb<'h>(h: &'h mut Bench<'_>) -> &'h mut Workbench {
-    h.state_mut().as_mut().expect("workbench built")
+    headless::workbench(h)
 }
 
 /// Steps the harness while pumping jobs until the workbench is ready.
 pub fn settle(h: &mut Bench<'_>) {
-    for _ in 0..200 {
-        let ready = wb(h).settle(Duration::from_secs(30));
-        h.run_steps(2);
-        if ready && wb(h).is_ready() {
-            return;
-        }
-    }
-    panic!(
+    assert!(
+        headless::settle(h, Duration::from_secs(120)),
         "the workbench never became ready: {:?}",
         wb(h).jobs.errors()
     );
