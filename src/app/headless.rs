@@ -39,7 +39,7 @@ pub fn harness(opts: Options, size: [f32; 2]) -> (HeadlessHarness, egui_wgpu::Re
 }
 
 /// The workbench inside a harness.
-pub fn workbench<'h>(h: &'h mut HeadlessHarness) -> &'h mut Workbench {
+pub fn workbench(h: &mut HeadlessHarness) -> &mut Workbench {
     h.state_mut()
         .as_mut()
         .unwrap_or_else(|| unreachable!("the harness is built with a workbench"))
