@@ -100,7 +100,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     else {
         bail!("--size {}: expected WIDTHxHEIGHT", args.size);
     };
-    if !(args.story_seconds >= 5.0) {
+    if !args.story_seconds.is_finite() || args.story_seconds < 5.0 {
         bail!("--story-seconds must be at least 5");
     }
     // One long story (generated once, then reused from the data folder).
