@@ -12,7 +12,9 @@
 //!
 //! The workbench calls the core through the same functions the CLI calls.
 
+pub mod analysis;
 pub mod demo;
+pub mod engine;
 pub mod frames;
 pub mod headless;
 pub mod jobs;

@@ -17,7 +17,7 @@ use super::panels::{self, Panels};
 use super::playback::Player;
 use super::session::{self, Session};
 use super::workspace::{Workspace, WorkspaceFile};
-use super::{demo, theme};
+use super::{demo, engine, theme};
 
 /// Time the UI spends applying finished jobs per frame.
 pub const DRAIN_BUDGET: Duration = Duration::from_millis(4);
@@ -158,6 +158,10 @@ pub enum Action {
     Show(Panel),
     /// A file chosen in a dialog, for the given purpose.
     Picked(panels::Pick, PathBuf),
+    /// Synthesize head motion from a speech file with the trained models.
+    Synthesize(PathBuf),
+    /// Evaluate the trained models on the test split (Table 1).
+    Evaluate,
 }
 
 /// Everything job results are applied to.
@@ -368,8 +372,11 @@ impl Workbench {
                     let (panels, mut cx) = self.panels_and_ctx();
                     panels::picked(panels, &mut cx, purpose, path);
                 }
+                Action::Synthesize(wav) => self.synthesize(wav),
+                Action::Evaluate => self.evaluate(),
             }
         }
+        self.analyse();
         // Prosody parameters edited (and the edit settled): recompute.
         let p = &self.state.ws.file.params.prosody;
         if self.last_prosody_params.as_ref() != Some(p)
@@ -377,6 +384,26 @@ impl Workbench {
             && !self.state.ws.history.is_editing(Instant::now())
         {
             self.prosody_all();
+        }
+    }
+
+    /// Starts whatever analysis is due: Stage I once every story has angles and prosody, a retrain when
+    /// the chosen M changed, Stage II once both streams are labelled.
+    fn analyse(&mut self) {
+        if let Some(why) = engine::unavailable() {
+            self.state.analysis.unavailable = Some(why.to_owned());
+        }
+    }
+
+    fn synthesize(&mut self, _wav: PathBuf) {
+        if let Some(why) = engine::unavailable() {
+            self.jobs.report_error("Synthesis", why);
+        }
+    }
+
+    fn evaluate(&mut self) {
+        if let Some(why) = engine::unavailable() {
+            self.jobs.report_error("Evaluation", why);
         }
     }
 

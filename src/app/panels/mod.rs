@@ -1,5 +1,5 @@
 //! The eight panels, one file each, and what they share: the story picker, file dialogs (run as jobs so
-//! the UI never waits on them), the analysis results of the session.
+//! the UI never waits on them), notices for empty views.
 
 pub mod import;
 pub mod joint;
@@ -31,9 +31,7 @@ pub struct Panels {
     pub transplant: transplant::TransplantPanel,
 }
 
-/// The analysis results of this session (Stage I, Stage II, synthesis), filled by jobs.
-#[derive(Default)]
-pub struct AnalysisState {}
+pub use super::analysis::AnalysisState;
 
 /// What a chosen file is for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,39 +1,264 @@
-//! Synthesis panel: §4 — speech in, head motion out; ε_n, ε_m, ε_e against the IOHMM (Table 1).
-//!
-//! Filled by the analysis API (Stage I/II sweeps, segments, synthesis, evaluation) once it is in the core.
+//! Synthesis panel (§4): pick a speech file, synthesize head motion from it with the trained models, and
+//! compare: the original and synthesized Euler angles overlaid, the rendered heads playing with the
+//! speech, and the ε_n / ε_m / ε_e table of Γgp against the IOHMM and the reference points over many
+//! trials (Table 1).
 
-use super::super::workbench::AppCtx;
-use super::{empty, header};
+use std::path::PathBuf;
+
+use egui::RichText;
+
+use super::super::playback::Clip;
+use super::super::plots;
+use super::super::theme;
+use super::super::workbench::{Action, AppCtx};
+use super::prosody::clicked_time;
+use super::{Pick, empty, header, no_corpus, pick_file};
 
 #[derive(Default)]
-pub struct SynthesisPanel {}
+pub struct SynthesisPanel {
+    pub wav_text: String,
+}
 
 impl SynthesisPanel {
-    pub fn ui(&mut self, ui: &mut egui::Ui, _cx: &mut AppCtx<'_>) {
+    pub fn picked(&mut self, cx: &mut AppCtx<'_>, path: PathBuf) {
+        self.wav_text = path.display().to_string();
+        cx.state.ws.file.synthesis_wav = Some(cx.state.ws.store_path(&path));
+    }
+
+    pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) {
         header(
             ui,
             "Synthesis",
             "§4 — speech in, head motion out; ε_n, ε_m, ε_e against the IOHMM (Table 1)",
         );
-        empty(
-            ui,
-            "Not available in this build",
-            "This panel shows the results of the analysis engine (Stages I and II, synthesis), which is \
-             not part of this build yet.",
-        );
+        if no_corpus(ui, cx) {
+            return;
+        }
+        if self.wav_text.is_empty()
+            && let Some(w) = &cx.state.ws.file.synthesis_wav
+        {
+            self.wav_text = cx.state.ws.resolve(w).display().to_string();
+        }
+        let trained = cx.state.analysis.joint.is_some();
+        theme::card(ui, |ui| {
+            ui.set_width(ui.available_width());
+            ui.horizontal(|ui| {
+                ui.label("Speech");
+                ui.add(
+                    egui::TextEdit::singleline(&mut self.wav_text)
+                        .desired_width(ui.available_width() - 520.0)
+                        .hint_text("speech.wav"),
+                );
+                if ui.button("Browse…").clicked() {
+                    pick_file(cx.jobs, Pick::SynthesisWav, &[("Speech", &["wav"])]);
+                }
+                ui.label("seed");
+                ui.add(egui::DragValue::new(
+                    &mut cx.state.ws.file.params.synthesis.seed,
+                ));
+                let busy = cx.jobs.is_busy("synthesis");
+                if ui
+                    .add_enabled(
+                        trained && !busy && !self.wav_text.trim().is_empty(),
+                        egui::Button::new(RichText::new("✨ Synthesize").strong()),
+                    )
+                    .on_disabled_hover_text("Train Stages I and II first (Patterns, Joint model).")
+                    .clicked()
+                {
+                    let p = PathBuf::from(self.wav_text.trim());
+                    cx.state.ws.file.synthesis_wav = Some(cx.state.ws.store_path(&p));
+                    cx.state.actions.push(Action::Synthesize(p));
+                }
+                ui.separator();
+                ui.label("trials");
+                ui.add(
+                    egui::DragValue::new(&mut cx.state.ws.file.params.synthesis.trials)
+                        .range(1..=1000),
+                );
+                let busy = cx.jobs.is_busy("evaluate");
+                if ui
+                    .add_enabled(
+                        trained && !busy,
+                        egui::Button::new("Evaluate on the test split"),
+                    )
+                    .clicked()
+                {
+                    cx.state.actions.push(Action::Evaluate);
+                }
+            });
+        });
+        ui.add_space(6.0);
+        if !trained {
+            empty(
+                ui,
+                "No trained model yet",
+                cx.state.analysis.unavailable.as_deref().unwrap_or(
+                    "Synthesis needs Λg, Λp (Stage I) and Γgp (Stage II); they train by themselves once the \
+                     corpus has angles and prosody.",
+                ),
+            );
+            return;
+        }
+        // Table 1.
+        if let Some(rows) = &cx.state.analysis.evaluation {
+            theme::card(ui, |ui| {
+                ui.set_width(ui.available_width());
+                theme::section(
+                    ui,
+                    "Test split, mean ± std over trials (Table 1)",
+                    "ε_n: normalised error (eq. 20), ε_m: Mahalanobis (eq. 21), ε_e: Euclidean (degrees).",
+                );
+                egui::Grid::new("table 1")
+                    .striped(true)
+                    .spacing([28.0, 4.0])
+                    .show(ui, |ui| {
+                        for h in ["model", "ε_n", "ε_m", "ε_e (°)"] {
+                            ui.label(RichText::new(h).strong());
+                        }
+                        ui.end_row();
+                        let best = |f: fn(&super::super::analysis::MethodScores) -> f64| {
+                            rows.iter().map(f).fold(f64::INFINITY, f64::min)
+                        };
+                        let (bn, bm, be) = (
+                            best(|r| r.eps_n[0]),
+                            best(|r| r.eps_m[0]),
+                            best(|r| r.eps_e[0]),
+                        );
+                        for r in rows {
+                            ui.label(&r.method);
+                            for (v, b) in [(r.eps_n, bn), (r.eps_m, bm), (r.eps_e, be)] {
+                                let text =
+                                    RichText::new(format!("{:.3} ± {:.3}", v[0], v[1])).monospace();
+                                ui.label(if v[0] == b {
+                                    text.color(theme::GOOD).strong()
+                                } else {
+                                    text
+                                });
+                            }
+                            ui.end_row();
+                        }
+                    });
+            });
+            ui.add_space(6.0);
+        } else if cx.jobs.is_busy("evaluate") {
+            ui.horizontal(|ui| {
+                ui.spinner();
+                ui.label("Evaluating…");
+            });
+        }
+        let Some(s) = cx.state.analysis.synthesis.clone() else {
+            if cx.jobs.is_busy("synthesis") {
+                ui.horizontal(|ui| {
+                    ui.spinner();
+                    ui.label("Synthesizing…");
+                });
+            } else {
+                ui.weak("Choose a speech file and press Synthesize.");
+            }
+            return;
+        };
+        let duration = s.audio.duration_s();
+        cx.player.load(Clip {
+            key: format!("synthesis:{}:{}", s.wav.display(), s.seed),
+            audio: Some(s.audio.clone()),
+            start_s: 0.0,
+            end_s: duration,
+        });
+        ui.horizontal(|ui| {
+            ui.label(RichText::new(super::super::workbench::short(&s.wav)).strong());
+            ui.weak(format!(
+                "{} frames at {} fps, seed {}{}",
+                s.synthesized.len(),
+                s.synthesized.rate_hz,
+                s.seed,
+                if s.original.is_some() {
+                    " — solid: recorded, dashed: synthesized"
+                } else {
+                    " — no recorded motion for this speech"
+                }
+            ));
+        });
+        cx.player.transport_ui(ui);
+        let t = cx.player.position_s();
+        let h = (ui.available_height() - 8.0).max(160.0);
+        ui.horizontal(|ui| {
+            let heads_w = (h * 0.8).min(ui.available_width() * 0.4);
+            if let Some(heads) = cx.heads {
+                let at = |a: &crate::gesture::angles::HeadAngles| {
+                    let k =
+                        ((t * a.rate_hz).floor().max(0.0) as usize).min(a.len().saturating_sub(1));
+                    a.deg.get(k).copied().unwrap_or_default()
+                };
+                let mut views = vec![("synthesized", at(&s.synthesized))];
+                if let Some(o) = &s.original {
+                    views.insert(0, ("recorded", at(o)));
+                }
+                let n = views.len() as f32;
+                ui.vertical(|ui| {
+                    ui.horizontal(|ui| {
+                        for (i, (caption, ang)) in views.iter().enumerate() {
+                            ui.vertical(|ui| {
+                                let (rect, _) = ui.allocate_exact_size(
+                                    egui::vec2(heads_w / n, h - 24.0),
+                                    egui::Sense::hover(),
+                                );
+                                ui.painter().rect_filled(
+                                    rect,
+                                    6.0,
+                                    egui::Color32::from_rgb(0x20, 0x24, 0x2b),
+                                );
+                                let view =
+                                    crate::render::HeadView::new(heads.a.clone()).with_angles(*ang);
+                                crate::render::egui_view::paint(
+                                    ui.painter(),
+                                    egui::Id::unique(("synthesis head", i)),
+                                    rect,
+                                    view,
+                                );
+                                ui.label(RichText::new(*caption).weak());
+                            });
+                        }
+                    });
+                });
+            }
+            let link = egui::Id::unique(("synthesis time", s.wav.display().to_string()));
+            let r = plots::time_plot("synthesis angles", link, h)
+                .default_x_bounds(0.0, duration)
+                .y_axis_label("degrees")
+                .legend(egui_plot::Legend::default().position(egui_plot::Corner::RightTop))
+                .show(ui, |pu| {
+                    if let Some(o) = &s.original {
+                        plots::angle_lines(
+                            pu,
+                            &o.deg,
+                            o.rate_hz,
+                            &[],
+                            "recorded ",
+                            egui_plot::LineStyle::Solid,
+                        );
+                    }
+                    plots::angle_lines(
+                        pu,
+                        &s.synthesized.deg,
+                        s.synthesized.rate_hz,
+                        &[],
+                        "synthesized ",
+                        egui_plot::LineStyle::dashed_dense(),
+                    );
+                    plots::cursor(pu, t);
+                });
+            if let Some(t) = clicked_time(&r) {
+                cx.player.seek(t);
+            }
+        });
     }
 }
 
-impl SynthesisPanel {
-    pub fn picked(&mut self, cx: &mut AppCtx<'_>, path: std::path::PathBuf) {
-        cx.state.ws.file.synthesis_wav = Some(cx.state.ws.store_path(&path));
-    }
-}
-
-/// The motion synthesized from a story's speech, when there is one.
+/// The motion synthesized from a story's speech, when there is one (for the prosody transplant).
 pub fn synthesized_for(
-    _state: &super::super::State,
-    _story: &str,
+    state: &super::super::State,
+    story: &str,
 ) -> Option<crate::gesture::angles::HeadAngles> {
-    None
+    let s = state.analysis.synthesis.as_ref()?;
+    (s.story.as_deref() == Some(story)).then(|| (*s.synthesized).clone())
 }
