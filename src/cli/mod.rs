@@ -5,9 +5,11 @@
 
 #![allow(dead_code)] // shared helpers, used by subcommands as they land
 
+pub mod analyze;
 pub mod bench;
 pub mod bench_pitch;
 pub mod corpus;
+pub mod evaluate;
 pub mod export;
 #[cfg(feature = "gui")]
 pub mod gui;
@@ -15,6 +17,9 @@ pub mod pitch;
 pub mod prosody;
 #[cfg(feature = "gui")]
 pub mod render;
+pub mod synthesize;
+#[cfg(feature = "vision")]
+pub mod track;
 
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};
