@@ -132,9 +132,26 @@ pub struct AnalysisState {
     pub evaluation: Option<Vec<MethodScores>>,
     /// Why the analysis could not run (e.g. no angles yet), for the panels to say.
     pub unavailable: Option<String>,
+    /// The core's intermediate results behind these views.
+    pub engine: super::engine::EngineState,
 }
 
 impl AnalysisState {
+    /// Drops every result that depends on Stage I (a new sweep is coming).
+    pub fn clear_from_stage1(&mut self) {
+        self.gesture = None;
+        self.prosody = None;
+        self.clear_from_stage2();
+    }
+
+    /// Drops every result that depends on Stage II.
+    pub fn clear_from_stage2(&mut self) {
+        self.joint = None;
+        self.synthesis = None;
+        self.evaluation = None;
+        self.engine.clear_from_stage2();
+    }
+
     pub fn stream(&self, s: Stream) -> Option<&StreamResult> {
         match s {
             Stream::Gesture => self.gesture.as_ref(),

@@ -1,11 +1,656 @@
-//! The bridge from the workbench to the core's analysis API (Stage I and II sweeps, segments,
-//! trajectories, emissions, synthesis, the Table 1 evaluation): runs on job threads and returns the
-//! panel-side types of [`super::analysis`].
+//! The bridge from the workbench to the core's analysis API: the same calls, in the same order, as
+//! `headgesture analyze`, `synthesize` and `evaluate` (`analysis::load_corpus_data` → `stage1_sweep` →
+//! `stage1_choose` → `stage2_sweep` → `stage2_choose` → `AnalysisModel::assemble`; `synthesis::synthesize`;
+//! `analysis::evaluate::evaluate_corpus`), each on a job thread with progress and cancel, and the
+//! conversion of their results into the panel-side types of [`super::analysis`] (§3.1 Figs. 6–9, §3.2
+//! Figs. 10–11, §4, Table 1).
+//!
+//! **What reaches the analysis.** The workspace's corpus manifest, with two workspace overrides: the
+//! per-story train/test split, and, for video stories, the angle CSV the Tracking panel wrote (or the
+//! synthetic speaker's true angles) in place of the video. Every parameter comes from the workspace.
+//!
+//! **When it runs.** [`tick`] runs every frame and starts at most what is due: Stage I once every story
+//! has angles and a prosody stream; a re-choice ("choose M and retrain") when the analyst picked another
+//! M; Stage II once Stage I is current; Stage II's re-choice. Each result carries the inputs it was made
+//! from (a token); a stage whose token differs from the current inputs is stale and is redone. A stage
+//! is started once per token, so a failed or cancelled stage waits for [`rerun`] (the Run analysis
+//! button) instead of restarting forever.
 
-/// Why the analysis cannot run in this build, if it cannot.
-pub fn unavailable() -> Option<&'static str> {
-    Some(
-        "The analysis engine (Stages I and II, synthesis, evaluation) is not part of this build yet; \
-         these panels fill once it is.",
-    )
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Arc;
+
+use anyhow::Context;
+
+use crate::analysis::evaluate::{EvaluateParams, evaluate_corpus};
+use crate::analysis::stage1::{StoryLabels, decode_story};
+use crate::analysis::{
+    self, AnalysisModel, AnalysisParams, CorpusData, MRange, PatternChoice, PatternTrajectory,
+    Stage1, Stage1Sweep, Stage2Sweep, model::SweepSummary,
+};
+use crate::corpus::{AngleFormat, Corpus, Motion, Split};
+use crate::hmm::Segment as HmmSegment;
+use crate::time::{PROSODY_RATE_HZ, convert_index};
+
+use super::analysis::{
+    JointResult, MethodScores, Segment, StreamResult, Sweep, SweepRow, SynthesisResult, Trajectory,
+};
+use super::jobs::{Jobs, apply};
+use super::workbench::State;
+use super::workspace::{Stream, WorkspaceFile};
+
+/// Job keys.
+pub const STAGE1: &str = "stage1";
+pub const STAGE2: &str = "stage2";
+pub const SYNTHESIS: &str = "synthesis";
+pub const EVALUATE: &str = "evaluate";
+
+/// The core's intermediate results, kept so that a re-choice of M needs no new sweep.
+#[derive(Default, Clone)]
+pub struct EngineState {
+    corpus: Option<Arc<Corpus>>,
+    data: Option<Arc<CorpusData>>,
+    params: Option<Arc<AnalysisParams>>,
+    sweep1: Option<(String, Arc<Stage1Sweep>)>,
+    stage1: Option<(String, Arc<Stage1>)>,
+    sweep2: Option<(String, Arc<Stage2Sweep>)>,
+    model: Option<(String, Arc<AnalysisModel>)>,
+    /// The token each job key was last started for.
+    started: BTreeMap<&'static str, String>,
+}
+
+impl EngineState {
+    pub(super) fn clear_from_stage2(&mut self) {
+        self.sweep2 = None;
+        self.model = None;
+    }
+
+    /// The trained model (Stages I and II), when current.
+    pub fn model(&self) -> Option<&Arc<AnalysisModel>> {
+        self.model.as_ref().map(|(_, m)| m)
+    }
+}
+
+/// The analysis settings of a workspace (the CLI's defaults where the workspace has no field).
+pub fn analysis_params(f: &WorkspaceFile) -> AnalysisParams {
+    let p = &f.params;
+    AnalysisParams {
+        gesture_states: p.stage1.gesture_states,
+        prosody_states: p.stage1.prosody_states,
+        joint_states: p.stage2.states,
+        gesture_range: MRange::new(p.stage1.m_min, p.stage1.m_max),
+        prosody_range: MRange::new(p.stage1.m_min, p.stage1.m_max),
+        joint_range: MRange::new(p.stage2.m_min, p.stage2.m_max),
+        restarts: p.stage1.restarts,
+        seed: p.stage1.seed,
+        prosody: p.prosody.clone(),
+        synthesis: synthesis_params(f),
+        ..AnalysisParams::default()
+    }
+}
+
+/// The synthesis settings of a workspace.
+pub fn synthesis_params(f: &WorkspaceFile) -> crate::synthesis::SynthesisParams {
+    let s = &f.params.synthesis;
+    crate::synthesis::SynthesisParams {
+        seed: s.seed,
+        overlap_frames: s.overlap_frames,
+        median_width: s.median_frames,
+        gaussian_width: s.gaussian_frames,
+        ..Default::default()
+    }
+}
+
+fn choice(m: Option<usize>) -> PatternChoice {
+    m.map_or(PatternChoice::Auto, PatternChoice::Fixed)
+}
+
+/// The tokens of the current inputs: Stage I's sweep, Stage I's choice, Stage II's choice.
+struct Tokens {
+    sweep1: String,
+    choose1: String,
+    choose2: String,
+}
+
+fn tokens(state: &State) -> Tokens {
+    let f = &state.ws.file;
+    let mut params = analysis_params(f);
+    // The synthesis settings only matter for Stage II's held-out ε_n.
+    let synth = serde_json::to_string(&params.synthesis).unwrap_or_default();
+    params.synthesis = Default::default();
+    let sweep1 = format!(
+        "{}|{}|{:?}|{}",
+        state.session.generation,
+        serde_json::to_string(&params).unwrap_or_default(),
+        f.params.splits,
+        serde_json::to_string(&f.tracked).unwrap_or_default(),
+    );
+    let s1 = &f.params.stage1;
+    let choose1 = format!(
+        "{sweep1}|{:?}|{:?}|{synth}",
+        choice(s1.gesture_m),
+        choice(s1.prosody_m)
+    );
+    let choose2 = format!("{choose1}|{:?}", choice(f.params.stage2.joint_m));
+    Tokens {
+        sweep1,
+        choose1,
+        choose2,
+    }
+}
+
+/// Why the analysis cannot start yet, if it cannot.
+fn not_ready(state: &State) -> Option<String> {
+    let s = &state.session;
+    if s.corpus_path.is_none() || s.stories.is_empty() {
+        return Some("The workspace has no corpus yet (Import panel).".into());
+    }
+    if let Some(st) = s.stories.iter().find(|st| st.angles.is_none()) {
+        return Some(format!(
+            "Waiting for the head angles of story `{}` ({}).",
+            st.id,
+            st.angles_note.as_deref().unwrap_or("Tracking panel")
+        ));
+    }
+    if let Some(st) = s.stories.iter().find(|st| st.prosody.is_none()) {
+        return Some(format!("Waiting for the prosody of story `{}`.", st.id));
+    }
+    if !s
+        .stories
+        .iter()
+        .any(|st| s.split_of(&state.ws.file, &st.id) == Split::Train)
+    {
+        return Some("No story is in the train split (Import panel).".into());
+    }
+    None
+}
+
+/// Forgets which stages were started, so that failed or cancelled ones run again.
+pub fn rerun(state: &mut State) {
+    state.analysis.engine.started.clear();
+    state.analysis.unavailable = None;
+}
+
+/// Starts whatever analysis is due (see the module docs). Called once per frame.
+pub fn tick(state: &mut State, jobs: &mut Jobs<State>) {
+    if let Some(why) = not_ready(state) {
+        state.analysis.unavailable = Some(why);
+        return;
+    }
+    if jobs.is_busy(STAGE1) || jobs.is_busy(STAGE2) {
+        return;
+    }
+    let t = tokens(state);
+    let e = &state.analysis.engine;
+    let fresh =
+        |key: &'static str, token: &str| e.started.get(key).map(String::as_str) != Some(token);
+    if token_of(&e.sweep1) != Some(t.sweep1.as_str()) {
+        if fresh(STAGE1, &t.sweep1) {
+            start_stage1(state, jobs, &t);
+        }
+    } else if token_of(&e.stage1) != Some(t.choose1.as_str()) {
+        if fresh(STAGE1, &t.choose1) {
+            start_choose1(state, jobs, &t);
+        }
+    } else if token_of(&e.sweep2) != Some(t.choose1.as_str()) {
+        if fresh(STAGE2, &t.choose1) {
+            start_stage2(state, jobs, &t);
+        }
+    } else if token_of(&e.model) != Some(t.choose2.as_str()) && fresh(STAGE2, &t.choose2) {
+        start_choose2(state, jobs, &t);
+    }
+}
+
+fn token_of<T>(slot: &Option<(String, T)>) -> Option<&str> {
+    slot.as_ref().map(|(k, _)| k.as_str())
+}
+
+/// The workspace's view of its corpus: which stories, their splits, and the angle files in use for
+/// video stories. Built on the UI thread; [`CorpusView::load`] (which checks the manifest) runs on a job.
+pub struct CorpusView {
+    pub manifest: std::path::PathBuf,
+    pub splits: BTreeMap<String, Split>,
+    pub angles: BTreeMap<String, std::path::PathBuf>,
+}
+
+impl CorpusView {
+    pub fn of(state: &State) -> Option<Self> {
+        let f = &state.ws.file;
+        Some(Self {
+            manifest: state.session.corpus_path.clone()?,
+            splits: state
+                .session
+                .stories
+                .iter()
+                .map(|s| (s.id.clone(), state.session.split_of(f, &s.id)))
+                .collect(),
+            angles: f
+                .tracked
+                .iter()
+                .map(|(id, t)| (id.clone(), state.ws.resolve(&t.path)))
+                .collect(),
+        })
+    }
+
+    /// The corpus with the workspace's splits and angle files; stories the workbench left out (the
+    /// check found problems with them) are left out here too.
+    pub fn load(&self) -> anyhow::Result<Corpus> {
+        let mut corpus = Corpus::load(&self.manifest)
+            .with_context(|| format!("loading the corpus {}", self.manifest.display()))?;
+        corpus
+            .manifest
+            .stories
+            .retain(|s| self.splits.contains_key(&s.id));
+        for story in &mut corpus.manifest.stories {
+            if let Some(split) = self.splits.get(&story.id) {
+                story.split = *split;
+            }
+            if !matches!(story.motion, Motion::Angles { .. })
+                && let Some(path) = self.angles.get(&story.id)
+            {
+                story.motion = Motion::Angles {
+                    path: path.display().to_string(),
+                    format: AngleFormat::HeadGesture,
+                    rate_hz: None,
+                };
+            }
+        }
+        Ok(corpus)
+    }
+}
+
+fn start_stage1(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
+    let Some(view) = CorpusView::of(state) else {
+        return;
+    };
+    let params = analysis_params(&state.ws.file);
+    let s1 = &state.ws.file.params.stage1;
+    let (cg, cp) = (choice(s1.gesture_m), choice(s1.prosody_m));
+    let (k_sweep, k_choose) = (t.sweep1.clone(), t.choose1.clone());
+    state
+        .analysis
+        .engine
+        .started
+        .insert(STAGE1, k_sweep.clone());
+    state.analysis.clear_from_stage1();
+    jobs.spawn(STAGE1, "Stage I sweeps (gesture, prosody)", move |ctl| {
+        let corpus = view.load()?;
+        let data = analysis::load_corpus_data(&corpus, &params.prosody, &ctl)?;
+        let sweep = analysis::stage1_sweep(&data, &params, &ctl)?;
+        let s1 = analysis::stage1_choose(&data, &sweep, cg, cp, &params, &ctl)?;
+        let (g, p) = stream_results(&data, &sweep, &s1)?;
+        let (corpus, data, params) = (Arc::new(corpus), Arc::new(data), Arc::new(params));
+        let (sweep, s1) = (Arc::new(sweep), Arc::new(s1));
+        Ok(apply(move |s: &mut State| {
+            let e = &mut s.analysis.engine;
+            e.corpus = Some(corpus);
+            e.data = Some(data);
+            e.params = Some(params);
+            e.sweep1 = Some((k_sweep, sweep));
+            e.stage1 = Some((k_choose, s1));
+            s.analysis.gesture = Some(g);
+            s.analysis.prosody = Some(p);
+            s.analysis.unavailable = None;
+            Ok(())
+        }))
+    });
+}
+
+fn start_choose1(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
+    let e = &state.analysis.engine;
+    let (Some(data), Some((_, sweep)), Some(params)) =
+        (e.data.clone(), e.sweep1.clone(), e.params.clone())
+    else {
+        return;
+    };
+    let s1p = &state.ws.file.params.stage1;
+    let (cg, cp) = (choice(s1p.gesture_m), choice(s1p.prosody_m));
+    // The synthesis settings may have changed since the sweep (they feed Stage II's ε_n).
+    let mut params = (*params).clone();
+    params.synthesis = synthesis_params(&state.ws.file);
+    let key = t.choose1.clone();
+    state.analysis.engine.started.insert(STAGE1, key.clone());
+    jobs.spawn(STAGE1, "Stage I: retrain with the chosen M", move |ctl| {
+        let s1 = analysis::stage1_choose(&data, &sweep, cg, cp, &params, &ctl)?;
+        let (g, p) = stream_results(&data, &sweep, &s1)?;
+        let (s1, params) = (Arc::new(s1), Arc::new(params));
+        Ok(apply(move |s: &mut State| {
+            s.analysis.clear_from_stage2();
+            let e = &mut s.analysis.engine;
+            e.stage1 = Some((key, s1));
+            e.params = Some(params);
+            s.analysis.gesture = Some(g);
+            s.analysis.prosody = Some(p);
+            Ok(())
+        }))
+    });
+}
+
+fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
+    let e = &state.analysis.engine;
+    let (Some(data), Some((_, sweep1)), Some((_, s1)), Some(params)) = (
+        e.data.clone(),
+        e.sweep1.clone(),
+        e.stage1.clone(),
+        e.params.clone(),
+    ) else {
+        return;
+    };
+    let cj = choice(state.ws.file.params.stage2.joint_m);
+    let (k_sweep, k_choose) = (t.choose1.clone(), t.choose2.clone());
+    state
+        .analysis
+        .engine
+        .started
+        .insert(STAGE2, k_sweep.clone());
+    jobs.spawn(STAGE2, "Stage II sweep (joint model)", move |ctl| {
+        let sweep2 = analysis::stage2_sweep(&data, &s1, &params, &ctl)?;
+        let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
+        let model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
+        let joint = joint_result(&data, &model)?;
+        let (sweep2, model) = (Arc::new(sweep2), Arc::new(model));
+        Ok(apply(move |s: &mut State| {
+            let e = &mut s.analysis.engine;
+            e.sweep2 = Some((k_sweep, sweep2));
+            e.model = Some((k_choose, model));
+            s.analysis.joint = Some(joint);
+            Ok(())
+        }))
+    });
+}
+
+fn start_choose2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
+    let e = &state.analysis.engine;
+    let (Some(data), Some((_, sweep1)), Some((_, s1)), Some((_, sweep2)), Some(params)) = (
+        e.data.clone(),
+        e.sweep1.clone(),
+        e.stage1.clone(),
+        e.sweep2.clone(),
+        e.params.clone(),
+    ) else {
+        return;
+    };
+    let cj = choice(state.ws.file.params.stage2.joint_m);
+    let key = t.choose2.clone();
+    state.analysis.engine.started.insert(STAGE2, key.clone());
+    jobs.spawn(STAGE2, "Stage II: retrain with the chosen M", move |ctl| {
+        let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
+        let model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
+        let joint = joint_result(&data, &model)?;
+        let model = Arc::new(model);
+        Ok(apply(move |s: &mut State| {
+            s.analysis.synthesis = None;
+            s.analysis.evaluation = None;
+            s.analysis.engine.model = Some((key, model));
+            s.analysis.joint = Some(joint);
+            Ok(())
+        }))
+    });
+}
+
+/// Synthesis from a speech file with the current model (§4), as `headgesture synthesize`.
+pub fn synthesize(state: &mut State, jobs: &mut Jobs<State>, wav: &Path) {
+    let Some(model) = state.analysis.engine.model().cloned() else {
+        jobs.report_error(
+            "Synthesis",
+            "Train Stages I and II first (Patterns, Joint model).",
+        );
+        return;
+    };
+    let params = synthesis_params(&state.ws.file);
+    let wav = wav.to_path_buf();
+    // The story whose speech this is, for the recorded angles.
+    let story = state
+        .session
+        .stories
+        .iter()
+        .find(|s| same_file(&s.audio_path, &wav));
+    let (story_id, original, known_audio) = match story {
+        Some(s) => (
+            Some(s.id.clone()),
+            s.angles.as_ref().map(|a| Arc::new(a.angles.clone())),
+            Some(s.audio.clone()),
+        ),
+        None => (None, None, None),
+    };
+    jobs.spawn(SYNTHESIS, "Synthesis", move |ctl| {
+        let audio = match known_audio {
+            Some(a) => a,
+            None => Arc::new(
+                crate::audio::load_wav(&wav)
+                    .with_context(|| format!("reading {}", wav.display()))?,
+            ),
+        };
+        let s = crate::synthesis::synthesize(&model, &audio, &params, &ctl)?;
+        let result = SynthesisResult {
+            story: story_id,
+            wav,
+            audio,
+            synthesized: Arc::new(s.angles),
+            original,
+            seed: params.seed,
+        };
+        Ok(apply(move |st: &mut State| {
+            st.analysis.synthesis = Some(result);
+            Ok(())
+        }))
+    });
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    a == b
+        || match (a.canonicalize(), b.canonicalize()) {
+            (Ok(x), Ok(y)) => x == y,
+            _ => false,
+        }
+}
+
+/// Table 1 on the test split, as `headgesture evaluate`.
+pub fn evaluate(state: &mut State, jobs: &mut Jobs<State>) {
+    let e = &state.analysis.engine;
+    let (Some(model), Some(corpus)) = (e.model().cloned(), e.corpus.clone()) else {
+        jobs.report_error(
+            "Evaluation",
+            "Train Stages I and II first (Patterns, Joint model).",
+        );
+        return;
+    };
+    let s = &state.ws.file.params.synthesis;
+    let params = EvaluateParams {
+        trials: s.trials.max(1),
+        seed: s.seed,
+        synthesis: synthesis_params(&state.ws.file),
+        ..EvaluateParams::default()
+    };
+    jobs.spawn(
+        EVALUATE,
+        format!("Evaluation ({} trials)", params.trials),
+        move |ctl| {
+            let ev = evaluate_corpus(&model, &corpus, Split::Test, &params, &ctl)?;
+            let row = |method: &str, m: &crate::analysis::evaluate::MethodScores| MethodScores {
+                method: method.to_owned(),
+                eps_n: m.eps_n,
+                eps_m: m.eps_m,
+                eps_e: m.eps_e,
+            };
+            let rows = vec![
+                row("Γgp (this model)", &ev.gamma_gp),
+                row(&format!("IOHMM ({} states)", ev.iohmm_states), &ev.iohmm),
+                row("random segments", &ev.random_segments),
+                row("mean pose", &ev.mean_pose),
+                row("Γgp with the true labels", &ev.oracle_labels),
+            ];
+            Ok(apply(move |s: &mut State| {
+                s.analysis.evaluation = Some(rows);
+                Ok(())
+            }))
+        },
+    );
+}
+
+// ---- conversion to the panel-side types ----
+
+fn sweep_of(curve: &SweepSummary, chosen_m: usize) -> Sweep {
+    Sweep {
+        rows: curve
+            .points
+            .iter()
+            .map(|p| SweepRow {
+                m: p.m,
+                alpha: p.alpha,
+                beta: p.beta,
+                eps_n: p.eps_n,
+            })
+            .collect(),
+        suggested_m: Some(curve.suggestion.m),
+        chosen_m,
+    }
+}
+
+fn trajectories(patterns: &[PatternTrajectory]) -> Vec<Trajectory> {
+    let opt = |v: &Vec<Vec<Option<f64>>>| -> Vec<Vec<f64>> {
+        v.iter()
+            .map(|ch| ch.iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+            .collect()
+    };
+    patterns
+        .iter()
+        .map(|p| Trajectory {
+            label: p.pattern,
+            count: p.segments,
+            mean_duration_s: p.mean_duration_s,
+            mean: opt(&p.mean),
+            std: opt(&p.std),
+        })
+        .collect()
+}
+
+/// Every story's Stage I labels: the training stories' from Stage I, the others decoded with Λg, Λp.
+fn all_labels(data: &CorpusData, s1: &Stage1) -> Result<Vec<StoryLabels>, analysis::AnalysisError> {
+    let mut out = s1.labels.clone();
+    for story in &data.stories {
+        if !out.iter().any(|l| l.id == story.id) {
+            out.push(decode_story(story, &s1.gesture.model, &s1.prosody.model)?);
+        }
+    }
+    Ok(out)
+}
+
+/// Segments of one story with log P(ε_l | λ_label), their frames converted to `to_hz`.
+fn scored_segments<F: AsRef<[f64]>>(
+    story: &str,
+    model: &crate::hmm::ParallelGaussianHmm,
+    seq: &[F],
+    segments: &[HmmSegment],
+    from_hz: f64,
+    to_hz: f64,
+) -> Result<Vec<Segment>, analysis::AnalysisError> {
+    if segments.is_empty() {
+        return Ok(Vec::new());
+    }
+    let ll = model
+        .segment_log_likelihoods(seq, segments)
+        .map_err(analysis::AnalysisError::from)?;
+    Ok(segments
+        .iter()
+        .zip(ll)
+        .map(|(g, row)| Segment {
+            story: story.to_owned(),
+            label: g.branch,
+            start: convert_index(g.start, from_hz, to_hz),
+            end: convert_index(g.end, from_hz, to_hz),
+            log_likelihood: row.get(g.branch).copied().unwrap_or(f64::NAN),
+        })
+        .collect())
+}
+
+fn labels_map(
+    labels: &[StoryLabels],
+    f: impl Fn(&StoryLabels) -> &Vec<usize>,
+) -> BTreeMap<String, Vec<Option<usize>>> {
+    labels
+        .iter()
+        .map(|l| (l.id.clone(), f(l).iter().map(|&k| Some(k)).collect()))
+        .collect()
+}
+
+/// The Patterns and Segments panels' view of Stage I.
+fn stream_results(
+    data: &CorpusData,
+    sweep: &Stage1Sweep,
+    s1: &Stage1,
+) -> Result<(StreamResult, StreamResult), analysis::AnalysisError> {
+    let labels = all_labels(data, s1)?;
+    let rate = data.gesture_rate_hz;
+    let mut g_segments = Vec::new();
+    let mut p_segments = Vec::new();
+    for l in &labels {
+        let Some(story) = data.story(&l.id) else {
+            continue;
+        };
+        g_segments.extend(scored_segments(
+            &l.id,
+            &s1.gesture.model,
+            &story.gesture,
+            &l.gesture_segments,
+            rate,
+            rate,
+        )?);
+        p_segments.extend(scored_segments(
+            &l.id,
+            &s1.prosody.model,
+            &story.prosody.frames(),
+            &l.prosody_segments,
+            PROSODY_RATE_HZ,
+            rate,
+        )?);
+    }
+    let channels = |p: &[PatternTrajectory], default: &[&str]| {
+        p.first().map_or_else(
+            || default.iter().map(|s| s.to_string()).collect(),
+            |t| t.channels.clone(),
+        )
+    };
+    let g = StreamResult {
+        stream: Stream::Gesture,
+        sweep: sweep_of(&sweep.gesture.curve, s1.gesture.m),
+        rate_hz: rate,
+        labels: labels_map(&labels, |l| &l.gesture),
+        segments: g_segments,
+        trajectories: trajectories(&s1.gesture_patterns),
+        channels: channels(&s1.gesture_patterns, &["θ", "φ", "ψ"]),
+    };
+    let p = StreamResult {
+        stream: Stream::Prosody,
+        sweep: sweep_of(&sweep.prosody.curve, s1.prosody.m),
+        rate_hz: rate,
+        labels: labels_map(&labels, |l| &l.prosody),
+        segments: p_segments,
+        trajectories: trajectories(&s1.prosody_patterns),
+        channels: channels(&s1.prosody_patterns, &["V", "I"]),
+    };
+    Ok((g, p))
+}
+
+/// The Joint model panel's view of Stage II; stories outside the training split are decoded with Γgp.
+fn joint_result(
+    data: &CorpusData,
+    model: &AnalysisModel,
+) -> Result<JointResult, analysis::AnalysisError> {
+    let mut labels = labels_map(&model.labels, |l| &l.joint);
+    for story in &data.stories {
+        if labels.contains_key(&story.id) {
+            continue;
+        }
+        let l = decode_story(story, model.lambda_g(), model.lambda_p())?;
+        let d = model.gamma_gp().decode(&l.joint_stream())?;
+        labels.insert(story.id.clone(), d.labels.into_iter().map(Some).collect());
+    }
+    Ok(JointResult {
+        sweep: sweep_of(&model.joint.sweep, model.joint.m),
+        states_per_branch: model.params.joint_states,
+        gesture_emissions: model.joint.gesture_emissions.clone(),
+        prosody_emissions: model.joint.prosody_emissions.clone(),
+        labels,
+    })
 }

@@ -128,6 +128,9 @@ pub struct Options {
     pub panel: Option<Panel>,
     /// Written (empty) once the corpus is loaded and no job is pending: scripts wait for it.
     pub ready_file: Option<PathBuf>,
+    /// Run the analysis (Stages I and II) by itself once the corpus is ready (off in tests that do not
+    /// look at it).
+    pub analyse: bool,
 }
 
 impl Default for Options {
@@ -139,6 +142,7 @@ impl Default for Options {
             demo_params: None,
             panel: None,
             ready_file: None,
+            analyse: true,
         }
     }
 }
@@ -162,6 +166,8 @@ pub enum Action {
     Synthesize(PathBuf),
     /// Evaluate the trained models on the test split (Table 1).
     Evaluate,
+    /// Run the analysis stages again (after a failure or a cancel).
+    RunAnalysis,
 }
 
 /// Everything job results are applied to.
@@ -374,6 +380,7 @@ impl Workbench {
                 }
                 Action::Synthesize(wav) => self.synthesize(wav),
                 Action::Evaluate => self.evaluate(),
+                Action::RunAnalysis => engine::rerun(&mut self.state),
             }
         }
         self.analyse();
@@ -390,21 +397,17 @@ impl Workbench {
     /// Starts whatever analysis is due: Stage I once every story has angles and prosody, a retrain when
     /// the chosen M changed, Stage II once both streams are labelled.
     fn analyse(&mut self) {
-        if let Some(why) = engine::unavailable() {
-            self.state.analysis.unavailable = Some(why.to_owned());
+        if self.opts.analyse {
+            engine::tick(&mut self.state, &mut self.jobs);
         }
     }
 
-    fn synthesize(&mut self, _wav: PathBuf) {
-        if let Some(why) = engine::unavailable() {
-            self.jobs.report_error("Synthesis", why);
-        }
+    fn synthesize(&mut self, wav: PathBuf) {
+        engine::synthesize(&mut self.state, &mut self.jobs, &wav);
     }
 
     fn evaluate(&mut self) {
-        if let Some(why) = engine::unavailable() {
-            self.jobs.report_error("Evaluation", why);
-        }
+        engine::evaluate(&mut self.state, &mut self.jobs);
     }
 
     /// Opens another workspace, asking about unsaved changes first.

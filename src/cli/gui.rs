@@ -133,6 +133,8 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let (mut harness, render_state) = headless::harness(
         Options {
             start: Start::File(ws.clone()),
+            // The frame-time benchmark measures drawing, not the analysis.
+            analyse: false,
             ..Options::default()
         },
         [w, h],

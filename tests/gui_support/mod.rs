@@ -76,16 +76,22 @@ pub fn gpu_or_skip() -> Option<()> {
 
 pub type Bench<'a> = headless::HeadlessHarness;
 
-/// The workbench in a kittest harness, rendered with wgpu; `start` as `headgesture gui` would.
+/// The workbench in a kittest harness, rendered with wgpu; `start` as `headgesture gui` would, but
+/// without the background analysis (tests of the other panels need not wait for it).
 pub fn harness(start: Start, size: [f32; 2]) -> Bench<'static> {
-    headless::harness(
+    harness_with(
         Options {
             start,
+            analyse: false,
             ..Options::default()
         },
         size,
     )
-    .0
+}
+
+/// The workbench in a kittest harness with the given options.
+pub fn harness_with(opts: Options, size: [f32; 2]) -> Bench<'static> {
+    headless::harness(opts, size).0
 }
 
 /// Clicks a panel in the panel list.

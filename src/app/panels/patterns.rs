@@ -7,9 +7,10 @@ use egui::RichText;
 use egui_plot::{FilledArea, Line, LineStyle, MarkerShape, Plot, PlotPoints, Points, VLine};
 
 use super::super::analysis::{StreamResult, Sweep};
+use super::super::engine::STAGE1;
 use super::super::plots;
 use super::super::theme;
-use super::super::workbench::AppCtx;
+use super::super::workbench::{Action, AppCtx};
 use super::super::workspace::Stream;
 use super::{empty, header, load_story_clip, no_corpus, story_picker};
 
@@ -107,7 +108,7 @@ impl PatternsPanel {
         }
         let analysis = &cx.state.analysis;
         if analysis.gesture.is_none() && analysis.prosody.is_none() {
-            let busy = cx.jobs.is_busy("stage1:gesture") || cx.jobs.is_busy("stage1:prosody");
+            let busy = cx.jobs.is_busy(STAGE1);
             if busy {
                 ui.horizontal(|ui| {
                     ui.spinner();
@@ -121,6 +122,9 @@ impl PatternsPanel {
                         "It runs by itself once every story has angles and a prosody stream.",
                     ),
                 );
+                if ui.button("▶ Run analysis").clicked() {
+                    cx.state.actions.push(Action::RunAnalysis);
+                }
             }
             return;
         }
@@ -151,7 +155,7 @@ impl PatternsPanel {
                                 ))
                                 .weak(),
                             );
-                            if cx.jobs.is_busy(&format!("stage1:{}", stream.title())) {
+                            if cx.jobs.is_busy(STAGE1) {
                                 ui.spinner();
                                 ui.weak("retraining…");
                             }
@@ -302,12 +306,15 @@ fn trajectories(ui: &mut egui::Ui, r: &StreamResult, names: &super::super::works
                         .show(ui, |pu| {
                             for (c, (mean, std)) in t.mean.iter().zip(&t.std).enumerate() {
                                 let len = mean.len().max(2) - 1;
+                                // Points with a value (F0 is undefined where no segment was voiced).
+                                let keep: Vec<usize> = (0..mean.len().min(std.len()))
+                                    .filter(|&k| mean[k].is_finite() && std[k].is_finite())
+                                    .collect();
                                 let xs: Vec<f64> =
-                                    (0..mean.len()).map(|k| k as f64 / len as f64).collect();
-                                let lo: Vec<f64> =
-                                    mean.iter().zip(std).map(|(m, s)| m - s).collect();
-                                let hi: Vec<f64> =
-                                    mean.iter().zip(std).map(|(m, s)| m + s).collect();
+                                    keep.iter().map(|&k| k as f64 / len as f64).collect();
+                                let lo: Vec<f64> = keep.iter().map(|&k| mean[k] - std[k]).collect();
+                                let hi: Vec<f64> = keep.iter().map(|&k| mean[k] + std[k]).collect();
+                                let mean: Vec<f64> = keep.iter().map(|&k| mean[k]).collect();
                                 let color = colors[c % colors.len()];
                                 let name = r.channels.get(c).cloned().unwrap_or_default();
                                 pu.add(
@@ -315,7 +322,7 @@ fn trajectories(ui: &mut egui::Ui, r: &StreamResult, names: &super::super::works
                                         .fill_color(color.gamma_multiply(0.25)),
                                 );
                                 let pts: Vec<[f64; 2]> =
-                                    xs.iter().zip(mean).map(|(x, y)| [*x, *y]).collect();
+                                    xs.iter().zip(&mean).map(|(x, y)| [*x, *y]).collect();
                                 pu.line(
                                     Line::new(name, PlotPoints::new(pts))
                                         .color(color)

@@ -1,0 +1,237 @@
+//! The workbench's analysis panels in egui_kittest (headless wgpu on lavapipe) on the small synthetic
+//! workspace: the background analysis fills Patterns, Segments and Joint model with what the core's
+//! `analysis::analyze` gives on the same corpus (run here independently, from the manifest and the true
+//! angle files); choosing another M retrains; Synthesis gives one frame per video frame of the speech;
+//! cancelling Stage I stops it and Run analysis restarts it. Skips when there is no GPU adapter.
+
+#![cfg(feature = "gui")]
+
+mod gui_support;
+
+use std::time::{Duration, Instant};
+
+use egui_kittest::kittest::Queryable;
+use gui_support::*;
+use headgesture::analysis::{self, AnalysisModel, Choices};
+use headgesture::app::workbench::Options;
+use headgesture::app::{Panel, Start, engine};
+use headgesture::corpus::{AngleFormat, Corpus, Motion};
+use headgesture::progress::Control;
+
+const SIZE: [f32; 2] = [1280.0, 800.0];
+
+/// The CLI's analysis of the workspace's corpus, built here without the workbench: the manifest with the
+/// video stories' motion replaced by their true angle files, the workspace's parameters.
+fn reference_model(ws_path: &std::path::Path) -> (AnalysisModel, analysis::CorpusData) {
+    let file = headgesture::app::workspace::WorkspaceFile::load(ws_path).expect("workspace");
+    let dir = ws_path.parent().unwrap();
+    let mut corpus = Corpus::load(&dir.join("corpus/corpus.json")).expect("corpus");
+    for s in &mut corpus.manifest.stories {
+        if !matches!(s.motion, Motion::Angles { .. }) {
+            s.motion = Motion::Angles {
+                path: dir
+                    .join(format!("corpus/truth/{}/angles.csv", s.id))
+                    .display()
+                    .to_string(),
+                format: AngleFormat::HeadGesture,
+                rate_hz: None,
+            };
+        }
+    }
+    let params = engine::analysis_params(&file);
+    let data = analysis::load_corpus_data(&corpus, &params.prosody, &Control::none()).unwrap();
+    let model = analysis::analyze_data(&data, &params, Choices::default(), &Control::none())
+        .expect("reference analysis");
+    (model, data)
+}
+
+fn analysing(start: Start) -> Bench<'static> {
+    harness_with(
+        Options {
+            start,
+            analyse: true,
+            ..Options::default()
+        },
+        SIZE,
+    )
+}
+
+#[test]
+fn the_analysis_fills_patterns_segments_and_joint_model() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws) = workspace_copy();
+    let (reference, data) = reference_model(&ws);
+    let mut h = analysing(Start::File(ws));
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        assert!(w.state.analysis.joint.is_some(), "Stage II ran");
+    }
+    let [mg, mp, mj] = reference.pattern_counts();
+    // Patterns: the chosen M of each stream, as the reference chose it.
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    let texts = [
+        format!("M = {mg} (suggested {})", reference.gesture.sweep.suggestion.m),
+        format!("M = {mp} (suggested {})", reference.prosody.sweep.suggestion.m),
+    ];
+    for text in &texts {
+        let expected = texts.iter().filter(|t| *t == text).count();
+        assert_eq!(
+            h.query_all_by_label(text).count(),
+            expected,
+            "Patterns shows {text:?}"
+        );
+    }
+    assert!(
+        h.query_by_label("Pattern trajectories, mean ± std")
+            .is_some()
+    );
+    // Segments: pattern G1 lists as many segments as the reference's decoding has of branch 0, over the
+    // training stories (from the model) and the test story (decoded with the reference's Λg).
+    let mut g1 = reference
+        .labels
+        .iter()
+        .flat_map(|l| &l.gesture_segments)
+        .filter(|s| s.branch == 0)
+        .count();
+    for story in &data.stories {
+        if reference.labels.iter().all(|l| l.id != story.id) {
+            let d = reference.lambda_g().decode(&story.gesture).unwrap();
+            g1 += d.segments.iter().filter(|s| s.branch == 0).count();
+        }
+    }
+    assert!(g1 > 0);
+    nav(&mut h, Panel::Segments);
+    h.run_steps(3);
+    let text = format!("G1: {g1} segments");
+    assert!(h.query_by_label(&text).is_some(), "Segments shows {text:?}");
+    let rows = wb(&mut h)
+        .state
+        .analysis
+        .gesture
+        .as_ref()
+        .unwrap()
+        .segments_of(0)
+        .count();
+    assert_eq!(rows, g1);
+    // Selecting a segment plays it.
+    h.get_by_label("1").click();
+    h.run_steps(3);
+    assert!(wb(&mut h).player.is_playing());
+    // Joint model: M of Γgp and one emission row per state.
+    nav(&mut h, Panel::Joint);
+    h.run_steps(3);
+    let text = format!(
+        "M = {mj} (suggested {}), {} states per branch",
+        reference.joint.sweep.suggestion.m, reference.params.joint_states
+    );
+    assert!(h.query_by_label(&text).is_some(), "Joint shows {text:?}");
+    let j = wb(&mut h).state.analysis.joint.clone().unwrap();
+    assert_eq!(
+        j.gesture_emissions.len(),
+        mj * reference.params.joint_states
+    );
+    assert_eq!(j.gesture_emissions[0].len(), mg);
+    assert_eq!(j.prosody_emissions[0].len(), mp);
+}
+
+#[test]
+fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws) = workspace_copy();
+    let mut h = analysing(Start::File(ws));
+    settle(&mut h);
+    let (chosen, suggested, swept) = {
+        let g = wb(&mut h).state.analysis.gesture.clone().expect("Stage I");
+        (
+            g.sweep.chosen_m,
+            g.sweep.suggested_m.unwrap(),
+            g.sweep.rows.iter().map(|r| r.m).collect::<Vec<_>>(),
+        )
+    };
+    let other = *swept.iter().find(|&&m| m != chosen).expect("two M swept");
+    // The analyst picks another M (what a click on the α/β plot does).
+    wb(&mut h).state.ws.file.params.stage1.gesture_m = Some(other);
+    h.run_steps(2);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        let g = w.state.analysis.gesture.as_ref().unwrap();
+        assert_eq!(g.sweep.chosen_m, other);
+        assert!(g.segments.iter().all(|s| s.label < other));
+        let j = w.state.analysis.joint.as_ref().expect("Stage II retrained");
+        assert_eq!(j.gesture_emissions[0].len(), other);
+    }
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    let text = format!("M = {other} (suggested {suggested})");
+    assert!(h.query_by_label(&text).is_some(), "Patterns shows {text:?}");
+    // Synthesis from the test story's speech (the demo's default).
+    nav(&mut h, Panel::Synthesis);
+    h.run_steps(3);
+    h.get_by_label("✨ Synthesize").click();
+    h.run_steps(2);
+    settle(&mut h);
+    let w = wb(&mut h);
+    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    let s = w.state.analysis.synthesis.clone().expect("synthesized");
+    let audio = headgesture::audio::load_wav(&s.wav).unwrap();
+    let expected =
+        (audio.samples.len() as f64 / audio.sample_rate_hz as f64 * 30.0).round() as usize;
+    assert_eq!(s.synthesized.len(), expected);
+    assert_eq!(s.synthesized.rate_hz, 30.0);
+    assert!(s.original.is_some(), "the test story's recorded motion");
+    h.run_steps(3);
+    assert!(h.query_by_label("synthesized").is_some());
+}
+
+#[test]
+fn cancelling_stage_one_stops_it_and_run_analysis_restarts_it() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let mut h = analysing(Start::File(shared_workspace()));
+    // Pump until Stage I runs.
+    let t0 = Instant::now();
+    while !wb(&mut h).jobs.is_busy(engine::STAGE1) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "Stage I never started"
+        );
+        wb(&mut h).pump();
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.run_steps(2);
+    h.get_by_label("Cancel").click();
+    h.run_steps(2);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(!w.jobs.is_busy(engine::STAGE1));
+        assert!(
+            w.state.analysis.gesture.is_none(),
+            "a cancelled sweep leaves no result"
+        );
+        assert!(
+            w.jobs.errors().is_empty(),
+            "a cancel is not an error: {:?}",
+            w.jobs.errors()
+        );
+    }
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    h.get_by_label("▶ Run analysis").click();
+    h.run_steps(2);
+    assert!(
+        wb(&mut h).jobs.is_busy(engine::STAGE1),
+        "Run analysis restarts Stage I"
+    );
+}
