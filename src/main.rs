@@ -73,7 +73,11 @@ fn main() -> anyhow::Result<()> {
 /// No subcommand: the workbench on the built-in demo workspace.
 #[cfg(feature = "gui")]
 fn no_subcommand() -> anyhow::Result<()> {
-    headgesture::app::run(headgesture::app::Start::Demo)
+    cli::gui::run(cli::gui::Args {
+        workspace: None,
+        panel: None,
+        size: None,
+    })
 }
 
 /// No subcommand in a build without the workbench: say how to get it.

@@ -75,8 +75,14 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
     nav(&mut h, Panel::Patterns);
     h.run_steps(3);
     let texts = [
-        format!("M = {mg} (suggested {})", reference.gesture.sweep.suggestion.m),
-        format!("M = {mp} (suggested {})", reference.prosody.sweep.suggestion.m),
+        format!(
+            "M = {mg} (suggested {})",
+            reference.gesture.sweep.suggestion.m
+        ),
+        format!(
+            "M = {mp} (suggested {})",
+            reference.prosody.sweep.suggestion.m
+        ),
     ];
     for text in &texts {
         let expected = texts.iter().filter(|t| *t == text).count();

@@ -28,6 +28,27 @@ pub mod workspace;
 
 pub use workbench::{Options, Panel, Start, State, Workbench};
 
+/// Why no window can open here, when that is known before trying: on Linux and the BSDs, no X11 or
+/// Wayland display is set. The message says what to do instead (`xvfb-run`, or the CLI).
+pub fn no_display() -> Option<String> {
+    if !cfg!(all(unix, not(target_os = "macos"))) {
+        return None;
+    }
+    let set = |k: &str| std::env::var_os(k).is_some_and(|v| !v.is_empty());
+    if set("DISPLAY") || set("WAYLAND_DISPLAY") || set("WAYLAND_SOCKET") {
+        return None;
+    }
+    Some(
+        "headgesture: there is no display (neither DISPLAY nor WAYLAND_DISPLAY is set), so the workbench \
+         window cannot open here.\n\
+         Either run it inside a virtual X server:\n\n    \
+         xvfb-run -a -s \"-screen 0 1600x1000x24\" headgesture\n\n\
+         or use the command-line interface, which does everything the workbench does:\n\n    \
+         headgesture --help      (corpus, track, prosody, analyze, synthesize, evaluate, render, export)"
+            .to_owned(),
+    )
+}
+
 /// Opens the workbench window (blocks until it closes).
 pub fn run(start: Start) -> anyhow::Result<()> {
     run_with(start, None, None)

@@ -52,6 +52,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(p) => Start::File(p),
         None => Start::Demo,
     };
+    if let Some(why) = app::no_display() {
+        eprintln!("{why}");
+        std::process::exit(2);
+    }
     app::run_with(start, panel, size)
 }
 
