@@ -20,6 +20,11 @@ pub struct SweepRow {
     pub beta: f64,
     /// Stage II only: ε_n of the synthesis with this Γgp (Fig. 10).
     pub eps_n: Option<f64>,
+    /// α, β and ε_n min–max normalised over the sweep (the curves of Figs. 6, 8 and 10, whose crossing
+    /// suggests M).
+    pub alpha_norm: f64,
+    pub beta_norm: f64,
+    pub eps_n_norm: Option<f64>,
 }
 
 /// A sweep over M with the analysis's suggestion and the order in use.

@@ -491,15 +491,33 @@ pub fn evaluate(state: &mut State, jobs: &mut Jobs<State>) {
 // ---- conversion to the panel-side types ----
 
 fn sweep_of(curve: &SweepSummary, chosen_m: usize) -> Sweep {
+    let with_eps: Vec<(usize, f64)> = curve
+        .points
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| p.eps_n.filter(|e| e.is_finite()).map(|e| (i, e)))
+        .collect();
+    let eps_norm =
+        analysis::select::min_max_normalise(&with_eps.iter().map(|&(_, e)| e).collect::<Vec<_>>());
+    let eps_of = |i: usize| {
+        with_eps
+            .iter()
+            .position(|&(k, _)| k == i)
+            .map(|j| eps_norm[j])
+    };
     Sweep {
         rows: curve
             .points
             .iter()
-            .map(|p| SweepRow {
+            .enumerate()
+            .map(|(i, p)| SweepRow {
                 m: p.m,
                 alpha: p.alpha,
                 beta: p.beta,
                 eps_n: p.eps_n,
+                alpha_norm: p.alpha_norm,
+                beta_norm: p.beta_norm,
+                eps_n_norm: eps_of(i),
             })
             .collect(),
         suggested_m: Some(curve.suggestion.m),

@@ -42,9 +42,10 @@ pub fn sweep_plot(ui: &mut egui::Ui, id: &str, sweep: &Sweep, height: f32) -> Op
             .filter_map(|r| f(r).map(|v| [r.m as f64, v]))
             .collect()
     };
-    let alpha = series(&|r| Some(r.alpha));
-    let beta = series(&|r| Some(r.beta));
-    let eps = series(&|r| r.eps_n);
+    let alpha = series(&|r| Some(r.alpha_norm));
+    let beta = series(&|r| Some(r.beta_norm));
+    let eps = series(&|r| r.eps_n_norm);
+    let raw = rows.clone();
     let chosen = sweep.chosen_m;
     let r = Plot::new(id)
         .height(height)
@@ -54,6 +55,26 @@ pub fn sweep_plot(ui: &mut egui::Ui, id: &str, sweep: &Sweep, height: f32) -> Op
         .allow_boxed_zoom(false)
         .show_grid([true, true])
         .x_axis_label("M (patterns)")
+        .y_axis_label("normalised")
+        .include_y(0.0)
+        .include_y(1.0)
+        .label_formatter(move |hover| {
+            let egui_plot::HoverPosition::NearDataPoint { position, .. } = hover else {
+                return None;
+            };
+            let m = position.x.round();
+            raw.iter().find(|r| r.m as f64 == m).map(|r| {
+                format!(
+                    "M = {}\nα = {:.3}\nβ = {:.3}{}",
+                    r.m,
+                    r.alpha,
+                    r.beta,
+                    r.eps_n
+                        .map(|e| format!("\nε_n = {e:.4}"))
+                        .unwrap_or_default()
+                )
+            })
+        })
         .legend(egui_plot::Legend::default().position(egui_plot::Corner::RightTop))
         .show(ui, |pu| {
             if let Some(s) = sweep.suggested_m {
