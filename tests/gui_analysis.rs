@@ -2,7 +2,7 @@
 //! workspace: the background analysis fills Patterns, Segments and Joint model with what the core's
 //! `analysis::analyze` gives on the same corpus (run here independently, from the manifest and the true
 //! angle files); choosing another M retrains; Synthesis gives one frame per video frame of the speech;
-//! cancelling Stage I stops it and Run analysis restarts it. Skips when there is no GPU adapter.
+//! Table 1 gives what `evaluate_corpus` gives; cancelling Stage I stops it and Run analysis restarts it. Skips when there is no GPU adapter.
 
 #![cfg(feature = "gui")]
 
@@ -24,6 +24,16 @@ const SIZE: [f32; 2] = [1280.0, 800.0];
 /// video stories' motion replaced by their true angle files, the workspace's parameters.
 fn reference_model(ws_path: &std::path::Path) -> (AnalysisModel, analysis::CorpusData) {
     let file = headgesture::app::workspace::WorkspaceFile::load(ws_path).expect("workspace");
+    let corpus = true_angle_corpus(ws_path);
+    let params = engine::analysis_params(&file);
+    let data = analysis::load_corpus_data(&corpus, &params.prosody, &Control::none()).unwrap();
+    let model = analysis::analyze_data(&data, &params, Choices::default(), &Control::none())
+        .expect("reference analysis");
+    (model, data)
+}
+
+/// The workspace's corpus manifest with every video story's motion replaced by its true angle file.
+fn true_angle_corpus(ws_path: &std::path::Path) -> Corpus {
     let dir = ws_path.parent().unwrap();
     let mut corpus = Corpus::load(&dir.join("corpus/corpus.json")).expect("corpus");
     for s in &mut corpus.manifest.stories {
@@ -38,11 +48,7 @@ fn reference_model(ws_path: &std::path::Path) -> (AnalysisModel, analysis::Corpu
             };
         }
     }
-    let params = engine::analysis_params(&file);
-    let data = analysis::load_corpus_data(&corpus, &params.prosody, &Control::none()).unwrap();
-    let model = analysis::analyze_data(&data, &params, Choices::default(), &Control::none())
-        .expect("reference analysis");
-    (model, data)
+    corpus
 }
 
 fn analysing(start: Start) -> Bench<'static> {
@@ -151,7 +157,7 @@ fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
         return;
     }
     let (_dir, ws) = workspace_copy();
-    let mut h = analysing(Start::File(ws));
+    let mut h = analysing(Start::File(ws.clone()));
     settle(&mut h);
     let (chosen, suggested, swept) = {
         let g = wb(&mut h).state.analysis.gesture.clone().expect("Stage I");
@@ -196,6 +202,41 @@ fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
     assert!(s.original.is_some(), "the test story's recorded motion");
     h.run_steps(3);
     assert!(h.query_by_label("synthesized").is_some());
+    // Table 1 on the test split, a few trials: the rows are what `evaluate_corpus` gives for the
+    // workbench's model on the corpus (run here on the manifest with the true angle files).
+    wb(&mut h).state.ws.file.params.synthesis.trials = 3;
+    h.run_steps(2);
+    h.get_by_label("Evaluate on the test split").click();
+    h.run_steps(2);
+    settle(&mut h);
+    let w = wb(&mut h);
+    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    let rows = w.state.analysis.evaluation.clone().expect("evaluated");
+    let model = w.state.analysis.engine.model().cloned().unwrap();
+    let params = headgesture::analysis::evaluate::EvaluateParams {
+        trials: 3,
+        seed: w.state.ws.file.params.synthesis.seed,
+        synthesis: engine::synthesis_params(&w.state.ws.file),
+        ..Default::default()
+    };
+    let corpus = true_angle_corpus(&ws);
+    let ev = headgesture::analysis::evaluate::evaluate_corpus(
+        &model,
+        &corpus,
+        headgesture::corpus::Split::Test,
+        &params,
+        &Control::none(),
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 5);
+    assert_eq!(rows[0].eps_n, ev.gamma_gp.eps_n);
+    assert_eq!(rows[1].eps_m, ev.iohmm.eps_m);
+    assert_eq!(rows[3].eps_e, ev.mean_pose.eps_e);
+    h.run_steps(3);
+    assert!(
+        h.query_by_label("Test split, mean ± std over trials (Table 1)")
+            .is_some()
+    );
 }
 
 #[test]

@@ -11,7 +11,8 @@
 //!
 //! **When it runs.** [`tick`] runs every frame and starts at most what is due: Stage I once every story
 //! has angles and a prosody stream; a re-choice ("choose M and retrain") when the analyst picked another
-//! M; Stage II once Stage I is current; Stage II's re-choice. Each result carries the inputs it was made
+//! M; Stage II once Stage I is current; Stage II's re-choice; then one synthesis from the workspace's
+//! speech file, so that the Synthesis panel is filled too. Each result carries the inputs it was made
 //! from (a token); a stage whose token differs from the current inputs is stale and is redone. A stage
 //! is started once per token, so a failed or cancelled stage waits for [`rerun`] (the Run analysis
 //! button) instead of restarting forever.
@@ -196,8 +197,23 @@ pub fn tick(state: &mut State, jobs: &mut Jobs<State>) {
         if fresh(STAGE2, &t.choose1) {
             start_stage2(state, jobs, &t);
         }
-    } else if token_of(&e.model) != Some(t.choose2.as_str()) && fresh(STAGE2, &t.choose2) {
-        start_choose2(state, jobs, &t);
+    } else if token_of(&e.model) != Some(t.choose2.as_str()) {
+        if fresh(STAGE2, &t.choose2) {
+            start_choose2(state, jobs, &t);
+        }
+    } else if state.analysis.synthesis.is_none()
+        && !jobs.is_busy(SYNTHESIS)
+        && fresh(SYNTHESIS, &t.choose2)
+        && let Some(wav) = state.ws.file.synthesis_wav.as_deref()
+    {
+        // The workspace's speech file, synthesized once per model, so the Synthesis panel is filled.
+        let wav = state.ws.resolve(wav);
+        state
+            .analysis
+            .engine
+            .started
+            .insert(SYNTHESIS, t.choose2.clone());
+        synthesize(state, jobs, &wav);
     }
 }
 
