@@ -93,3 +93,20 @@ fn the_binary_opens_the_demo_under_xvfb() {
         eprintln!("no ImageMagick `import`: window capture not checked");
     }
 }
+
+#[test]
+fn without_a_display_the_binary_explains_xvfb_and_the_cli() {
+    let out = Command::new(env!("CARGO_BIN_EXE_headgesture"))
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("WAYLAND_SOCKET")
+        .env("HEADGESTURE_DATA_DIR", tempfile::tempdir().unwrap().path())
+        .output()
+        .expect("run the binary");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("there is no display"), "{err}");
+    assert!(err.contains("xvfb-run"), "{err}");
+    assert!(err.contains("headgesture --help"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
