@@ -69,7 +69,7 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
     }
     let (_dir, ws) = workspace_copy();
     let (reference, data) = reference_model(&ws);
-    let mut h = analysing(Start::File(ws));
+    let mut h = analysing(Start::File(ws.clone()));
     settle(&mut h);
     {
         let w = wb(&mut h);
@@ -134,6 +134,17 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
     h.get_by_label("1").click();
     h.run_steps(3);
     assert!(wb(&mut h).player.is_playing());
+    // Naming G1 "Nod" (the Segments panel's text field) renames it everywhere.
+    wb(&mut h)
+        .state
+        .ws
+        .file
+        .labels
+        .gesture
+        .insert(0, "Nod".into());
+    h.run_steps(3);
+    let text = format!("Nod: {g1} segments");
+    assert!(h.query_by_label(&text).is_some(), "Segments shows {text:?}");
     // Joint model: M of Γgp and one emission row per state.
     nav(&mut h, Panel::Joint);
     h.run_steps(3);
@@ -149,6 +160,31 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
     );
     assert_eq!(j.gesture_emissions[0].len(), mg);
     assert_eq!(j.prosody_emissions[0].len(), mp);
+    // Saving: the model file the CLI reads, with the name, and a TextGrid whose gesture tier has it.
+    h.get_by_label("💾 Save model and TextGrids").click();
+    h.run_steps(2);
+    settle(&mut h);
+    assert!(
+        wb(&mut h).jobs.errors().is_empty(),
+        "{:?}",
+        wb(&mut h).jobs.errors()
+    );
+    let dir = ws.parent().unwrap();
+    let saved = AnalysisModel::load(&dir.join("models/analysis.json")).expect("saved model");
+    assert_eq!(saved.names.gesture[0], "Nod");
+    assert_eq!(saved.pattern_counts(), reference.pattern_counts());
+    let id = &saved.labels[0].id;
+    let text = std::fs::read_to_string(dir.join(format!("exports/{id}.TextGrid"))).unwrap();
+    let grid = headgesture::export::textgrid::TextGrid::parse(&text).unwrap();
+    let gesture = grid.tiers.iter().find(|t| t.name == "gesture").unwrap();
+    let nods = gesture.intervals.iter().filter(|i| i.text == "Nod").count();
+    // One interval per run of frames labelled G1 (back-to-back segments of a pattern form one run).
+    let g = &saved.labels[0].gesture;
+    let expected = (0..g.len())
+        .filter(|&k| g[k] == 0 && (k == 0 || g[k - 1] != 0))
+        .count();
+    assert!(expected > 0);
+    assert_eq!(nods, expected);
 }
 
 #[test]

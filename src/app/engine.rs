@@ -461,6 +461,57 @@ fn same_file(a: &Path, b: &Path) -> bool {
         }
 }
 
+/// The current model with the workspace's pattern names (as `headgesture analyze` saves it, so that
+/// `headgesture synthesize --model` and `export textgrid` read it), and one Praat TextGrid per training
+/// story with the named gesture, prosody and joint tiers: `models/analysis.json` and
+/// `exports/<story>.TextGrid` next to the workspace file.
+pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
+    let Some(model) = state.analysis.engine.model() else {
+        jobs.report_error(
+            "Export",
+            "Train Stages I and II first (Patterns, Joint model).",
+        );
+        return;
+    };
+    let mut model = (**model).clone();
+    let names = &state.ws.file.labels;
+    let [mg, mp, mj] = model.pattern_counts();
+    for (stream, ws_stream, m) in [
+        (analysis::Stream::Gesture, Stream::Gesture, mg),
+        (analysis::Stream::Prosody, Stream::Prosody, mp),
+        (analysis::Stream::Joint, Stream::Joint, mj),
+    ] {
+        for k in 0..m {
+            if let Err(e) = model.rename(stream, k, &names.name(ws_stream, k)) {
+                jobs.report_error("Export", e.to_string());
+                return;
+            }
+        }
+    }
+    let dir = state.ws.dir();
+    jobs.spawn("export", "Saving the model and TextGrids", move |ctl| {
+        let path = dir.join("models").join("analysis.json");
+        model.save(&path)?;
+        let ids: Vec<String> = model.labels.iter().map(|l| l.id.clone()).collect();
+        for (i, id) in ids.iter().enumerate() {
+            ctl.report("TextGrids", i as u64, ids.len() as u64);
+            ctl.check()?;
+            let grid = model.story_textgrid(id)?;
+            grid.write(&dir.join("exports").join(format!("{id}.TextGrid")))?;
+        }
+        let message = format!(
+            "saved {} and {} TextGrid(s) in {}",
+            path.display(),
+            ids.len(),
+            dir.join("exports").display()
+        );
+        Ok(apply(move |s: &mut State| {
+            s.messages.push(message);
+            Ok(())
+        }))
+    });
+}
+
 /// Table 1 on the test split, as `headgesture evaluate`.
 pub fn evaluate(state: &mut State, jobs: &mut Jobs<State>) {
     let e = &state.analysis.engine;

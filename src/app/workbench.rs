@@ -168,6 +168,8 @@ pub enum Action {
     Evaluate,
     /// Run the analysis stages again (after a failure or a cancel).
     RunAnalysis,
+    /// Save the trained model (with the pattern names) and the training stories' TextGrids.
+    Export,
 }
 
 /// Everything job results are applied to.
@@ -381,6 +383,7 @@ impl Workbench {
                 Action::Synthesize(wav) => self.synthesize(wav),
                 Action::Evaluate => self.evaluate(),
                 Action::RunAnalysis => engine::rerun(&mut self.state),
+                Action::Export => engine::export(&mut self.state, &mut self.jobs),
             }
         }
         self.analyse();

@@ -6,7 +6,7 @@ use egui::RichText;
 use egui_plot::{Heatmap, Plot, PlotPoint};
 
 use super::super::theme;
-use super::super::workbench::AppCtx;
+use super::super::workbench::{Action, AppCtx};
 use super::super::workspace::{LabelNames, Stream};
 use super::patterns::sweep_plot;
 use super::{empty, header, no_corpus};
@@ -55,6 +55,17 @@ impl JointPanel {
             if cx.jobs.is_busy("stage2") {
                 ui.spinner();
                 ui.weak("retraining…");
+            }
+            ui.separator();
+            if ui
+                .add_enabled(!cx.jobs.is_busy("export"), egui::Button::new("💾 Save model and TextGrids"))
+                .on_hover_text(
+                    "models/analysis.json (for `headgesture synthesize --model`) and exports/<story>.TextGrid \
+                     next to the workspace, with the pattern names given in the Segments panel",
+                )
+                .clicked()
+            {
+                cx.state.actions.push(Action::Export);
             }
         });
         let h = (ui.available_height() * 0.3).clamp(140.0, 260.0);
