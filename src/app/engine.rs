@@ -739,3 +739,71 @@ fn joint_result(
         labels,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::{CurvePoint, Suggestion};
+
+    fn point(m: usize, alpha: f64, beta: f64, eps_n: Option<f64>) -> CurvePoint {
+        CurvePoint {
+            m,
+            alpha,
+            beta,
+            alpha_norm: 0.0,
+            beta_norm: 0.0,
+            log_likelihood: 0.0,
+            segments: 0,
+            eps_n,
+        }
+    }
+
+    #[test]
+    fn sweep_rows_normalise_eps_n_over_the_points_that_have_it() {
+        let curve = SweepSummary {
+            n_states: 4,
+            requested: MRange::new(2, 5),
+            max_supported_m: 5,
+            frames: 100,
+            points: vec![
+                point(2, -3.0, 1.0, Some(0.9)),
+                point(3, -2.0, 0.5, None),
+                point(4, -1.0, 0.2, Some(0.5)),
+                point(5, -0.5, 0.1, Some(0.7)),
+            ],
+            suggestion: Suggestion {
+                m: 4,
+                crossing: Some(3.6),
+                rule: "test".into(),
+            },
+        };
+        let s = sweep_of(&curve, 5);
+        assert_eq!((s.suggested_m, s.chosen_m), (Some(4), 5));
+        let eps: Vec<Option<f64>> = s.rows.iter().map(|r| r.eps_n_norm).collect();
+        // (0.9, 0.5, 0.7) over [0.5, 0.9]: 1, 0, 0.5; M = 3 has none.
+        assert_eq!(eps.len(), 4);
+        assert!((eps[0].unwrap() - 1.0).abs() < 1e-12);
+        assert_eq!(eps[1], None);
+        assert!(eps[2].unwrap().abs() < 1e-12);
+        assert!((eps[3].unwrap() - 0.5).abs() < 1e-12);
+        assert_eq!(s.rows[1].alpha, -2.0);
+    }
+
+    #[test]
+    fn workspace_parameters_reach_the_analysis() {
+        let mut f = WorkspaceFile::default();
+        f.params.stage1.m_min = 3;
+        f.params.stage1.m_max = 7;
+        f.params.stage1.restarts = 2;
+        f.params.stage2.m_max = 9;
+        f.params.synthesis.median_frames = 7;
+        let p = analysis_params(&f);
+        assert_eq!(p.gesture_range, MRange::new(3, 7));
+        assert_eq!(p.prosody_range, MRange::new(3, 7));
+        assert_eq!(p.joint_range, MRange::new(2, 9));
+        assert_eq!(p.restarts, 2);
+        assert_eq!(p.synthesis.median_width, 7);
+        assert_eq!(choice(None), PatternChoice::Auto);
+        assert_eq!(choice(Some(4)), PatternChoice::Fixed(4));
+    }
+}
