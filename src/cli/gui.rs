@@ -71,6 +71,10 @@ pub struct BenchArgs {
     /// Window size WIDTHxHEIGHT in points.
     #[arg(long, default_value = "1600x1000")]
     pub size: String,
+    /// Run the analysis (Stages I and II) before timing, so that the Patterns, Segments and Joint model
+    /// panels are timed filled (the sweeps of a long story take a while).
+    #[arg(long)]
+    pub analyse: bool,
     /// Print JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -137,8 +141,8 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let (mut harness, render_state) = headless::harness(
         Options {
             start: Start::File(ws.clone()),
-            // The frame-time benchmark measures drawing, not the analysis.
-            analyse: false,
+            // The frame-time benchmark measures drawing; the analysis only runs (before timing) on request.
+            analyse: args.analyse,
             ..Options::default()
         },
         [w, h],
@@ -148,7 +152,8 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         "bench gui: loading the story (prosody of {:.0} s of speech) …",
         args.story_seconds
     );
-    if !headless::settle(&mut harness, Duration::from_secs(600)) {
+    let timeout_s = if args.analyse { 3600 } else { 600 };
+    if !headless::settle(&mut harness, Duration::from_secs(timeout_s)) {
         bail!(
             "the workbench did not become ready: {:?}",
             headless::workbench(&mut harness).jobs.errors()
@@ -202,6 +207,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
             "size_points": [w, h],
             "adapter": format!("{} ({:?})", adapter.name, adapter.backend),
             "job_errors": errors,
+            "analysed": args.analyse,
             "panels": panels,
         }))?;
     } else {
