@@ -318,3 +318,41 @@ fn cancelling_stage_one_stops_it_and_run_analysis_restarts_it() {
         "Run analysis restarts Stage I"
     );
 }
+
+#[test]
+fn a_stage_that_cannot_run_says_why_and_is_not_retried_forever() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws) = workspace_copy();
+    // 8 s of head motion at 30 fps support M ≤ 4 with N = 10; ask for 50..60.
+    let mut file = headgesture::app::workspace::WorkspaceFile::load(&ws).unwrap();
+    file.params.stage1.m_min = 50;
+    file.params.stage1.m_max = 60;
+    file.save(&ws).unwrap();
+    let mut h = analysing(Start::File(ws));
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        let errors = w.jobs.errors();
+        assert_eq!(errors.len(), 1, "one failure, not a retry loop: {errors:?}");
+        assert!(
+            errors[0].message.contains("too little gesture data"),
+            "{errors:?}"
+        );
+        assert!(w.state.analysis.gesture.is_none());
+    }
+    // Still idle after more frames.
+    for _ in 0..5 {
+        wb(&mut h).pump();
+        h.run_steps(1);
+    }
+    assert!(wb(&mut h).is_ready());
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    assert!(
+        h.query_by_label_contains("too little gesture data")
+            .is_some(),
+        "the Patterns panel says why"
+    );
+}

@@ -31,13 +31,17 @@ impl JointPanel {
                     ui.label("Stage II is running (see the status bar)…");
                 });
             } else {
+                let failed = super::last_error(cx.jobs, "Stage II");
                 empty(
                     ui,
                     "Stage II has not run",
-                    cx.state.analysis.unavailable.as_deref().unwrap_or(
+                    failed.as_deref().or(cx.state.analysis.unavailable.as_deref()).unwrap_or(
                         "It runs by itself once Stage I has labelled both streams (Patterns panel).",
                     ),
                 );
+                if ui.button("▶ Run analysis").clicked() {
+                    cx.state.actions.push(Action::RunAnalysis);
+                }
             }
             return;
         };

@@ -236,3 +236,13 @@ pub fn empty(ui: &mut egui::Ui, title: &str, body: &str) {
         ui.label(RichText::new(body).weak());
     });
 }
+
+/// The message of the most recent failed job whose name starts with `prefix`, for a panel to show why it
+/// is empty.
+pub fn last_error(jobs: &Jobs<State>, prefix: &str) -> Option<String> {
+    jobs.errors()
+        .iter()
+        .rev()
+        .find(|e| e.job.starts_with(prefix))
+        .map(|e| format!("{} failed: {}", e.job, e.message))
+}

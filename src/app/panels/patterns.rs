@@ -136,12 +136,16 @@ impl PatternsPanel {
                     ui.label("Stage I is running (see the status bar)…");
                 });
             } else {
+                let failed = super::last_error(cx.jobs, "Stage I");
                 empty(
                     ui,
                     "Stage I has not run",
-                    analysis.unavailable.as_deref().unwrap_or(
-                        "It runs by itself once every story has angles and a prosody stream.",
-                    ),
+                    failed
+                        .as_deref()
+                        .or(analysis.unavailable.as_deref())
+                        .unwrap_or(
+                            "It runs by itself once every story has angles and a prosody stream.",
+                        ),
                 );
                 if ui.button("▶ Run analysis").clicked() {
                     cx.state.actions.push(Action::RunAnalysis);
