@@ -238,6 +238,27 @@ fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
     assert!(s.original.is_some(), "the test story's recorded motion");
     h.run_steps(3);
     assert!(h.query_by_label("synthesized").is_some());
+    // Another speech file (5.5 s of the test story's speech, written elsewhere): one frame per video
+    // frame of it, and no recorded motion to compare with.
+    let other_wav = ws.parent().unwrap().join("elsewhere.wav");
+    let cut = headgesture::audio::Audio {
+        sample_rate_hz: audio.sample_rate_hz,
+        samples: audio.samples[..(audio.sample_rate_hz as usize * 11 / 2)].to_vec(),
+    };
+    headgesture::audio::write_wav(&other_wav, &cut).unwrap();
+    wb(&mut h).panels.synthesis.wav_text = other_wav.display().to_string();
+    h.run_steps(2);
+    h.get_by_label("✨ Synthesize").click();
+    h.run_steps(2);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        let s = w.state.analysis.synthesis.clone().expect("synthesized");
+        assert_eq!(s.wav, other_wav);
+        assert_eq!(s.synthesized.len(), 165, "5.5 s at 30 fps");
+        assert!(s.original.is_none() && s.story.is_none());
+    }
     // Table 1 on the test split, a few trials: the rows are what `evaluate_corpus` gives for the
     // workbench's model on the corpus (run here on the manifest with the true angle files).
     wb(&mut h).state.ws.file.params.synthesis.trials = 3;
