@@ -1,7 +1,7 @@
 //! The workbench's analysis panels in egui_kittest (headless wgpu on lavapipe) on the small synthetic
 //! workspace: the background analysis fills Patterns, Segments and Joint model with what the core's
 //! `analysis::analyze` gives on the same corpus (run here independently, from the manifest and the true
-//! angle files); choosing another M retrains; Synthesis gives one frame per video frame of the speech;
+//! angle files); clicking another M on the α/β plot chooses it and retrains Stages I and II; Synthesis gives one frame per video frame of the speech;
 //! Table 1 gives what `evaluate_corpus` gives; cancelling Stage I stops it and Run analysis restarts it. Skips when there is no GPU adapter.
 
 #![cfg(feature = "gui")]
@@ -204,9 +204,32 @@ fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
         )
     };
     let other = *swept.iter().find(|&&m| m != chosen).expect("two M swept");
-    // The analyst picks another M (what a click on the α/β plot does).
-    wb(&mut h).state.ws.file.params.stage1.gesture_m = Some(other);
+    // The analyst clicks the α point of another M on the gesture sweep plot.
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    let (transform, alpha) = {
+        let w = wb(&mut h);
+        let g = w.state.analysis.gesture.as_ref().unwrap();
+        let row = g.sweep.rows.iter().find(|r| r.m == other).unwrap();
+        (
+            w.panels.patterns.sweep_transforms[0]
+                .clone()
+                .expect("the gesture sweep plot is drawn"),
+            row.alpha_norm,
+        )
+    };
+    let pos = transform.position_from_point(&egui_plot::PlotPoint::new(other as f64, alpha));
+    h.hover_at(pos);
+    h.run_steps(1);
+    h.drag_at(pos);
+    h.run_steps(1);
+    h.drop_at(pos);
     h.run_steps(2);
+    assert_eq!(
+        wb(&mut h).state.ws.file.params.stage1.gesture_m,
+        Some(other),
+        "the click chose M"
+    );
     settle(&mut h);
     {
         let w = wb(&mut h);

@@ -73,7 +73,7 @@ impl JointPanel {
             }
         });
         let h = (ui.available_height() * 0.3).clamp(140.0, 260.0);
-        if let Some(m) = sweep_plot(ui, "joint sweep", &j.sweep, h) {
+        if let (Some(m), _) = sweep_plot(ui, "joint sweep", &j.sweep, h) {
             cx.state.ws.file.params.stage2.joint_m = Some(m);
         }
         ui.add_space(6.0);

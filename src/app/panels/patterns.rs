@@ -18,6 +18,8 @@ use super::{empty, header, load_story_clip, no_corpus, story_picker};
 pub struct PatternsPanel {
     /// Which stream's trajectories are shown.
     pub trajectories_of: Option<Stream>,
+    /// The last frame's transforms of the gesture and prosody sweep plots (where each M is on screen).
+    pub sweep_transforms: [Option<egui_plot::PlotTransform>; 2],
 }
 
 /// The M under a click on a sweep plot (the nearest swept M), if any.
@@ -35,7 +37,13 @@ pub fn clicked_m(r: &egui_plot::PlotResponse<()>, sweep: &Sweep) -> Option<usize
 }
 
 /// α, β (and ε_n when present) against M, the suggestion dashed, the chosen M ringed.
-pub fn sweep_plot(ui: &mut egui::Ui, id: &str, sweep: &Sweep, height: f32) -> Option<usize> {
+/// Returns the M clicked, if any, and the plot's transform (where each M is on screen).
+pub fn sweep_plot(
+    ui: &mut egui::Ui,
+    id: &str,
+    sweep: &Sweep,
+    height: f32,
+) -> (Option<usize>, egui_plot::PlotTransform) {
     let rows = &sweep.rows;
     let series = |f: &dyn Fn(&super::super::analysis::SweepRow) -> Option<f64>| -> Vec<[f64; 2]> {
         rows.iter()
@@ -114,7 +122,7 @@ pub fn sweep_plot(ui: &mut egui::Ui, id: &str, sweep: &Sweep, height: f32) -> Op
                 }
             }
         });
-    clicked_m(&r, sweep)
+    (clicked_m(&r, sweep), r.transform)
 }
 
 impl PatternsPanel {
@@ -185,8 +193,10 @@ impl PatternsPanel {
                                 ui.weak("retraining…");
                             }
                         });
-                        chosen[i] =
+                        let (m, transform) =
                             sweep_plot(ui, &format!("sweep {}", stream.title()), &r.sweep, sweep_h);
+                        chosen[i] = m;
+                        self.sweep_transforms[i] = Some(transform);
                     }
                     None => {
                         ui.label(RichText::new(title).strong());
