@@ -1,8 +1,10 @@
 //! The workbench's analysis panels in egui_kittest (headless wgpu on lavapipe) on the small synthetic
 //! workspace: the background analysis fills Patterns, Segments and Joint model with what the core's
 //! `analysis::analyze` gives on the same corpus (run here independently, from the manifest and the true
-//! angle files); clicking another M on the α/β plot chooses it and retrains Stages I and II; Synthesis gives one frame per video frame of the speech;
-//! Table 1 gives what `evaluate_corpus` gives; cancelling Stage I stops it and Run analysis restarts it. Skips when there is no GPU adapter.
+//! angle files); a pattern name reaches the saved model and TextGrid; clicking another M on the α/β plot
+//! chooses it and retrains Stages I and II; Synthesis gives one frame per video frame of the speech;
+//! Table 1 gives what `evaluate_corpus` gives; cancelling Stage I stops it and Run analysis restarts it;
+//! an impossible M range fails once, with the reason in the panel. Skips when there is no GPU adapter.
 
 #![cfg(feature = "gui")]
 
