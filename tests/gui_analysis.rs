@@ -214,9 +214,7 @@ fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
         let g = w.state.analysis.gesture.as_ref().unwrap();
         let row = g.sweep.rows.iter().find(|r| r.m == other).unwrap();
         (
-            w.panels.patterns.sweep_transforms[0]
-                .clone()
-                .expect("the gesture sweep plot is drawn"),
+            w.panels.patterns.sweep_transforms[0].expect("the gesture sweep plot is drawn"),
             row.alpha_norm,
         )
     };
