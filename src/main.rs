@@ -35,6 +35,9 @@ enum Command {
     /// Corpora: check a manifest, import talking-head clips, generate the synthetic speaker.
     #[command(subcommand)]
     Corpus(cli::corpus::CorpusCommand),
+    /// Open the workbench on a workspace file (without one: the built-in demo workspace).
+    #[cfg(feature = "gui")]
+    Gui(cli::gui::Args),
     /// Head tracking (§2.1): stereo or monocular video to Euler angles.
     #[cfg(feature = "vision")]
     Track(Box<cli::track::Args>),
@@ -57,6 +60,8 @@ fn main() -> anyhow::Result<()> {
         Some(Command::Render(args)) => cli::render::run(args),
         Some(Command::Export(target)) => cli::export::run(target),
         Some(Command::Corpus(cmd)) => cli::corpus::run(cmd),
+        #[cfg(feature = "gui")]
+        Some(Command::Gui(args)) => cli::gui::run(args),
         #[cfg(feature = "vision")]
         Some(Command::Track(args)) => cli::track::run(*args),
         Some(Command::Analyze(args)) => cli::analyze::run(args),
@@ -65,9 +70,23 @@ fn main() -> anyhow::Result<()> {
     }
 }
 
+/// No subcommand: the workbench on the built-in demo workspace.
+#[cfg(feature = "gui")]
+fn no_subcommand() -> anyhow::Result<()> {
+    cli::gui::run(cli::gui::Args {
+        workspace: None,
+        panel: None,
+        size: None,
+    })
+}
+
+/// No subcommand in a build without the workbench: say how to get it.
+#[cfg(not(feature = "gui"))]
 fn no_subcommand() -> anyhow::Result<()> {
     eprintln!(
-        "headgesture: the workbench is not built yet; run `headgesture --help` for the subcommands."
+        "headgesture: this build has no workbench (it was built without the `gui` feature).\n\
+         Build it with the default features (`cargo build --release`) to open the workbench, or run\n\
+         `headgesture --help` for the command-line interface, which does everything the workbench does."
     );
     Ok(())
 }

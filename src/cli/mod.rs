@@ -11,6 +11,8 @@ pub mod bench_pitch;
 pub mod corpus;
 pub mod evaluate;
 pub mod export;
+#[cfg(feature = "gui")]
+pub mod gui;
 pub mod pitch;
 pub mod prosody;
 #[cfg(feature = "gui")]

@@ -1,0 +1,402 @@
+//! The workbench's analysis panels in egui_kittest (headless wgpu on lavapipe) on the small synthetic
+//! workspace: the background analysis fills Patterns, Segments and Joint model with what the core's
+//! `analysis::analyze` gives on the same corpus (run here independently, from the manifest and the true
+//! angle files); a pattern name reaches the saved model and TextGrid; clicking another M on the α/β plot
+//! chooses it and retrains Stages I and II; Synthesis gives one frame per video frame of the speech;
+//! Table 1 gives what `evaluate_corpus` gives; cancelling Stage I stops it and Run analysis restarts it;
+//! an impossible M range fails once, with the reason in the panel. Skips when there is no GPU adapter.
+
+#![cfg(feature = "gui")]
+
+mod gui_support;
+
+use std::time::{Duration, Instant};
+
+use egui_kittest::kittest::Queryable;
+use gui_support::*;
+use headgesture::analysis::{self, AnalysisModel, Choices};
+use headgesture::app::workbench::Options;
+use headgesture::app::{Panel, Start, engine};
+use headgesture::corpus::{AngleFormat, Corpus, Motion};
+use headgesture::progress::Control;
+
+const SIZE: [f32; 2] = [1280.0, 800.0];
+
+/// The CLI's analysis of the workspace's corpus, built here without the workbench: the manifest with the
+/// video stories' motion replaced by their true angle files, the workspace's parameters.
+fn reference_model(ws_path: &std::path::Path) -> (AnalysisModel, analysis::CorpusData) {
+    let file = headgesture::app::workspace::WorkspaceFile::load(ws_path).expect("workspace");
+    let corpus = true_angle_corpus(ws_path);
+    let params = engine::analysis_params(&file);
+    let data = analysis::load_corpus_data(&corpus, &params.prosody, &Control::none()).unwrap();
+    let model = analysis::analyze_data(&data, &params, Choices::default(), &Control::none())
+        .expect("reference analysis");
+    (model, data)
+}
+
+/// The workspace's corpus manifest with every video story's motion replaced by its true angle file.
+fn true_angle_corpus(ws_path: &std::path::Path) -> Corpus {
+    let dir = ws_path.parent().unwrap();
+    let mut corpus = Corpus::load(&dir.join("corpus/corpus.json")).expect("corpus");
+    for s in &mut corpus.manifest.stories {
+        if !matches!(s.motion, Motion::Angles { .. }) {
+            s.motion = Motion::Angles {
+                path: dir
+                    .join(format!("corpus/truth/{}/angles.csv", s.id))
+                    .display()
+                    .to_string(),
+                format: AngleFormat::HeadGesture,
+                rate_hz: None,
+            };
+        }
+    }
+    corpus
+}
+
+fn analysing(start: Start) -> Bench<'static> {
+    harness_with(
+        Options {
+            start,
+            analyse: true,
+            ..Options::default()
+        },
+        SIZE,
+    )
+}
+
+#[test]
+fn the_analysis_fills_patterns_segments_and_joint_model() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws) = workspace_copy();
+    let (reference, data) = reference_model(&ws);
+    let mut h = analysing(Start::File(ws.clone()));
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        assert!(w.state.analysis.joint.is_some(), "Stage II ran");
+    }
+    let [mg, mp, mj] = reference.pattern_counts();
+    // Patterns: the chosen M of each stream, as the reference chose it.
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    let texts = [
+        format!(
+            "M = {mg} (suggested {})",
+            reference.gesture.sweep.suggestion.m
+        ),
+        format!(
+            "M = {mp} (suggested {})",
+            reference.prosody.sweep.suggestion.m
+        ),
+    ];
+    for text in &texts {
+        let expected = texts.iter().filter(|t| *t == text).count();
+        assert_eq!(
+            h.query_all_by_label(text).count(),
+            expected,
+            "Patterns shows {text:?}"
+        );
+    }
+    assert!(
+        h.query_by_label("Pattern trajectories, mean ± std")
+            .is_some()
+    );
+    // Segments: pattern G1 lists as many segments as the reference's decoding has of branch 0, over the
+    // training stories (from the model) and the test story (decoded with the reference's Λg).
+    let mut g1 = reference
+        .labels
+        .iter()
+        .flat_map(|l| &l.gesture_segments)
+        .filter(|s| s.branch == 0)
+        .count();
+    for story in &data.stories {
+        if reference.labels.iter().all(|l| l.id != story.id) {
+            let d = reference.lambda_g().decode(&story.gesture).unwrap();
+            g1 += d.segments.iter().filter(|s| s.branch == 0).count();
+        }
+    }
+    assert!(g1 > 0);
+    nav(&mut h, Panel::Segments);
+    h.run_steps(3);
+    let text = format!("G1: {g1} segments");
+    assert!(h.query_by_label(&text).is_some(), "Segments shows {text:?}");
+    let rows = wb(&mut h)
+        .state
+        .analysis
+        .gesture
+        .as_ref()
+        .unwrap()
+        .segments_of(0)
+        .count();
+    assert_eq!(rows, g1);
+    // Selecting a segment plays it.
+    h.get_by_label("1").click();
+    h.run_steps(3);
+    assert!(wb(&mut h).player.is_playing());
+    // Naming G1 "Nod" (the Segments panel's text field) renames it everywhere.
+    wb(&mut h)
+        .state
+        .ws
+        .file
+        .labels
+        .gesture
+        .insert(0, "Nod".into());
+    h.run_steps(3);
+    let text = format!("Nod: {g1} segments");
+    assert!(h.query_by_label(&text).is_some(), "Segments shows {text:?}");
+    // Joint model: M of Γgp and one emission row per state.
+    nav(&mut h, Panel::Joint);
+    h.run_steps(3);
+    let text = format!(
+        "M = {mj} (suggested {}), {} states per branch",
+        reference.joint.sweep.suggestion.m, reference.params.joint_states
+    );
+    assert!(h.query_by_label(&text).is_some(), "Joint shows {text:?}");
+    let j = wb(&mut h).state.analysis.joint.clone().unwrap();
+    assert_eq!(
+        j.gesture_emissions.len(),
+        mj * reference.params.joint_states
+    );
+    assert_eq!(j.gesture_emissions[0].len(), mg);
+    assert_eq!(j.prosody_emissions[0].len(), mp);
+    // Saving: the model file the CLI reads, with the name, and a TextGrid whose gesture tier has it.
+    h.get_by_label("💾 Save model and TextGrids").click();
+    h.run_steps(2);
+    settle(&mut h);
+    assert!(
+        wb(&mut h).jobs.errors().is_empty(),
+        "{:?}",
+        wb(&mut h).jobs.errors()
+    );
+    let dir = ws.parent().unwrap();
+    let saved = AnalysisModel::load(&dir.join("models/analysis.json")).expect("saved model");
+    assert_eq!(saved.names.gesture[0], "Nod");
+    assert_eq!(saved.pattern_counts(), reference.pattern_counts());
+    let id = &saved.labels[0].id;
+    let text = std::fs::read_to_string(dir.join(format!("exports/{id}.TextGrid"))).unwrap();
+    let grid = headgesture::export::textgrid::TextGrid::parse(&text).unwrap();
+    let gesture = grid.tiers.iter().find(|t| t.name == "gesture").unwrap();
+    let nods = gesture.intervals.iter().filter(|i| i.text == "Nod").count();
+    // One interval per run of frames labelled G1 (back-to-back segments of a pattern form one run).
+    let g = &saved.labels[0].gesture;
+    let expected = (0..g.len())
+        .filter(|&k| g[k] == 0 && (k == 0 || g[k - 1] != 0))
+        .count();
+    assert!(expected > 0);
+    assert_eq!(nods, expected);
+}
+
+#[test]
+fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws) = workspace_copy();
+    let mut h = analysing(Start::File(ws.clone()));
+    settle(&mut h);
+    let (chosen, suggested, swept) = {
+        let g = wb(&mut h).state.analysis.gesture.clone().expect("Stage I");
+        (
+            g.sweep.chosen_m,
+            g.sweep.suggested_m.unwrap(),
+            g.sweep.rows.iter().map(|r| r.m).collect::<Vec<_>>(),
+        )
+    };
+    let other = *swept.iter().find(|&&m| m != chosen).expect("two M swept");
+    // The analyst clicks the α point of another M on the gesture sweep plot.
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    let (transform, alpha) = {
+        let w = wb(&mut h);
+        let g = w.state.analysis.gesture.as_ref().unwrap();
+        let row = g.sweep.rows.iter().find(|r| r.m == other).unwrap();
+        (
+            w.panels.patterns.sweep_transforms[0].expect("the gesture sweep plot is drawn"),
+            row.alpha_norm,
+        )
+    };
+    let pos = transform.position_from_point(&egui_plot::PlotPoint::new(other as f64, alpha));
+    h.hover_at(pos);
+    h.run_steps(1);
+    h.drag_at(pos);
+    h.run_steps(1);
+    h.drop_at(pos);
+    h.run_steps(2);
+    assert_eq!(
+        wb(&mut h).state.ws.file.params.stage1.gesture_m,
+        Some(other),
+        "the click chose M"
+    );
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        let g = w.state.analysis.gesture.as_ref().unwrap();
+        assert_eq!(g.sweep.chosen_m, other);
+        assert!(g.segments.iter().all(|s| s.label < other));
+        let j = w.state.analysis.joint.as_ref().expect("Stage II retrained");
+        assert_eq!(j.gesture_emissions[0].len(), other);
+    }
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    let text = format!("M = {other} (suggested {suggested})");
+    assert!(h.query_by_label(&text).is_some(), "Patterns shows {text:?}");
+    // Synthesis from the test story's speech (the demo's default).
+    nav(&mut h, Panel::Synthesis);
+    h.run_steps(3);
+    h.get_by_label("✨ Synthesize").click();
+    h.run_steps(2);
+    settle(&mut h);
+    let w = wb(&mut h);
+    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    let s = w.state.analysis.synthesis.clone().expect("synthesized");
+    let audio = headgesture::audio::load_wav(&s.wav).unwrap();
+    let expected =
+        (audio.samples.len() as f64 / audio.sample_rate_hz as f64 * 30.0).round() as usize;
+    assert_eq!(s.synthesized.len(), expected);
+    assert_eq!(s.synthesized.rate_hz, 30.0);
+    assert!(s.original.is_some(), "the test story's recorded motion");
+    h.run_steps(3);
+    assert!(h.query_by_label("synthesized").is_some());
+    // Another speech file (5.5 s of the test story's speech, written elsewhere): one frame per video
+    // frame of it, and no recorded motion to compare with.
+    let other_wav = ws.parent().unwrap().join("elsewhere.wav");
+    let cut = headgesture::audio::Audio {
+        sample_rate_hz: audio.sample_rate_hz,
+        samples: audio.samples[..(audio.sample_rate_hz as usize * 11 / 2)].to_vec(),
+    };
+    headgesture::audio::write_wav(&other_wav, &cut).unwrap();
+    wb(&mut h).panels.synthesis.wav_text = other_wav.display().to_string();
+    h.run_steps(2);
+    h.get_by_label("✨ Synthesize").click();
+    h.run_steps(2);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        let s = w.state.analysis.synthesis.clone().expect("synthesized");
+        assert_eq!(s.wav, other_wav);
+        assert_eq!(s.synthesized.len(), 165, "5.5 s at 30 fps");
+        assert!(s.original.is_none() && s.story.is_none());
+    }
+    // Table 1 on the test split, a few trials: the rows are what `evaluate_corpus` gives for the
+    // workbench's model on the corpus (run here on the manifest with the true angle files).
+    wb(&mut h).state.ws.file.params.synthesis.trials = 3;
+    h.run_steps(2);
+    h.get_by_label("Evaluate on the test split").click();
+    h.run_steps(2);
+    settle(&mut h);
+    let w = wb(&mut h);
+    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    let rows = w.state.analysis.evaluation.clone().expect("evaluated");
+    let model = w.state.analysis.engine.model().cloned().unwrap();
+    let params = headgesture::analysis::evaluate::EvaluateParams {
+        trials: 3,
+        seed: w.state.ws.file.params.synthesis.seed,
+        synthesis: engine::synthesis_params(&w.state.ws.file),
+        ..Default::default()
+    };
+    let corpus = true_angle_corpus(&ws);
+    let ev = headgesture::analysis::evaluate::evaluate_corpus(
+        &model,
+        &corpus,
+        headgesture::corpus::Split::Test,
+        &params,
+        &Control::none(),
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 5);
+    assert_eq!(rows[0].eps_n, ev.gamma_gp.eps_n);
+    assert_eq!(rows[1].eps_m, ev.iohmm.eps_m);
+    assert_eq!(rows[3].eps_e, ev.mean_pose.eps_e);
+    h.run_steps(3);
+    assert!(
+        h.query_by_label("Test split, mean ± std over trials (Table 1)")
+            .is_some()
+    );
+}
+
+#[test]
+fn cancelling_stage_one_stops_it_and_run_analysis_restarts_it() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let mut h = analysing(Start::File(shared_workspace()));
+    // Pump until Stage I runs.
+    let t0 = Instant::now();
+    while !wb(&mut h).jobs.is_busy(engine::STAGE1) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "Stage I never started"
+        );
+        wb(&mut h).pump();
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.run_steps(2);
+    h.get_by_label("Cancel").click();
+    h.run_steps(2);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(!w.jobs.is_busy(engine::STAGE1));
+        assert!(
+            w.state.analysis.gesture.is_none(),
+            "a cancelled sweep leaves no result"
+        );
+        assert!(
+            w.jobs.errors().is_empty(),
+            "a cancel is not an error: {:?}",
+            w.jobs.errors()
+        );
+    }
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    h.get_by_label("▶ Run analysis").click();
+    h.run_steps(2);
+    assert!(
+        wb(&mut h).jobs.is_busy(engine::STAGE1),
+        "Run analysis restarts Stage I"
+    );
+}
+
+#[test]
+fn a_stage_that_cannot_run_says_why_and_is_not_retried_forever() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws) = workspace_copy();
+    // 8 s of head motion at 30 fps support M ≤ 4 with N = 10; ask for 50..60.
+    let mut file = headgesture::app::workspace::WorkspaceFile::load(&ws).unwrap();
+    file.params.stage1.m_min = 50;
+    file.params.stage1.m_max = 60;
+    file.save(&ws).unwrap();
+    let mut h = analysing(Start::File(ws));
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        let errors = w.jobs.errors();
+        assert_eq!(errors.len(), 1, "one failure, not a retry loop: {errors:?}");
+        assert!(
+            errors[0].message.contains("too little gesture data"),
+            "{errors:?}"
+        );
+        assert!(w.state.analysis.gesture.is_none());
+    }
+    // Still idle after more frames.
+    for _ in 0..5 {
+        wb(&mut h).pump();
+        h.run_steps(1);
+    }
+    assert!(wb(&mut h).is_ready());
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    assert!(
+        h.query_by_label_contains("too little gesture data")
+            .is_some(),
+        "the Patterns panel says why"
+    );
+}
