@@ -17,15 +17,22 @@
 //!    Butterworth ([`ProsodyParams::pitch_lowpass_cutoff_hz`], order [`ProsodyParams::pitch_lowpass_order`])
 //!    "to reduce discontinuities".
 //! 4. **I.** The mean intensity (dB) over the active frames is removed.
-//! 5. **Scale.** With `normalise` (default), V and I are divided by their standard deviation over the
-//!    active frames, so speech has unit variance like the fill noise and the three features are on
-//!    comparable scales for a diagonal Gaussian HMM; without it V stays in Hz and I in dB (the noise is
-//!    still unit-variance, as the paper says). Means and deviations are the recording's own unless
-//!    [`ProsodyParams::fixed_stats`] supplies corpus-wide ones (the paper's mean is over all contours).
-//! 6. **Fill.** Every frame outside the active utterances gets zero-mean unit-variance Gaussian noise in V
-//!    and in I (one seeded `ChaCha8Rng`, V first then I, in frame order).
-//! 7. **ΔV** by the regression of eq. 8, `ΔV_k = Σ_{i=1}^{2} i (V_{k+i} − V_{k−i}) / (2 Σ i²)`, with
-//!    indices clamped at the ends of the stream.
+//! 5. **ΔV** by the regression of eq. 8, `ΔV_k = Σ_{i=1}^{2} i (V_{k+i} − V_{k−i}) / (2 Σ i²)`, of the
+//!    post-processed contour of each utterance, indices clamped at the utterance's edges.
+//! 6. **Scale.** With `normalise` (default), V, ΔV and I are divided by their standard deviation over the
+//!    active frames (ΔV: its root mean square), so speech has unit variance like the fill noise and the
+//!    three features are on comparable scales for a diagonal Gaussian HMM (unscaled, ΔV of speech is
+//!    ≈ 0.05 of V's spread, below the HMM's variance floor); without it V stays in Hz, ΔV in Hz per
+//!    frame and I in dB (the noise is still unit-variance, as the paper says). Means and deviations are
+//!    the recording's own unless [`ProsodyParams::fixed_stats`] supplies corpus-wide ones (the paper's
+//!    mean is over all contours).
+//! 7. **Fill.** Every frame outside the active utterances gets zero-mean unit-variance Gaussian noise in
+//!    V, in I and in ΔV (one seeded `ChaCha8Rng`, V first, then I, then ΔV, in frame order). ΔV is filled
+//!    with its own draws rather than taken by eq. 8 over the V noise: between utterances there is no
+//!    pitch contour to differentiate, and the regression of white noise is a fixed linear function of
+//!    the neighbouring V values — a temporal structure (worth ≈ 0.5 nats per frame) that a parallel HMM
+//!    models by chopping every pause into short segments of extra branches, which then are not left for
+//!    the speech patterns.
 //!
 //! The raw contours on the grid, the voicing and activity masks and the utterances are kept next to the
 //! features for plots.
@@ -150,6 +157,10 @@ pub struct ProsodyStats {
     pub intensity_mean_db: Option<f64>,
     /// Its standard deviation over active frames (dB).
     pub intensity_std_db: Option<f64>,
+    /// Standard deviation of ΔV (eq. 8, before scaling) over active frames (Hz per frame); ΔV is divided
+    /// by it when normalising. Absent in models saved before it existed (then the file's own is used).
+    #[serde(default)]
+    pub pitch_delta_std_hz: Option<f64>,
 }
 
 impl ProsodyStats {
@@ -167,11 +178,21 @@ impl ProsodyStats {
             let n = f.active.iter().filter(|&&a| a).count();
             (f.stats.intensity_mean_db, f.stats.intensity_std_db, n)
         }));
+        // ΔV has mean ≈ 0 inside every utterance; pool its deviation about 0.
+        let (_, pitch_delta_std_hz) = pool_moments(files.iter().map(|f| {
+            let n = f.active.iter().filter(|&&a| a).count();
+            (
+                f.stats.pitch_delta_std_hz.map(|_| 0.0),
+                f.stats.pitch_delta_std_hz,
+                n,
+            )
+        }));
         ProsodyStats {
             pitch_mean_hz,
             pitch_std_hz,
             intensity_mean_db,
             intensity_std_db,
+            pitch_delta_std_hz,
         }
     }
 }
@@ -405,22 +426,37 @@ pub fn features_from_contours(
         .map(|&d| d - intensity_mean_db.unwrap_or(0.0))
         .collect();
 
+    // ΔV (eq. 8) of the post-processed contour, inside each utterance only (indices clamped at the
+    // utterance's edges): between utterances there is no pitch, so there is no derivative of one.
+    let mut dv = vec![0.0; n];
+    for u in &utterances {
+        dv[u.start..u.end].copy_from_slice(&delta_eq8(&v[u.start..u.end]));
+    }
+    let pitch_delta_std_hz = fixed
+        .and_then(|s| s.pitch_delta_std_hz)
+        .or_else(|| pitch_mean_hz.and_then(|_| rms(&active_values(&dv))));
+
     if params.normalise {
-        for (x, s) in [(&mut v, pitch_std_hz), (&mut i, intensity_std_db)] {
+        for (x, s) in [
+            (&mut v, pitch_std_hz),
+            (&mut i, intensity_std_db),
+            (&mut dv, pitch_delta_std_hz),
+        ] {
             if let Some(s) = s.filter(|&s| s > 0.0) {
                 x.iter_mut().for_each(|e| *e /= s);
             }
         }
     }
 
-    // Fill between utterances with N(0, 1), V first then I.
+    // Fill between utterances with N(0, 1): V, then I, then ΔV (each an independent draw: a derivative
+    // taken over the fill noise would be a fixed linear function of the neighbouring V noise, a
+    // temporal structure that an HMM spends branches on).
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
-    for x in [&mut v, &mut i] {
+    for x in [&mut v, &mut i, &mut dv] {
         for k in (0..n).filter(|&k| !active[k]) {
             x[k] = StandardNormal.sample(&mut rng);
         }
     }
-    let dv = delta_eq8(&v);
     Ok(ProsodyFeatures {
         rate_hz,
         v,
@@ -435,9 +471,15 @@ pub fn features_from_contours(
             pitch_std_hz,
             intensity_mean_db,
             intensity_std_db,
+            pitch_delta_std_hz,
         },
         params: params.clone(),
     })
+}
+
+/// Root mean square (deviation about 0).
+fn rms(x: &[f64]) -> Option<f64> {
+    (!x.is_empty()).then(|| (x.iter().map(|e| e * e).sum::<f64>() / x.len() as f64).sqrt())
 }
 
 fn mean(x: &[f64]) -> Option<f64> {

@@ -82,7 +82,7 @@ fn utterances_normalisation_and_noise_fill() {
             .map(|k| x[k])
             .collect()
     };
-    for (name, x) in [("V", &f.v), ("I", &f.i)] {
+    for (name, x) in [("V", &f.v), ("I", &f.i), ("dV", &f.dv)] {
         let fill = idle(x);
         let (m, var) = mean_var(&fill);
         eprintln!(
@@ -127,8 +127,44 @@ fn utterances_normalisation_and_noise_fill() {
     let r = sxy / (sxx * syy).sqrt();
     assert!(r > 0.99, "V vs true contour: r = {r}");
     assert!((mu - 140.0 * 1.19).abs() < 5.0, "mean F0 {mu}");
-    // ΔV is eq. 8 of the final V.
-    assert_eq!(f.dv, delta_eq8(&f.v));
+    // Inside each utterance ΔV is eq. 8 of that utterance's V (ends clamped at its edges), scaled to
+    // unit RMS over the active frames (V was scaled by its own deviation, so the ratio is one constant).
+    let scale = f.stats.pitch_std_hz.unwrap() / f.stats.pitch_delta_std_hz.unwrap();
+    for u in &f.utterances {
+        let want = delta_eq8(&f.v[u.start..u.end]);
+        for (k, w) in (u.start..u.end).zip(want) {
+            assert!(
+                (f.dv[k] - w * scale).abs() < 1e-9,
+                "frame {k}: {} vs {}",
+                f.dv[k],
+                w * scale
+            );
+        }
+    }
+    let rms = (busy(&f.dv).iter().map(|d| d * d).sum::<f64>() / busy(&f.dv).len() as f64).sqrt();
+    assert!((rms - 1.0).abs() < 1e-9, "dV active RMS {rms}");
+    // Between utterances ΔV is its own noise, not eq. 8 over the V noise (which would make it a linear
+    // function of the neighbouring V values: correlation ≈ 1 with the regression of V).
+    let reg = delta_eq8(&f.v);
+    let (a, b): (Vec<f64>, Vec<f64>) = (0..f.len())
+        .filter(|&k| {
+            !f.active[k] && k >= 2 && k + 2 < f.len() && (k - 2..=k + 2).all(|j| !f.active[j])
+        })
+        .map(|k| (f.dv[k], reg[k]))
+        .unzip();
+    let (ma, va) = mean_var(&a);
+    let (mb, vb) = mean_var(&b);
+    let cov = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - ma) * (y - mb))
+        .sum::<f64>()
+        / a.len() as f64;
+    let r = cov / (va * vb).sqrt();
+    assert!(
+        r.abs() < 0.1,
+        "fill dV correlates with eq. 8 of the V noise: r = {r}"
+    );
     assert_eq!(f.frames()[1234], [f.v[1234], f.dv[1234], f.i[1234]]);
 }
 
@@ -227,6 +263,7 @@ fn corpus_statistics_shift_and_scale_the_stream() {
     let pooled = ProsodyStats::pooled(std::slice::from_ref(&own));
     assert!((pooled.pitch_mean_hz.unwrap() - s.pitch_mean_hz.unwrap()).abs() < 1e-9);
     assert!((pooled.intensity_std_db.unwrap() - s.intensity_std_db.unwrap()).abs() < 1e-9);
+    assert!((pooled.pitch_delta_std_hz.unwrap() - s.pitch_delta_std_hz.unwrap()).abs() < 1e-9);
     // Pooling two files with different means widens the deviation.
     let (audio2, _) = synthetic_speech(6.0, &[(1.0, 3.0)], 200.0);
     let two = prosody_features(&audio2, &ProsodyParams::default(), &Control::none()).unwrap();
