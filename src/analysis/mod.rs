@@ -35,6 +35,7 @@ pub mod evaluate;
 pub mod model;
 pub mod recovery;
 pub mod select;
+mod split;
 pub mod stage1;
 pub mod stage2;
 

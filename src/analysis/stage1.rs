@@ -2,7 +2,10 @@
 //! the chosen models, the frame labels ℓ^g and ℓ^p (eqs. 11–13) with ℓ^p downsampled to the video rate,
 //! and the per-pattern trajectories of Figs. 7 and 9.
 //!
-//! Sweeps run every (M, restart) fit in parallel ([`crate::hmm::HmmParams::sweep`]). The sweep keeps
+//! Sweeps run every (M, restart) fit in parallel ([`crate::hmm::HmmParams::sweep`]); then, M by M, the
+//! fit of M is replaced by a refined split of the model of M − 1 when that has the higher likelihood
+//! ([`super::split`]: smooth, nearly monotone α, fewer local-optimum jumps in β). The gesture and
+//! prosody sweeps run side by side. The sweep keeps
 //! every M's model in memory, so choosing another M in the sweep's range needs no refit; an M outside it
 //! is fitted with the same settings ("choose M and retrain").
 
@@ -239,8 +242,9 @@ fn sweep_one<F: AsRef<[f64]> + Sync, S: AsRef<[F]> + Sync>(
     let frames: usize = seqs.iter().map(|s| s.as_ref().len()).sum();
     let range = supported_range(stream, requested, n, frames)?;
     ctl.report(&format!("Stage I {stream} sweep"), 0, 1);
-    let sweep =
+    let fresh =
         gaussian_params(range.min, n, params, stream).sweep(range.min..=range.max, seqs, ctl)?;
+    let sweep = grow_by_splits(stream, fresh, seqs, params, ctl)?;
     let points = curve_points(&sweep);
     let suggestion = suggest(&points);
     Ok(StreamSweep {
@@ -257,6 +261,50 @@ fn sweep_one<F: AsRef<[f64]> + Sync, S: AsRef<[F]> + Sync>(
     })
 }
 
+/// Log-likelihood of a fit (its report), −∞ without one.
+fn fit_log_likelihood(h: &ParallelGaussianHmm) -> f64 {
+    h.report().map_or(f64::NEG_INFINITY, |r| r.log_likelihood)
+}
+
+/// Replaces, M by M in increasing order, the fresh fit of M by the best refined split of the model
+/// kept for M − 1 when that split has the higher log-likelihood ([`super::split`]).
+fn grow_by_splits<F: AsRef<[f64]> + Sync, S: AsRef<[F]> + Sync>(
+    stream: Stream,
+    mut sweep: Vec<SweepPoint<crate::hmm::GaussianEmissions>>,
+    seqs: &[S],
+    params: &AnalysisParams,
+    ctl: &Control,
+) -> Result<Vec<SweepPoint<crate::hmm::GaussianEmissions>>, AnalysisError> {
+    sweep.sort_by_key(|p| p.n_branches);
+    let settings = super::split::Refine {
+        tolerance: params.tolerance,
+        max_iterations: params.max_iterations,
+        seed: params.seed,
+    };
+    let total = sweep.len().saturating_sub(1) as u64;
+    let stage = format!("Stage I {stream} sweep: splits");
+    for i in 1..sweep.len() {
+        ctl.report(&stage, i as u64 - 1, total);
+        let Some(split) =
+            super::split::best_split(&sweep[i - 1].model, seqs, params.restarts, settings, ctl)?
+        else {
+            continue;
+        };
+        if fit_log_likelihood(&split) > fit_log_likelihood(&sweep[i].model) {
+            let fitness = split.fitness(seqs)?;
+            sweep[i] = SweepPoint {
+                n_branches: sweep[i].n_branches,
+                alpha: fitness.alpha,
+                beta: fitness.beta,
+                fitness,
+                model: split,
+            };
+        }
+    }
+    ctl.report(&stage, total, total);
+    Ok(sweep)
+}
+
 /// The Stage I sweeps of Λg and Λp over the training stories (§3.1, Figs. 6 and 8).
 pub fn stage1_sweep(
     data: &CorpusData,
@@ -265,23 +313,32 @@ pub fn stage1_sweep(
 ) -> Result<Stage1Sweep, AnalysisError> {
     check_params(params)?;
     let g = gesture_seqs(data);
-    let gesture = sweep_one(
-        Stream::Gesture,
-        &g,
-        params.gesture_range,
-        params.gesture_states,
-        params,
-        ctl,
-    )?;
     let p = prosody_seqs(data);
-    let prosody = sweep_one(
-        Stream::Prosody,
-        &p,
-        params.prosody_range,
-        params.prosody_states,
-        params,
-        ctl,
-    )?;
+    // Both streams at once: each sweep has sequential stretches (the splits grow M one at a time), so
+    // running them side by side keeps both cores busy.
+    let (gesture, prosody) = rayon::join(
+        || {
+            sweep_one(
+                Stream::Gesture,
+                &g,
+                params.gesture_range,
+                params.gesture_states,
+                params,
+                ctl,
+            )
+        },
+        || {
+            sweep_one(
+                Stream::Prosody,
+                &p,
+                params.prosody_range,
+                params.prosody_states,
+                params,
+                ctl,
+            )
+        },
+    );
+    let (gesture, prosody) = (gesture?, prosody?);
     Ok(Stage1Sweep { gesture, prosody })
 }
 
