@@ -19,20 +19,22 @@
 //! 4. **I.** The mean intensity (dB) over the active frames is removed.
 //! 5. **ΔV** by the regression of eq. 8, `ΔV_k = Σ_{i=1}^{2} i (V_{k+i} − V_{k−i}) / (2 Σ i²)`, of the
 //!    post-processed contour of each utterance, indices clamped at the utterance's edges.
-//! 6. **Scale.** With `normalise` (default), V, ΔV and I are divided by their standard deviation over the
-//!    active frames (ΔV: its root mean square), so speech has unit variance like the fill noise and the
-//!    three features are on comparable scales for a diagonal Gaussian HMM (unscaled, ΔV of speech is
-//!    ≈ 0.05 of V's spread, below the HMM's variance floor); without it V stays in Hz, ΔV in Hz per
-//!    frame and I in dB (the noise is still unit-variance, as the paper says). Means and deviations are
-//!    the recording's own unless [`ProsodyParams::fixed_stats`] supplies corpus-wide ones (the paper's
-//!    mean is over all contours).
-//! 7. **Fill.** Every frame outside the active utterances gets zero-mean unit-variance Gaussian noise in
-//!    V, in I and in ΔV (one seeded `ChaCha8Rng`, V first, then I, then ΔV, in frame order). ΔV is filled
-//!    with its own draws rather than taken by eq. 8 over the V noise: between utterances there is no
-//!    pitch contour to differentiate, and the regression of white noise is a fixed linear function of
-//!    the neighbouring V values — a temporal structure (worth ≈ 0.5 nats per frame) that a parallel HMM
-//!    models by chopping every pause into short segments of extra branches, which then are not left for
-//!    the speech patterns.
+//! 6. **Fill.** Every frame outside the active utterances gets zero-mean Gaussian noise in the
+//!    contours' own units, as the paper says: unit variance in V (Hz) and in I (dB), and in ΔV the
+//!    spread eq. 8 gives unit white noise, σ = √(1/10) Hz per frame ([`FILL_DELTA_STD`]) — one seeded
+//!    `ChaCha8Rng`, V first, then I, then ΔV, in frame order. ΔV gets its own draws rather than eq. 8
+//!    over the V noise: between utterances there is no pitch contour to differentiate, and the
+//!    regression of white noise is a fixed linear function of the neighbouring V values — a temporal
+//!    structure (worth ≈ 0.5 nats per frame) that a parallel HMM models by chopping every pause into
+//!    short segments of extra branches, which then are not left for the speech patterns.
+//! 7. **Scale.** With `normalise` (default), V, ΔV and I — fill included — are divided by their standard
+//!    deviation over the active frames (ΔV: its root mean square), so speech has unit variance in each
+//!    dimension and the pauses keep the paper's proportion: a narrow cluster at 0 (σ = 1 Hz or 1 dB
+//!    against speech spreads of tens of Hz and several dB). Scaling the fill to unit variance along with
+//!    speech would make pauses as wide as speech, and a 2-pattern Λp would then split by pitch level
+//!    instead of speech against pause. Without `normalise` V stays in Hz, ΔV in Hz per frame and I in
+//!    dB. Means and deviations are the recording's own unless [`ProsodyParams::fixed_stats`] supplies
+//!    corpus-wide ones (the paper's mean is over all contours).
 //!
 //! The raw contours on the grid, the voicing and activity masks and the utterances are kept next to the
 //! features for plots.
@@ -99,7 +101,8 @@ pub struct ProsodyParams {
     pub pitch_lowpass_cutoff_hz: f64,
     /// Butterworth order of that low-pass (run forward and backward). Default 2.
     pub pitch_lowpass_order: usize,
-    /// Divide V and I by their standard deviation over active frames (see the module doc). Default true.
+    /// Divide V, ΔV and I (fill included) by their deviation over active frames (see the module doc).
+    /// Default true.
     pub normalise: bool,
     /// Seed of the fill noise.
     pub seed: u64,
@@ -304,6 +307,9 @@ fn fraction(it: impl ExactSizeIterator<Item = bool>) -> f64 {
     }
 }
 
+/// Standard deviation of eq. 8 over unit white noise: √(Σ 2 i² / (2 Σ i²)²) = √(10 / 100).
+pub const FILL_DELTA_STD: f64 = 0.316_227_766_016_837_94;
+
 /// Eq. 8: `ΔV_k = Σ_{i=1}^{2} i (V_{k+i} − V_{k−i}) / (2 Σ_{i=1}^{2} i²)`, indices clamped at the ends.
 pub fn delta_eq8(v: &[f64]) -> Vec<f64> {
     let n = v.len() as isize;
@@ -436,6 +442,20 @@ pub fn features_from_contours(
         .and_then(|s| s.pitch_delta_std_hz)
         .or_else(|| pitch_mean_hz.and_then(|_| rms(&active_values(&dv))));
 
+    // Fill between utterances, in the contours' own units as the paper does: N(0, 1) Hz in V, then
+    // N(0, 1) dB in I, then ΔV with the spread eq. 8 gives unit white noise, N(0, 1/10) (Hz per
+    // frame), drawn independently (a derivative taken over the fill noise would be a fixed linear
+    // function of the neighbouring V noise, a temporal structure an HMM spends branches on).
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    for (x, sd) in [(&mut v, 1.0), (&mut i, 1.0), (&mut dv, FILL_DELTA_STD)] {
+        for k in (0..n).filter(|&k| !active[k]) {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            x[k] = sd * z;
+        }
+    }
+
+    // Scale the whole stream, fill included, so that the fill stays as narrow next to speech as in the
+    // paper's units (a diagonal Gaussian HMM is indifferent to the units; the ratio is what matters).
     if params.normalise {
         for (x, s) in [
             (&mut v, pitch_std_hz),
@@ -445,16 +465,6 @@ pub fn features_from_contours(
             if let Some(s) = s.filter(|&s| s > 0.0) {
                 x.iter_mut().for_each(|e| *e /= s);
             }
-        }
-    }
-
-    // Fill between utterances with N(0, 1): V, then I, then ΔV (each an independent draw: a derivative
-    // taken over the fill noise would be a fixed linear function of the neighbouring V noise, a
-    // temporal structure that an HMM spends branches on).
-    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
-    for x in [&mut v, &mut i, &mut dv] {
-        for k in (0..n).filter(|&k| !active[k]) {
-            x[k] = StandardNormal.sample(&mut rng);
         }
     }
     Ok(ProsodyFeatures {

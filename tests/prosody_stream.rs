@@ -6,7 +6,8 @@ use std::path::Path;
 use headgesture::audio::{Audio, load_wav};
 use headgesture::progress::Control;
 use headgesture::prosody::{
-    CSV_HEADER, ProsodyError, ProsodyFeatures, ProsodyParams, delta_eq8, prosody_features,
+    CSV_HEADER, FILL_DELTA_STD, ProsodyError, ProsodyFeatures, ProsodyParams, delta_eq8,
+    prosody_features,
 };
 
 const FS: u32 = 16_000;
@@ -82,8 +83,16 @@ fn utterances_normalisation_and_noise_fill() {
             .map(|k| x[k])
             .collect()
     };
-    for (name, x) in [("V", &f.v), ("I", &f.i), ("dV", &f.dv)] {
-        let fill = idle(x);
+    // The fill is unit-variance noise in the contours' own units (Hz, dB; ΔV: the spread of eq. 8 over
+    // unit white noise), scaled with the rest of the stream: back in those units it is N(0, 1).
+    let st = &f.stats;
+    let units = [
+        ("V", &f.v, st.pitch_std_hz.unwrap()),
+        ("I", &f.i, st.intensity_std_db.unwrap()),
+        ("dV", &f.dv, st.pitch_delta_std_hz.unwrap() / FILL_DELTA_STD),
+    ];
+    for (name, x, sd) in units {
+        let fill: Vec<f64> = idle(x).iter().map(|e| e * sd).collect();
         let (m, var) = mean_var(&fill);
         eprintln!(
             "{name} fill: {} frames, mean {m:.4}, variance {var:.4}",
