@@ -203,22 +203,42 @@ kernels::multiversion! {
         k: usize,
         m: &mut [f64],
     ) {
-        let t_len = y.len() / k;
-        for t in 0..t_len {
-            let g = &gamma[t * stride..t * stride + s_n];
-            let yt = &y[t * k..(t + 1) * k];
-            // Test four posteriors at a time; most groups are skipped whole.
-            for (c, chunk) in g.chunks(4).enumerate() {
-                if !chunk.iter().fold(false, |any, &w| any | (w > SPARSE_GAMMA)) {
-                    continue;
-                }
-                for (l, &w) in chunk.iter().enumerate() {
-                    if w > SPARSE_GAMMA {
-                        let s = c * 4 + l;
-                        let row = &mut m[s * k..(s + 1) * k];
-                        for j in 0..k {
-                            row[j] = w.mul_add(yt[j], row[j]);
-                        }
+        // The row lengths 2D + 1 of the paper's models as constants (unrolled rows), any other at run
+        // time.
+        match k {
+            7 => moments_rows::<7>(gamma, y, s_n, stride, k, m),
+            13 => moments_rows::<13>(gamma, y, s_n, stride, k, m),
+            _ => moments_rows::<0>(gamma, y, s_n, stride, k, m),
+        }
+    }
+}
+
+/// The frames of [`add_moments_sparse`] for rows of `K` values (or `k` when `K` is 0).
+#[inline(always)]
+fn moments_rows<const K: usize>(
+    gamma: &[f64],
+    y: &[f64],
+    s_n: usize,
+    stride: usize,
+    k: usize,
+    m: &mut [f64],
+) {
+    let k = if K == 0 { k } else { K };
+    let t_len = y.len() / k;
+    for t in 0..t_len {
+        let g = &gamma[t * stride..t * stride + s_n];
+        let yt = &y[t * k..(t + 1) * k];
+        // Test four posteriors at a time; most groups are skipped whole.
+        for (c, chunk) in g.chunks(4).enumerate() {
+            if !chunk.iter().fold(false, |any, &w| any | (w > SPARSE_GAMMA)) {
+                continue;
+            }
+            for (l, &w) in chunk.iter().enumerate() {
+                if w > SPARSE_GAMMA {
+                    let s = c * 4 + l;
+                    let row = &mut m[s * k..(s + 1) * k];
+                    for j in 0..k {
+                        row[j] = w.mul_add(yt[j], row[j]);
                     }
                 }
             }

@@ -1,5 +1,6 @@
-//! Hot numeric loops of the HMM engine, written so that the compiler vectorises them, and compiled twice:
-//! for the baseline x86-64 target and for AVX2+FMA, chosen at run time ([`multiversion!`]). They use
+//! Hot numeric loops of the HMM engine, written so that the compiler vectorises them, and compiled three
+//! times: for the baseline x86-64 target, for AVX2+FMA and for AVX-512F (+AVX2+FMA), chosen at run time
+//! ([`multiversion!`]); all lane-wise, so every version gives the same results. They use
 //! `mul_add`, a single FMA instruction in the AVX2 build (the baseline build calls libm's `fma`: slower,
 //! same results).
 //!
@@ -21,9 +22,20 @@ macro_rules! multiversion {
             fn inner($($arg: $ty),*) $(-> $ret)? $body
             #[cfg(target_arch = "x86_64")]
             {
+                #[target_feature(enable = "avx512f,avx2,fma")]
+                fn avx512($($arg: $ty),*) $(-> $ret)? {
+                    inner($($arg),*)
+                }
                 #[target_feature(enable = "avx2,fma")]
                 fn avx2($($arg: $ty),*) $(-> $ret)? {
                     inner($($arg),*)
+                }
+                if std::is_x86_feature_detected!("avx512f")
+                    && std::is_x86_feature_detected!("avx2")
+                    && std::is_x86_feature_detected!("fma")
+                {
+                    // SAFETY: as below, for AVX-512F.
+                    return unsafe { avx512($($arg),*) };
                 }
                 if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
                     // SAFETY: `avx2` only differs from `inner` by the target features it is compiled
@@ -51,13 +63,22 @@ pub(crate) fn max_f32(v: &[f32]) -> f32 {
             acc[l] = if c[l] > acc[l] { c[l] } else { acc[l] };
         }
     }
-    let mut m = f32::NEG_INFINITY;
-    for &r in rem.iter().chain(acc.iter()) {
-        if r > m {
-            m = r;
+    for (a, &r) in acc.iter_mut().zip(rem) {
+        *a = if r > *a { r } else { *a };
+    }
+    // Halve the lanes pairwise (a short dependency chain; the maximum is exact in any order).
+    let mut w = L;
+    while w > 1 {
+        w /= 2;
+        for l in 0..w {
+            acc[l] = if acc[l + w] > acc[l] {
+                acc[l + w]
+            } else {
+                acc[l]
+            };
         }
     }
-    m
+    acc[0]
 }
 
 /// max v (−∞ for an empty slice; NaN-free input assumed).
@@ -149,8 +170,9 @@ pub(crate) fn exp_f32(x: f32) -> f32 {
     if underflow { 0.0 } else { e * scale }
 }
 
-/// Padded state count used by the f32 Gaussian kernel (a multiple of the SIMD block).
-pub(crate) const BLOCK: usize = 8;
+/// Padded state count used by the f32 Gaussian kernel (a multiple of the SIMD block: one AVX-512 or
+/// two AVX2 vectors).
+pub(crate) const BLOCK: usize = 16;
 
 pub(crate) fn padded(s: usize) -> usize {
     s.div_ceil(BLOCK) * BLOCK
@@ -159,6 +181,7 @@ pub(crate) fn padded(s: usize) -> usize {
 multiversion! {
     /// `out[t*S + s] = cst[s] + Σ_d (x[t*D + d] − mu[d*SP + s])² · w[d*SP + s]` for every frame t and state
     /// s < S, where SP = `padded(S)` is the row length of `mu` and `w` (w = −1/(2σ²)); single precision.
+    /// The sum over d runs first, from 0, then `cst` is added (the same rounding for every D).
     pub(crate) fn gaussian_log_density(
         x: &[f32],
         dim: usize,
@@ -169,28 +192,61 @@ multiversion! {
     ) {
         let s_n = cst.len();
         let sp = padded(s_n);
-        let t_len = x.len() / dim;
-        let mu = &mu[..dim * sp];
-        let w = &w[..dim * sp];
-        let mut acc = vec![0.0f32; sp];
-        for t in 0..t_len {
-            let xt = &x[t * dim..(t + 1) * dim];
-            for (b, a) in acc.chunks_exact_mut(BLOCK).enumerate() {
-                let mut v = [0.0f32; BLOCK];
-                for (d, &xd) in xt.iter().enumerate() {
-                    let o = d * sp + b * BLOCK;
-                    let m = &mu[o..o + BLOCK];
-                    let ww = &w[o..o + BLOCK];
-                    for l in 0..BLOCK {
-                        let z = xd - m[l];
-                        v[l] = (z * z).mul_add(ww[l], v[l]);
-                    }
+        let mut cp = vec![0.0f32; sp];
+        cp[..s_n].copy_from_slice(cst);
+        let (mu, w) = (&mu[..dim * sp], &w[..dim * sp]);
+        // The feature dimensions of the paper's models as constants (unrolled sums), any other at
+        // run time.
+        match dim {
+            1 => density_rows::<1>(x, dim, mu, w, &cp, s_n, out),
+            2 => density_rows::<2>(x, dim, mu, w, &cp, s_n, out),
+            3 => density_rows::<3>(x, dim, mu, w, &cp, s_n, out),
+            6 => density_rows::<6>(x, dim, mu, w, &cp, s_n, out),
+            _ => density_rows::<0>(x, dim, mu, w, &cp, s_n, out),
+        }
+    }
+}
+
+/// The rows of [`gaussian_log_density`] for D = `D` (or `dim` when `D` is 0); `cp` is `cst` padded
+/// to SP.
+#[inline(always)]
+fn density_rows<const D: usize>(
+    x: &[f32],
+    dim: usize,
+    mu: &[f32],
+    w: &[f32],
+    cp: &[f32],
+    s_n: usize,
+    out: &mut [f32],
+) {
+    let dim = if D == 0 { dim } else { D };
+    let sp = cp.len();
+    let t_len = x.len() / dim;
+    for t in 0..t_len {
+        let xt = &x[t * dim..(t + 1) * dim];
+        let o = &mut out[t * s_n..(t + 1) * s_n];
+        for b in 0..sp / BLOCK {
+            let mut v = [0.0f32; BLOCK];
+            for (d, &xd) in xt.iter().enumerate() {
+                let off = d * sp + b * BLOCK;
+                let m = &mu[off..off + BLOCK];
+                let ww = &w[off..off + BLOCK];
+                for l in 0..BLOCK {
+                    let z = xd - m[l];
+                    v[l] = (z * z).mul_add(ww[l], v[l]);
                 }
-                a.copy_from_slice(&v);
             }
-            let o = &mut out[t * s_n..(t + 1) * s_n];
-            for s in 0..s_n {
-                o[s] = cst[s] + acc[s];
+            let c = &cp[b * BLOCK..(b + 1) * BLOCK];
+            for l in 0..BLOCK {
+                v[l] += c[l];
+            }
+            let n = (s_n - b * BLOCK).min(BLOCK);
+            if n == BLOCK {
+                o[b * BLOCK..(b + 1) * BLOCK].copy_from_slice(&v);
+            } else {
+                for l in 0..n {
+                    o[b * BLOCK + l] = v[l];
+                }
             }
         }
     }

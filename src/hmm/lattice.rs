@@ -34,12 +34,14 @@
 //! whose last state fed s_s at each frame.
 
 use super::kernels::{exp_f32, exp_fast, max, max_f32, multiversion};
-use super::simd::{self, F64x4, FLUSH, W};
+use super::simd::{self, F64v, FLUSH};
 use super::topology::Tables;
 
 /// Below this a per-frame normaliser (or the complete-end weight) may have lost the mass that matters
 /// to flushing or underflow: part of the sequence is redone in log space by [`log_window`].
 const SMALL: f64 = 1e-100;
+/// Frames ahead of the current one whose rows the scaled passes prefetch.
+const AHEAD: usize = 8;
 /// Below this a frame exponentiated in single precision is redone in double precision.
 const SMALL_F32: f64 = 1e-24;
 
@@ -48,23 +50,37 @@ fn flush(x: f64) -> f64 {
     if x < FLUSH { 0.0 } else { x }
 }
 
-/// Calls the generic kernel `$f::<V>` with the AVX2 + FMA backend when the CPU has both (the kernel is
-/// then compiled with those features), else with the portable one.
+/// Calls the generic kernel `$f::<V>` with the AVX-512 backend when the CPU has AVX-512F, AVX2 and
+/// FMA, else with the AVX2 + FMA backend when it has both (the kernel is then compiled with those
+/// features), else with the four-lane portable one.
 macro_rules! dispatch {
     ($f:ident($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty) => {{
         #[cfg(target_arch = "x86_64")]
         {
+            #[target_feature(enable = "avx512f,avx2,fma")]
+            #[allow(clippy::too_many_arguments)]
+            fn avx512($($arg: $ty),*) -> $ret {
+                $f::<simd::Avx512>($($arg),*)
+            }
             #[target_feature(enable = "avx2,fma")]
             #[allow(clippy::too_many_arguments)]
             fn avx2($($arg: $ty),*) -> $ret {
                 $f::<simd::Avx2>($($arg),*)
+            }
+            if simd::avx512() {
+                // SAFETY: the CPU supports AVX-512F, AVX2 and FMA (just checked).
+                return unsafe { avx512($($arg),*) };
             }
             if simd::avx2_fma() {
                 // SAFETY: the CPU supports AVX2 and FMA (just checked).
                 return unsafe { avx2($($arg),*) };
             }
         }
-        $f::<simd::Portable>($($arg),*)
+        #[cfg(test)]
+        if simd::forced() == 3 {
+            return $f::<simd::Portable<8>>($($arg),*);
+        }
+        $f::<simd::Portable<4>>($($arg),*)
     }};
 }
 
@@ -77,7 +93,7 @@ macro_rules! simd_kernel {
         $vis fn $name($($arg: $ty),*) -> $ret {
             #[allow(clippy::too_many_arguments)]
             #[inline(always)]
-            fn kernel<$v: F64x4>($($arg: $ty),*) -> $ret $body
+            fn kernel<$v: F64v>($($arg: $ty),*) -> $ret $body
             dispatch!(kernel($($arg: $ty),*) -> $ret)
         }
     };
@@ -125,6 +141,13 @@ simd_kernel! {
                 return Err(r);
             }
             let brow = &mut b[r * sp..(r + 1) * sp];
+            // The rows this pass writes AHEAD frames later (possibly in the next block).
+            simd::prefetch(brow.as_ptr().wrapping_add(AHEAD * sp), sp * 4, true);
+            simd::prefetch(
+                alpha.as_ptr().wrapping_add((r + first + AHEAD) * sp),
+                sp * 8,
+                true,
+            );
             for s in 0..s_n {
                 brow[s] = exp_f32(row[s] - off);
             }
@@ -255,9 +278,9 @@ fn prediction(tab: &Tables, prev: &[f64], g: f64, pred: &mut [f64]) {
 
 /// cur = flush(π ⊙ b) for the first frame; returns Σ π ⊙ b.
 #[inline(always)]
-fn init<V: F64x4>(start: &[f64], b: &[f32], cur: &mut [f64]) -> f64 {
+fn init<V: F64v>(start: &[f64], b: &[f32], cur: &mut [f64]) -> f64 {
     let mut acc = V::zero();
-    for c in (0..cur.len()).step_by(W) {
+    for c in (0..cur.len()).step_by(V::W) {
         let x = V::load(&start[c..]).mul(V::load_f32(&b[c..]));
         acc = acc.add(x);
         x.flush().store(&mut cur[c..]);
@@ -269,8 +292,9 @@ fn init<V: F64x4>(start: &[f64], b: &[f32], cur: &mut [f64]) -> f64 {
 /// entry = the mass entering s_s; returns Σ cur before flushing (two accumulators keep the sum's
 /// dependency chain short).
 #[inline(always)]
-fn predict<V: F64x4>(tab: &Tables, prev: &[f64], g: f64, b: &[f32], cur: &mut [f64]) -> f64 {
+fn predict<V: F64v>(tab: &Tables, prev: &[f64], g: f64, b: &[f32], cur: &mut [f64]) -> f64 {
     let sp = cur.len();
+    let w = V::W;
     let entry = V::splat(entry_mass(tab, prev));
     let vg = V::splat(g);
     let (prev, stay, lead, start) = (
@@ -280,29 +304,43 @@ fn predict<V: F64x4>(tab: &Tables, prev: &[f64], g: f64, b: &[f32], cur: &mut [f
         &tab.start[..sp],
     );
     let b = &b[..sp];
+    let t = (stay, lead, start, b, entry, vg);
     let mut carry = V::zero();
     let (mut acc0, mut acc1) = (V::zero(), V::zero());
-    for c in (0..sp).step_by(2 * W) {
+    let mut c = 0;
+    while c + 2 * w <= sp {
         let v0 = V::load(&prev[c..]);
-        let v1 = V::load(&prev[c + W..]);
-        let (sh0, sh1) = (v0.shift_in(carry), v1.shift_in(v0));
+        let v1 = V::load(&prev[c + w..]);
+        acc0 = acc0.add(predict_step(t, c, v0, carry, cur));
+        acc1 = acc1.add(predict_step(t, c + w, v1, v0, cur));
         carry = v1;
-        let p0 = v0.fma(
-            V::load(&stay[c..]),
-            sh0.fma(V::load(&lead[c..]), entry.mul(V::load(&start[c..]))),
-        );
-        let p1 = v1.fma(
-            V::load(&stay[c + W..]),
-            sh1.fma(V::load(&lead[c + W..]), entry.mul(V::load(&start[c + W..]))),
-        );
-        let x0 = p0.mul(vg.mul(V::load_f32(&b[c..])));
-        let x1 = p1.mul(vg.mul(V::load_f32(&b[c + W..])));
-        x0.flush().store(&mut cur[c..]);
-        x1.flush().store(&mut cur[c + W..]);
-        acc0 = acc0.add(x0);
-        acc1 = acc1.add(x1);
+        c += 2 * w;
+    }
+    if c < sp {
+        acc0 = acc0.add(predict_step(t, c, V::load(&prev[c..]), carry, cur));
     }
     acc0.add(acc1).sum()
+}
+
+/// The predicted states of [`predict`] from c: one vector `v` of the previous row (and `carry`, the
+/// one before it); stores the flushed value, returns the raw one. (A function, not a closure, so that
+/// it inherits the kernel's target features when inlined.)
+#[inline(always)]
+fn predict_step<V: F64v>(
+    (stay, lead, start, b, entry, vg): (&[f64], &[f64], &[f64], &[f32], V, V),
+    c: usize,
+    v: V,
+    carry: V,
+    cur: &mut [f64],
+) -> V {
+    let p = v.fma(
+        V::load(&stay[c..]),
+        v.shift_in(carry)
+            .fma(V::load(&lead[c..]), entry.mul(V::load(&start[c..]))),
+    );
+    let x = p.mul(vg.mul(V::load_f32(&b[c..])));
+    x.flush().store(&mut cur[c..]);
+    x
 }
 
 /// ln Σ_s α̂_T(s) w(s) for the complete end, from the last stored row α̃_T and 1/c_T (None if it is
@@ -377,13 +415,13 @@ fn descend_any(tab: &Tables, u: &[f64], beta: &mut [f64]) {
 /// Σ_m π_m u(first state of m)), assembled in vectors (one FMA more than scalar updates of the last
 /// states, but no partial store in front of the next frame's vector loads).
 #[inline(always)]
-fn descend<V: F64x4>(tab: &Tables, u: &[f64], beta: &mut [f64]) {
+fn descend<V: F64v>(tab: &Tables, u: &[f64], beta: &mut [f64]) {
     let sp = tab.sp;
     let e = V::splat(start_mass(tab, u));
     let (u, beta) = (&u[..sp], &mut beta[..sp]);
     let (stay, lead_next, exit_at) = (&tab.stay[..sp], &tab.lead_in[1..sp + 1], &tab.exit_at[..sp]);
     let mut next = V::zero();
-    for c in (0..sp).step_by(W).rev() {
+    for c in (0..sp).step_by(V::W).rev() {
         let v = V::load(&u[c..]);
         let sh = v.shift_out(next);
         next = v;
@@ -397,22 +435,34 @@ fn descend<V: F64x4>(tab: &Tables, u: &[f64], beta: &mut [f64]) {
 
 /// Σ a ⊙ b over SP values (two accumulators).
 #[inline(always)]
-fn dot_v<V: F64x4>(a: &[f64], b: &[f64]) -> f64 {
+fn dot_v<V: F64v>(a: &[f64], b: &[f64]) -> f64 {
+    let (w, n) = (V::W, a.len());
     let (mut a0, mut a1) = (V::zero(), V::zero());
-    for c in (0..a.len()).step_by(2 * W) {
+    let mut c = 0;
+    while c + 2 * w <= n {
         a0 = V::load(&a[c..]).fma(V::load(&b[c..]), a0);
-        a1 = V::load(&a[c + W..]).fma(V::load(&b[c + W..]), a1);
+        a1 = V::load(&a[c + w..]).fma(V::load(&b[c + w..]), a1);
+        c += 2 * w;
+    }
+    if c < n {
+        a0 = V::load(&a[c..]).fma(V::load(&b[c..]), a0);
     }
     a0.add(a1).sum()
 }
 
 /// max v over SP values (two accumulators).
 #[inline(always)]
-fn max_v<V: F64x4>(v: &[f64]) -> f64 {
+fn max_v<V: F64v>(v: &[f64]) -> f64 {
+    let (w, n) = (V::W, v.len());
     let (mut a0, mut a1) = (V::zero(), V::zero());
-    for c in (0..v.len()).step_by(2 * W) {
+    let mut c = 0;
+    while c + 2 * w <= n {
         a0 = a0.max(V::load(&v[c..]));
-        a1 = a1.max(V::load(&v[c + W..]));
+        a1 = a1.max(V::load(&v[c + w..]));
+        c += 2 * w;
+    }
+    if c < n {
+        a0 = a0.max(V::load(&v[c..]));
     }
     a0.max(a1).hmax()
 }
@@ -463,6 +513,9 @@ simd_kernel! {
         for r in (0..rows).rev() {
             let t = t0 + r;
             let a = &alpha[r * sp..(r + 1) * sp];
+            // The rows this pass reads AHEAD frames earlier (possibly in the previous block).
+            simd::prefetch(a.as_ptr().wrapping_sub(AHEAD * sp), sp * 8, false);
+            simd::prefetch(b.as_ptr().wrapping_add(r * sp).wrapping_sub(AHEAD * sp), sp * 4, false);
             let mx = max_v::<V>(beta);
             if !n_known {
                 n = dot_v::<V>(a, beta);
@@ -488,7 +541,7 @@ simd_kernel! {
             let g = &mut gamma[r * sp..(r + 1) * sp];
             let bt = &b[r * sp..(r + 1) * sp];
             let not_last = t + 1 < t_len;
-            for c in (0..sp).step_by(W) {
+            for c in (0..sp).step_by(V::W) {
                 let (av, bv) = (V::load(&a[c..]), V::load(&beta[c..]));
                 let v = av.mul(bv).mul(inv);
                 v.store(&mut g[c..]);
@@ -1015,38 +1068,41 @@ mod tests {
         v.chunks(sp).flat_map(|r| r[..s].iter().copied()).collect()
     }
 
-    /// The portable backend gives the AVX2 backend's results bit for bit on whole passes (on a CPU
-    /// without AVX2 both runs are portable and the test is trivially true).
+    /// The portable backends give the SIMD backends' results bit for bit on whole passes: AVX2
+    /// against four lanes, AVX-512 against eight (on a CPU without them the runs are portable and
+    /// the test is trivially true). S = 9 and 21 pad to 16 and 24 states: whole pairs of eight-lane
+    /// vectors, and a pair plus one.
     #[test]
-    fn portable_and_avx2_passes_agree() {
-        let topo = Topology::new(
-            3,
-            3,
-            vec![0.6, 0.3, 0.8, 0.5, 0.7, 0.4, 0.9, 0.2, 0.65],
-            vec![0.2, 0.5, 0.3],
-            SequenceEnd::Complete,
-        )
-        .unwrap();
-        let tab = topo.tables();
-        let (t, s) = (40, 9);
-        let logb: Vec<f32> = (0..t * s).map(|i| -((i * 37 % 13) as f32) * 1.9).collect();
-        let run = || {
-            let (ll, gamma, c, alpha, b, scales) = scaled(&tab, &logb, 7);
-            let mut bits: Vec<u64> = [ll]
-                .iter()
-                .chain(&gamma)
-                .chain(c.iter().flatten())
-                .map(|x| x.to_bits())
+    fn portable_and_simd_passes_agree() {
+        use std::sync::atomic::Ordering::Relaxed;
+        for n in [3, 7] {
+            let loops: Vec<f64> = (0..3 * n)
+                .map(|i| 0.2 + 0.7 * ((i * 5 % 11) as f64 / 11.0))
                 .collect();
-            bits.extend(alpha.iter().chain(&scales).map(|x| x.to_bits()));
-            bits.extend(b.iter().map(|x| u64::from(x.to_bits())));
-            bits
-        };
-        let native = run();
-        simd::FORCE_PORTABLE.store(true, std::sync::atomic::Ordering::Relaxed);
-        let portable = run();
-        simd::FORCE_PORTABLE.store(false, std::sync::atomic::Ordering::Relaxed);
-        assert_eq!(native, portable);
+            let topo =
+                Topology::new(3, n, loops, vec![0.2, 0.5, 0.3], SequenceEnd::Complete).unwrap();
+            let tab = topo.tables();
+            let (t, s) = (40, 3 * n);
+            let logb: Vec<f32> = (0..t * s).map(|i| -((i * 37 % 13) as f32) * 1.9).collect();
+            let run = |force: u8| {
+                simd::FORCE.store(force, Relaxed);
+                let (ll, gamma, c, alpha, b, scales) = scaled(&tab, &logb, 7);
+                simd::FORCE.store(0, Relaxed);
+                let mut bits: Vec<u64> = [ll]
+                    .iter()
+                    .chain(&gamma)
+                    .chain(c.iter().flatten())
+                    .map(|x| x.to_bits())
+                    .collect();
+                bits.extend(alpha.iter().chain(&scales).map(|x| x.to_bits()));
+                bits.extend(b.iter().map(|x| u64::from(x.to_bits())));
+                bits
+            };
+            assert_eq!(run(1), run(2));
+            if simd::avx512() {
+                assert_eq!(run(0), run(3));
+            }
+        }
     }
 
     #[test]

@@ -1,8 +1,9 @@
-//! Four-lane f64 vectors for the lattice recursions ([`super::lattice`]): one generic kernel, two
-//! backends. [`Avx2`] wraps `__m256d` (x86-64 with AVX2 and FMA, detected at run time, never assumed at
-//! compile time); [`Portable`] is plain `[f64; 4]` arithmetic for every other CPU. Both compute the same
-//! IEEE operations lane by lane (`fma` is a fused multiply–add in both), so the two paths give identical
-//! results.
+//! f64 vectors for the lattice recursions ([`super::lattice`]): one generic kernel, three backends.
+//! [`Avx512`] wraps `__m512d` (eight lanes; x86-64 with AVX-512F), [`Avx2`] wraps `__m256d` (four
+//! lanes; AVX2 and FMA), both detected at run time, never assumed at compile time; [`Portable`] is
+//! plain `[f64; L]` arithmetic for every other CPU. A SIMD backend computes the same IEEE operations
+//! lane by lane as the portable one of its width (`fma` is a fused multiply–add in all), and
+//! reductions combine lanes in the same pairwise order, so the paths give identical results.
 //!
 //! The shifts (`shift_in`, `shift_out`) build the operand "state s − 1" / "state s + 1" of the
 //! left-to-right recursions in registers from two aligned loads; a load at an offset of one lane from a
@@ -12,11 +13,11 @@
 /// subnormal (subnormal arithmetic costs ~100 cycles per operation on x86).
 pub(crate) const FLUSH: f64 = 1e-150;
 
-/// Lanes per vector.
-pub(crate) const W: usize = 4;
-
-/// A vector of four f64 lanes. Loads and stores read or write `W` values at the start of the slice.
-pub(crate) trait F64x4: Copy {
+/// A vector of `W` f64 lanes (a divisor of the row padding, 8). Loads and stores read or write `W`
+/// values at the start of the slice.
+pub(crate) trait F64v: Copy {
+    /// Lanes per vector.
+    const W: usize;
     fn zero() -> Self;
     fn splat(x: f64) -> Self;
     fn load(s: &[f64]) -> Self;
@@ -30,39 +31,67 @@ pub(crate) trait F64x4: Copy {
     fn max(self, o: Self) -> Self;
     /// 0 where a lane is below [`FLUSH`].
     fn flush(self) -> Self;
-    /// [prev₃, v₀, v₁, v₂].
+    /// [prev_{W−1}, v₀, …, v_{W−2}].
     fn shift_in(self, prev: Self) -> Self;
-    /// [v₁, v₂, v₃, next₀].
+    /// [v₁, …, v_{W−1}, next₀].
     fn shift_out(self, next: Self) -> Self;
-    /// (v₀ + v₁) + (v₂ + v₃).
+    /// Pairwise: (v₀ + v₁) + (v₂ + v₃) for four lanes, and so on.
     fn sum(self) -> f64;
     fn hmax(self) -> f64;
 }
 
-/// Plain-array backend.
-#[derive(Clone, Copy)]
-pub(crate) struct Portable([f64; W]);
+/// Pairwise sum of L lanes (L a power of two).
+#[inline(always)]
+fn pairwise_sum<const L: usize>(mut a: [f64; L]) -> f64 {
+    let mut w = L;
+    while w > 1 {
+        for i in 0..w / 2 {
+            a[i] = a[2 * i] + a[2 * i + 1];
+        }
+        w /= 2;
+    }
+    a[0]
+}
 
-impl F64x4 for Portable {
+/// Pairwise maximum of L lanes (L a power of two; `if b > a { b } else { a }` at each step).
+#[inline(always)]
+fn pairwise_max<const L: usize>(mut a: [f64; L]) -> f64 {
+    let mut w = L;
+    while w > 1 {
+        for i in 0..w / 2 {
+            let (x, y) = (a[2 * i], a[2 * i + 1]);
+            a[i] = if y > x { y } else { x };
+        }
+        w /= 2;
+    }
+    a[0]
+}
+
+/// Plain-array backend of L lanes (4 or 8).
+#[derive(Clone, Copy)]
+pub(crate) struct Portable<const L: usize>([f64; L]);
+
+impl<const L: usize> F64v for Portable<L> {
+    const W: usize = L;
     #[inline(always)]
     fn zero() -> Self {
-        Self([0.0; W])
+        Self([0.0; L])
     }
     #[inline(always)]
     fn splat(x: f64) -> Self {
-        Self([x; W])
+        Self([x; L])
     }
     #[inline(always)]
     fn load(s: &[f64]) -> Self {
-        Self([s[0], s[1], s[2], s[3]])
+        Self(std::array::from_fn(|l| s[l]))
     }
     #[inline(always)]
     fn load_f32(s: &[f32]) -> Self {
-        Self([s[0] as f64, s[1] as f64, s[2] as f64, s[3] as f64])
+        Self(std::array::from_fn(|l| s[l] as f64))
     }
     #[inline(always)]
     fn store(self, s: &mut [f64]) {
-        s[..W].copy_from_slice(&self.0);
+        s[..L].copy_from_slice(&self.0);
     }
     #[inline(always)]
     fn add(self, o: Self) -> Self {
@@ -94,41 +123,37 @@ impl F64x4 for Portable {
     }
     #[inline(always)]
     fn shift_in(self, prev: Self) -> Self {
-        let v = self.0;
-        Self([prev.0[3], v[0], v[1], v[2]])
+        Self(std::array::from_fn(|l| {
+            if l == 0 { prev.0[L - 1] } else { self.0[l - 1] }
+        }))
     }
     #[inline(always)]
     fn shift_out(self, next: Self) -> Self {
-        let v = self.0;
-        Self([v[1], v[2], v[3], next.0[0]])
+        Self(std::array::from_fn(|l| {
+            if l + 1 == L { next.0[0] } else { self.0[l + 1] }
+        }))
     }
     #[inline(always)]
     fn sum(self) -> f64 {
-        (self.0[0] + self.0[1]) + (self.0[2] + self.0[3])
+        pairwise_sum(self.0)
     }
     #[inline(always)]
     fn hmax(self) -> f64 {
-        let a = if self.0[1] > self.0[0] {
-            self.0[1]
-        } else {
-            self.0[0]
-        };
-        let b = if self.0[3] > self.0[2] {
-            self.0[3]
-        } else {
-            self.0[2]
-        };
-        if b > a { b } else { a }
+        pairwise_max(self.0)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 pub(crate) use avx2::Avx2;
+#[cfg(target_arch = "x86_64")]
+pub(crate) use avx512::Avx512;
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{F64x4, FLUSH, W};
+    use super::{F64v, FLUSH, pairwise_max, pairwise_sum};
     use std::arch::x86_64::*;
+
+    const W: usize = 4;
 
     /// AVX2 + FMA backend. Only ever used inside functions compiled with
     /// `#[target_feature(enable = "avx2,fma")]` that are called after run-time detection, so the
@@ -136,7 +161,8 @@ mod avx2 {
     #[derive(Clone, Copy)]
     pub(crate) struct Avx2(__m256d);
 
-    impl F64x4 for Avx2 {
+    impl F64v for Avx2 {
+        const W: usize = W;
         #[inline(always)]
         fn zero() -> Self {
             // SAFETY (all methods): the callers run only on CPUs with AVX2 and FMA (see the type docs);
@@ -209,29 +235,174 @@ mod avx2 {
         fn sum(self) -> f64 {
             let mut a = [0.0; W];
             self.store(&mut a);
-            (a[0] + a[1]) + (a[2] + a[3])
+            pairwise_sum(a)
         }
         #[inline(always)]
         fn hmax(self) -> f64 {
             let mut a = [0.0; W];
             self.store(&mut a);
-            Portable(a).hmax()
+            pairwise_max(a)
         }
     }
-
-    use super::Portable;
 }
 
-/// Tests set this to run the lattice kernels on the portable backend on any CPU.
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::{F64v, FLUSH, pairwise_max, pairwise_sum};
+    use std::arch::x86_64::*;
+
+    const W: usize = 8;
+
+    /// AVX-512F backend (eight lanes). Only ever used inside functions compiled with
+    /// `#[target_feature(enable = "avx512f,avx2,fma")]` that are called after run-time detection.
+    #[derive(Clone, Copy)]
+    pub(crate) struct Avx512(__m512d);
+
+    impl F64v for Avx512 {
+        const W: usize = W;
+        #[inline(always)]
+        fn zero() -> Self {
+            // SAFETY (all methods): the callers run only on CPUs with AVX-512F (see the type docs);
+            // loads and stores go through slices indexed `[..W]`, so they are in bounds.
+            unsafe { Self(_mm512_setzero_pd()) }
+        }
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            unsafe { Self(_mm512_set1_pd(x)) }
+        }
+        #[inline(always)]
+        fn load(s: &[f64]) -> Self {
+            let s = &s[..W];
+            unsafe { Self(_mm512_loadu_pd(s.as_ptr())) }
+        }
+        #[inline(always)]
+        fn load_f32(s: &[f32]) -> Self {
+            let s = &s[..W];
+            unsafe { Self(_mm512_cvtps_pd(_mm256_loadu_ps(s.as_ptr()))) }
+        }
+        #[inline(always)]
+        fn store(self, s: &mut [f64]) {
+            let s = &mut s[..W];
+            unsafe { _mm512_storeu_pd(s.as_mut_ptr(), self.0) }
+        }
+        #[inline(always)]
+        fn add(self, o: Self) -> Self {
+            unsafe { Self(_mm512_add_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn mul(self, o: Self) -> Self {
+            unsafe { Self(_mm512_mul_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn fma(self, a: Self, b: Self) -> Self {
+            unsafe { Self(_mm512_fmadd_pd(self.0, a.0, b.0)) }
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            // As maxpd: the second operand unless the first is greater.
+            unsafe { Self(_mm512_max_pd(o.0, self.0)) }
+        }
+        #[inline(always)]
+        fn flush(self) -> Self {
+            unsafe {
+                let keep = _mm512_cmp_pd_mask::<_CMP_NLT_UQ>(self.0, _mm512_set1_pd(FLUSH));
+                Self(_mm512_maskz_mov_pd(keep, self.0))
+            }
+        }
+        #[inline(always)]
+        fn shift_in(self, prev: Self) -> Self {
+            unsafe {
+                // [prev | self] shifted right by seven lanes: [p7, v0, …, v6].
+                let (v, p) = (_mm512_castpd_si512(self.0), _mm512_castpd_si512(prev.0));
+                Self(_mm512_castsi512_pd(_mm512_alignr_epi64::<7>(v, p)))
+            }
+        }
+        #[inline(always)]
+        fn shift_out(self, next: Self) -> Self {
+            unsafe {
+                // [self | next] shifted right by one lane: [v1, …, v7, n0].
+                let (v, n) = (_mm512_castpd_si512(self.0), _mm512_castpd_si512(next.0));
+                Self(_mm512_castsi512_pd(_mm512_alignr_epi64::<1>(n, v)))
+            }
+        }
+        #[inline(always)]
+        fn sum(self) -> f64 {
+            let mut a = [0.0; W];
+            self.store(&mut a);
+            pairwise_sum(a)
+        }
+        #[inline(always)]
+        fn hmax(self) -> f64 {
+            let mut a = [0.0; W];
+            self.store(&mut a);
+            pairwise_max(a)
+        }
+    }
+}
+
+/// Asks the CPU to bring the cache lines of `bytes` bytes from `p` into cache (for writing when
+/// `write`). `p` need not point to valid memory: a prefetch never faults and changes no result, it
+/// only hides the latency of the rows the streaming passes will touch a few frames later.
+#[inline(always)]
+pub(crate) fn prefetch<T>(p: *const T, bytes: usize, write: bool) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_ET0, _MM_HINT_T0, _mm_prefetch};
+        let p = p.cast::<i8>();
+        let mut off = 0;
+        while off < bytes + 63 {
+            let q = p.wrapping_add(off);
+            // SAFETY: a prefetch is only a hint; it never faults, whatever the address.
+            unsafe {
+                if write {
+                    _mm_prefetch::<_MM_HINT_ET0>(q);
+                } else {
+                    _mm_prefetch::<_MM_HINT_T0>(q);
+                }
+            }
+            off += 64;
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (p, bytes, write);
+    }
+}
+
+/// Tests set this to pick the lattice kernels' backend on any CPU: 0 the best available, 1 AVX2 + FMA
+/// (if available), 2 portable with four lanes, 3 portable with eight lanes.
 #[cfg(test)]
-pub(crate) static FORCE_PORTABLE: std::sync::atomic::AtomicBool =
-    std::sync::atomic::AtomicBool::new(false);
+pub(crate) static FORCE: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+
+/// The backend tests asked for ([`FORCE`]).
+#[cfg(test)]
+pub(crate) fn forced() -> u8 {
+    FORCE.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// True if the AVX-512 backend can run on this CPU (and the kernels' scalar code may use AVX2 and
+/// FMA).
+#[inline]
+pub(crate) fn avx512() -> bool {
+    #[cfg(test)]
+    if forced() != 0 {
+        return false;
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512f") && avx2_fma()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
 
 /// True if the AVX2 + FMA backend can run on this CPU.
 #[inline]
 pub(crate) fn avx2_fma() -> bool {
     #[cfg(test)]
-    if FORCE_PORTABLE.load(std::sync::atomic::Ordering::Relaxed) {
+    if forced() >= 2 {
         return false;
     }
     #[cfg(target_arch = "x86_64")]
@@ -248,13 +419,13 @@ pub(crate) fn avx2_fma() -> bool {
 mod tests {
     use super::*;
 
-    /// Every operation of a backend on fixed inputs, as arrays.
-    fn ops<V: F64x4>() -> Vec<[f64; W]> {
-        let a = V::load(&[1.5, -2.0, 3e-151, 4.0]);
-        let b = V::load_f32(&[0.5, 2.0, -1.0, 8.0]);
+    /// Every operation of a backend on fixed inputs (the first W of eight lanes), as vectors.
+    fn ops<V: F64v>() -> Vec<Vec<f64>> {
+        let a = V::load(&[1.5, -2.0, 3e-151, 4.0, 7.0, -1e-160, 0.125, 9.5]);
+        let b = V::load_f32(&[0.5, 2.0, -1.0, 8.0, -3.0, 6.0, 1e-3, -0.25]);
         let c = V::splat(0.25);
         let out = |v: V| {
-            let mut x = [0.0; W];
+            let mut x = vec![0.0; V::W];
             v.store(&mut x);
             x
         };
@@ -267,39 +438,62 @@ mod tests {
             out(a.shift_in(b)),
             out(a.shift_out(b)),
             out(V::zero()),
-            [a.sum(), a.hmax(), b.sum(), b.hmax()],
+            vec![a.sum(), a.hmax(), b.sum(), b.hmax()],
         ]
+    }
+
+    fn same_bits(got: &[Vec<f64>], want: &[Vec<f64>]) {
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(want) {
+            assert_eq!(g.len(), w.len());
+            for (x, y) in g.iter().zip(w) {
+                assert_eq!(x.to_bits(), y.to_bits());
+            }
+        }
     }
 
     #[test]
     fn portable_backend_is_lane_arithmetic() {
-        let r = ops::<Portable>();
+        let r = ops::<Portable<4>>();
         assert_eq!(r[0], [2.0, 0.0, -1.0 + 3e-151, 12.0]);
         assert_eq!(r[3], [1.5, 2.0, 3e-151, 8.0]);
         assert_eq!(r[4], [1.5, 0.0, 0.0, 4.0]);
         assert_eq!(r[5], [8.0, 1.5, -2.0, 3e-151]);
         assert_eq!(r[6], [-2.0, 3e-151, 4.0, 0.5]);
         assert_eq!(r[8][1], 4.0);
+        let r = ops::<Portable<8>>();
+        assert_eq!(r[5], [-0.25, 1.5, -2.0, 3e-151, 4.0, 7.0, -1e-160, 0.125]);
+        assert_eq!(r[6], [-2.0, 3e-151, 4.0, 7.0, -1e-160, 0.125, 9.5, 0.5]);
+        assert_eq!(r[4], [1.5, 0.0, 0.0, 4.0, 7.0, 0.0, 0.125, 9.5]);
+        assert_eq!(r[8][1], 9.5);
+        assert_eq!(
+            r[8][0],
+            ((1.5 + -2.0) + (3e-151 + 4.0)) + ((7.0 + -1e-160) + (0.125 + 9.5))
+        );
     }
 
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn avx2_backend_matches_portable() {
+    fn simd_backends_match_portable() {
         if !avx2_fma() {
             eprintln!("skipped: this CPU has no AVX2+FMA");
             return;
         }
         #[target_feature(enable = "avx2,fma")]
-        fn run() -> Vec<[f64; W]> {
+        fn run() -> Vec<Vec<f64>> {
             ops::<Avx2>()
         }
         // SAFETY: the CPU supports AVX2 and FMA (checked above).
-        let got = unsafe { run() };
-        let want = ops::<Portable>();
-        for (g, w) in got.iter().zip(&want) {
-            for (x, y) in g.iter().zip(w) {
-                assert_eq!(x.to_bits(), y.to_bits());
-            }
+        same_bits(&unsafe { run() }, &ops::<Portable<4>>());
+        if !avx512() {
+            eprintln!("AVX-512 part skipped: this CPU has no AVX-512F");
+            return;
         }
+        #[target_feature(enable = "avx512f,avx2,fma")]
+        fn run512() -> Vec<Vec<f64>> {
+            ops::<Avx512>()
+        }
+        // SAFETY: the CPU supports AVX-512F (checked above).
+        same_bits(&unsafe { run512() }, &ops::<Portable<8>>());
     }
 }
