@@ -54,7 +54,7 @@ const LANES: usize = 8;
 /// max v in single precision (−∞ for an empty slice; NaN-free input assumed).
 #[inline(always)]
 pub(crate) fn max_f32(v: &[f32]) -> f32 {
-    const L: usize = 16;
+    const L: usize = 8;
     let mut acc = [f32::NEG_INFINITY; L];
     let chunks = v.chunks_exact(L);
     let rem = chunks.remainder();
@@ -63,22 +63,13 @@ pub(crate) fn max_f32(v: &[f32]) -> f32 {
             acc[l] = if c[l] > acc[l] { c[l] } else { acc[l] };
         }
     }
-    for (a, &r) in acc.iter_mut().zip(rem) {
-        *a = if r > *a { r } else { *a };
-    }
-    // Halve the lanes pairwise (a short dependency chain; the maximum is exact in any order).
-    let mut w = L;
-    while w > 1 {
-        w /= 2;
-        for l in 0..w {
-            acc[l] = if acc[l + w] > acc[l] {
-                acc[l + w]
-            } else {
-                acc[l]
-            };
+    let mut m = f32::NEG_INFINITY;
+    for &r in rem.iter().chain(acc.iter()) {
+        if r > m {
+            m = r;
         }
     }
-    acc[0]
+    m
 }
 
 /// max v (−∞ for an empty slice; NaN-free input assumed).
