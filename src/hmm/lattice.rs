@@ -7,7 +7,7 @@
 //! each block of posteriors from [`backward_block`] straight to the M-step statistics. Only α (f64) and
 //! the exponentiated emissions b (f32, already single precision) are stored for the whole sequence, in
 //! rows of SP = S rounded up to a multiple of 8 (`Tables::sp`; padding states have no transitions and
-//! stay 0), so that the recursions run on whole 4-lane vectors ([`super::simd`]).
+//! stay 0), so that the recursions run on whole vectors of 8 (AVX-512) or 4 lanes ([`super::simd`]).
 //!
 //! **Forward** (scaled): per frame the emission row is shifted by its maximum log-density `o_t` and
 //! exponentiated, α̃_t = pred(α̂_{t−1}) ⊙ b̂_t has the sum c_t and α̂_t = α̃_t / c_t, and
@@ -304,7 +304,14 @@ fn predict<V: F64v>(tab: &Tables, prev: &[f64], g: f64, b: &[f32], cur: &mut [f6
         &tab.start[..sp],
     );
     let b = &b[..sp];
-    let t = (stay, lead, start, b, entry, vg);
+    let t = PredictRow {
+        stay,
+        lead,
+        start,
+        b,
+        entry,
+        vg,
+    };
     let mut carry = V::zero();
     let (mut acc0, mut acc1) = (V::zero(), V::zero());
     let mut c = 0;
@@ -322,17 +329,31 @@ fn predict<V: F64v>(tab: &Tables, prev: &[f64], g: f64, b: &[f32], cur: &mut [f6
     acc0.add(acc1).sum()
 }
 
+/// The per-frame operands of [`predict_step`]: transition tables, emissions, the mass entering s_s
+/// and the previous frame's 1/c, all broadcast or sliced to SP.
+#[derive(Clone, Copy)]
+struct PredictRow<'a, V> {
+    stay: &'a [f64],
+    lead: &'a [f64],
+    start: &'a [f64],
+    b: &'a [f32],
+    entry: V,
+    vg: V,
+}
+
 /// The predicted states of [`predict`] from c: one vector `v` of the previous row (and `carry`, the
 /// one before it); stores the flushed value, returns the raw one. (A function, not a closure, so that
 /// it inherits the kernel's target features when inlined.)
 #[inline(always)]
-fn predict_step<V: F64v>(
-    (stay, lead, start, b, entry, vg): (&[f64], &[f64], &[f64], &[f32], V, V),
-    c: usize,
-    v: V,
-    carry: V,
-    cur: &mut [f64],
-) -> V {
+fn predict_step<V: F64v>(t: PredictRow<'_, V>, c: usize, v: V, carry: V, cur: &mut [f64]) -> V {
+    let PredictRow {
+        stay,
+        lead,
+        start,
+        b,
+        entry,
+        vg,
+    } = t;
     let p = v.fma(
         V::load(&stay[c..]),
         v.shift_in(carry)

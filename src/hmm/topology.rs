@@ -629,7 +629,7 @@ pub(crate) struct Tables {
     pub complete: bool,
 }
 
-/// Row padding of the scaled passes (states per pair of 4-lane f64 vectors).
+/// Row padding of the scaled passes (states per pair of 4-lane or one 8-lane f64 vector).
 pub(crate) const PAD: usize = 8;
 
 /// Expected (or hard) transition counts of one or more sequences.
