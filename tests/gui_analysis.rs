@@ -4,7 +4,9 @@
 //! angle files); a pattern name reaches the saved model and TextGrid; clicking another M on the α/β plot
 //! chooses it and retrains Stages I and II; Synthesis gives one frame per video frame of the speech;
 //! Table 1 gives what `evaluate_corpus` gives; cancelling Stage I stops it and Run analysis restarts it;
-//! an impossible M range fails once, with the reason in the panel. Skips when there is no GPU adapter.
+//! an impossible M range fails once, with the reason in the panel; a reopened workspace reloads its
+//! trained model without Stage I, and a corrupt or stale saved model is named and the analysis re-runs.
+//! Skips when there is no GPU adapter.
 
 #![cfg(feature = "gui")]
 
@@ -53,6 +55,18 @@ fn true_angle_corpus(ws_path: &std::path::Path) -> Corpus {
     corpus
 }
 
+/// The panel shows each text as often as it occurs in `texts` (both streams may have the same M).
+fn assert_shows_each(h: &Bench<'_>, texts: &[String]) {
+    for text in texts {
+        let expected = texts.iter().filter(|t| *t == text).count();
+        assert_eq!(
+            h.query_all_by_label(text).count(),
+            expected,
+            "Patterns shows {text:?}"
+        );
+    }
+}
+
 fn analysing(start: Start) -> Bench<'static> {
     harness_with(
         Options {
@@ -92,14 +106,7 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
             reference.prosody.sweep.suggestion.m
         ),
     ];
-    for text in &texts {
-        let expected = texts.iter().filter(|t| *t == text).count();
-        assert_eq!(
-            h.query_all_by_label(text).count(),
-            expected,
-            "Patterns shows {text:?}"
-        );
-    }
+    assert_shows_each(&h, &texts);
     assert!(
         h.query_by_label("Pattern trajectories, mean ± std")
             .is_some()
@@ -324,7 +331,10 @@ fn cancelling_stage_one_stops_it_and_run_analysis_restarts_it() {
     if gpu_or_skip().is_none() {
         return;
     }
-    let mut h = analysing(Start::File(shared_workspace()));
+    // A copy: a finished analysis saves its model next to the workspace, and the shared source
+    // must stay untrained for the other tests.
+    let (_dir, ws) = workspace_copy();
+    let mut h = analysing(Start::File(ws));
     // Pump until Stage I runs.
     let t0 = Instant::now();
     while !wb(&mut h).jobs.is_busy(engine::STAGE1) {
@@ -399,4 +409,136 @@ fn a_stage_that_cannot_run_says_why_and_is_not_retried_forever() {
             .is_some(),
         "the Patterns panel says why"
     );
+}
+
+/// The Patterns panel's chosen-M labels of the current analysis, from the panel-side results.
+fn chosen_m_labels(h: &mut Bench<'_>) -> Vec<String> {
+    let a = &wb(h).state.analysis;
+    [a.gesture.as_ref(), a.prosody.as_ref()]
+        .into_iter()
+        .map(|r| {
+            let s = &r.expect("Stage I results").sweep;
+            format!("M = {} (suggested {})", s.chosen_m, s.suggested_m.unwrap())
+        })
+        .collect()
+}
+
+/// Names of the Stage I / Stage II jobs this workbench ran or is running.
+fn stage_jobs(h: &mut Bench<'_>) -> Vec<String> {
+    let w = wb(h);
+    w.jobs
+        .finished()
+        .iter()
+        .map(|(n, _)| n.clone())
+        .chain(w.jobs.status().into_iter().map(|s| s.name))
+        .filter(|n| n.starts_with("Stage "))
+        .collect()
+}
+
+/// Runs the analysis once on a fresh copy of the small workspace; returns the chosen-M labels.
+fn analysed_workspace() -> (tempfile::TempDir, std::path::PathBuf, Vec<String>) {
+    let (dir, ws) = workspace_copy();
+    let mut h = analysing(Start::File(ws.clone()));
+    settle(&mut h);
+    assert!(
+        wb(&mut h).jobs.errors().is_empty(),
+        "{:?}",
+        wb(&mut h).jobs.errors()
+    );
+    assert!(wb(&mut h).state.analysis.joint.is_some(), "Stage II ran");
+    assert!(!stage_jobs(&mut h).is_empty());
+    let labels = chosen_m_labels(&mut h);
+    drop(h);
+    (dir, ws, labels)
+}
+
+#[test]
+fn reopening_a_workspace_reloads_its_trained_model_without_stage_one() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws, labels) = analysed_workspace();
+    // The workspace file on disk records the model and its inputs; the model is the CLI's format.
+    let file = headgesture::app::workspace::WorkspaceFile::load(&ws).unwrap();
+    let rel = file.models.analysis.clone().expect("model recorded");
+    assert!(file.models.fingerprint.is_some());
+    let saved = AnalysisModel::load(&ws.parent().unwrap().join(&rel)).expect("model file loads");
+    let [mg, mp, _] = saved.pattern_counts();
+    assert!(labels[0].starts_with(&format!("M = {mg} ")), "{labels:?}");
+    assert!(labels[1].starts_with(&format!("M = {mp} ")), "{labels:?}");
+
+    let mut h = analysing(Start::File(ws.clone()));
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        assert_eq!(w.state.analysis.engine.stage1_starts(), 0);
+        assert!(
+            w.state.analysis.model_note.is_none(),
+            "{:?}",
+            w.state.analysis.model_note
+        );
+        assert!(
+            w.state.analysis.joint.is_some(),
+            "the Joint model panel is filled"
+        );
+        assert!(w.state.analysis.engine.model().is_some());
+    }
+    assert_eq!(
+        stage_jobs(&mut h),
+        Vec::<String>::new(),
+        "no Stage I/II job"
+    );
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    assert_shows_each(&h, &labels);
+    // A changed parameter makes the saved model stale: the analysis runs again, and the panel says why.
+    drop(h);
+    let mut file = headgesture::app::workspace::WorkspaceFile::load(&ws).unwrap();
+    file.params.stage1.seed += 1;
+    file.save(&ws).unwrap();
+    let mut h = analysing(Start::File(ws));
+    settle(&mut h);
+    assert_eq!(wb(&mut h).state.analysis.engine.stage1_starts(), 1);
+    let note = wb(&mut h)
+        .state
+        .analysis
+        .model_note
+        .clone()
+        .unwrap_or_default();
+    assert!(note.contains("other inputs"), "{note:?}");
+}
+
+#[test]
+fn a_corrupt_saved_model_is_named_in_the_panel_and_the_analysis_reruns() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws, labels) = analysed_workspace();
+    let model_path = ws.parent().unwrap().join(engine::MODEL_FILE);
+    std::fs::write(&model_path, "{ \"kind\": \"headgesture-analysis\", trunc").unwrap();
+    let mut h = analysing(Start::File(ws.clone()));
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        assert_eq!(
+            w.state.analysis.engine.stage1_starts(),
+            1,
+            "the analysis re-ran"
+        );
+        assert!(w.state.analysis.joint.is_some());
+    }
+    assert!(!stage_jobs(&mut h).is_empty());
+    assert_eq!(chosen_m_labels(&mut h), labels, "same inputs, same result");
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    let shown = model_path.display().to_string();
+    assert!(
+        h.query_by_label_contains(&shown).is_some(),
+        "the Patterns panel names {shown}"
+    );
+    assert!(h.query_by_label_contains("could not be loaded").is_some());
+    // The re-run saved a good model again.
+    assert!(AnalysisModel::load(&model_path).is_ok());
 }

@@ -137,6 +137,8 @@ pub struct AnalysisState {
     pub evaluation: Option<Vec<MethodScores>>,
     /// Why the analysis could not run (e.g. no angles yet), for the panels to say.
     pub unavailable: Option<String>,
+    /// Why the workspace's saved model was not used (missing, stale or unreadable), for the panels.
+    pub model_note: Option<String>,
     /// The core's intermediate results behind these views.
     pub engine: super::engine::EngineState,
 }

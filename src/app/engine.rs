@@ -16,6 +16,15 @@
 //! from (a token); a stage whose token differs from the current inputs is stale and is redone. A stage
 //! is started once per token, so a failed or cancelled stage waits for [`rerun`] (the Run analysis
 //! button) instead of restarting forever.
+//!
+//! **The saved model.** When Stage II finishes, the model is saved atomically as [`MODEL_FILE`] next to
+//! the workspace (the `headgesture analyze` format, which `synthesize --model` reads) and recorded in the
+//! workspace file with a fingerprint of its inputs (corpus manifest, per-story splits, every analysis
+//! parameter and chosen M). On open, before any Stage I, a recorded model whose fingerprint matches is
+//! loaded and the panels are filled from it (the corpus data are loaded for decoding the test stories);
+//! a stale, missing or unreadable model is named with the reason in the Patterns panel and the analysis
+//! runs as usual. A model loaded this way has no Stage I sweep in memory, so choosing another M runs
+//! the Stage I sweep again.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -45,6 +54,10 @@ pub const STAGE1: &str = "stage1";
 pub const STAGE2: &str = "stage2";
 pub const SYNTHESIS: &str = "synthesis";
 pub const EVALUATE: &str = "evaluate";
+pub const SAVED_MODEL: &str = "saved_model";
+
+/// Where the trained model is kept, relative to the workspace file.
+pub const MODEL_FILE: &str = "models/analysis.json";
 
 /// The core's intermediate results, kept so that a re-choice of M needs no new sweep.
 #[derive(Default, Clone)]
@@ -58,12 +71,19 @@ pub struct EngineState {
     model: Option<(String, Arc<AnalysisModel>)>,
     /// The token each job key was last started for.
     started: BTreeMap<&'static str, String>,
+    /// How many Stage I jobs (sweeps or re-choices) were started.
+    stage1_starts: usize,
 }
 
 impl EngineState {
     pub(super) fn clear_from_stage2(&mut self) {
         self.sweep2 = None;
         self.model = None;
+    }
+
+    /// How many Stage I jobs (sweeps or re-choices) this workbench started.
+    pub fn stage1_starts(&self) -> usize {
+        self.stage1_starts
     }
 
     /// The trained model (Stages I and II), when current.
@@ -106,11 +126,23 @@ fn choice(m: Option<usize>) -> PatternChoice {
     m.map_or(PatternChoice::Auto, PatternChoice::Fixed)
 }
 
-/// The tokens of the current inputs: Stage I's sweep, Stage I's choice, Stage II's choice.
+/// The tokens of the current inputs: Stage I's sweep, Stage I's choice, Stage II's choice; and the
+/// fingerprint of a trained model's inputs as stored in the workspace (stable across launches).
 struct Tokens {
     sweep1: String,
     choose1: String,
     choose2: String,
+    fingerprint: String,
+}
+
+/// FNV-1a, 64 bits: a hash that stays the same across builds and platforms.
+fn fnv1a_hex(text: &str) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("fnv1a64:{h:016x}")
 }
 
 fn tokens(state: &State) -> Tokens {
@@ -119,24 +151,32 @@ fn tokens(state: &State) -> Tokens {
     // The synthesis settings only matter for Stage II's held-out ε_n.
     let synth = serde_json::to_string(&params.synthesis).unwrap_or_default();
     params.synthesis = Default::default();
-    let sweep1 = format!(
-        "{}|{}|{:?}|{}",
-        state.session.generation,
+    let inputs1 = format!(
+        "{}|{:?}|{}",
         serde_json::to_string(&params).unwrap_or_default(),
         f.params.splits,
         serde_json::to_string(&f.tracked).unwrap_or_default(),
     );
     let s1 = &f.params.stage1;
-    let choose1 = format!(
-        "{sweep1}|{:?}|{:?}|{synth}",
+    let inputs2 = format!(
+        "{inputs1}|{:?}|{:?}|{synth}",
         choice(s1.gesture_m),
         choice(s1.prosody_m)
     );
-    let choose2 = format!("{choose1}|{:?}", choice(f.params.stage2.joint_m));
+    let inputs3 = format!("{inputs2}|{:?}", choice(f.params.stage2.joint_m));
+    let splits: BTreeMap<&str, Split> = state
+        .session
+        .stories
+        .iter()
+        .map(|s| (s.id.as_str(), state.session.split_of(f, &s.id)))
+        .collect();
+    let fingerprint = fnv1a_hex(&format!("{:?}|{splits:?}|{inputs3}", f.corpus));
+    let generation = state.session.generation;
     Tokens {
-        sweep1,
-        choose1,
-        choose2,
+        sweep1: format!("{generation}|{inputs1}"),
+        choose1: format!("{generation}|{inputs2}"),
+        choose2: format!("{generation}|{inputs3}"),
+        fingerprint,
     }
 }
 
@@ -178,14 +218,31 @@ pub fn tick(state: &mut State, jobs: &mut Jobs<State>) {
         state.analysis.unavailable = Some(why);
         return;
     }
-    if jobs.is_busy(STAGE1) || jobs.is_busy(STAGE2) {
+    if jobs.is_busy(STAGE1) || jobs.is_busy(STAGE2) || jobs.is_busy(SAVED_MODEL) {
         return;
     }
     let t = tokens(state);
     let e = &state.analysis.engine;
+    if e.model.is_none()
+        && e.sweep1.is_none()
+        && e.started.get(SAVED_MODEL).map(String::as_str) != Some(t.choose2.as_str())
+    {
+        state
+            .analysis
+            .engine
+            .started
+            .insert(SAVED_MODEL, t.choose2.clone());
+        if open_saved_model(state, jobs, &t) {
+            return;
+        }
+    }
+    let e = &state.analysis.engine;
     let fresh =
         |key: &'static str, token: &str| e.started.get(key).map(String::as_str) != Some(token);
-    if token_of(&e.sweep1) != Some(t.sweep1.as_str()) {
+    let model_current = token_of(&e.model) == Some(t.choose2.as_str());
+    if model_current {
+        start_first_synthesis(state, jobs, &t);
+    } else if token_of(&e.sweep1) != Some(t.sweep1.as_str()) {
         if fresh(STAGE1, &t.sweep1) {
             start_stage1(state, jobs, &t);
         }
@@ -197,16 +254,19 @@ pub fn tick(state: &mut State, jobs: &mut Jobs<State>) {
         if fresh(STAGE2, &t.choose1) {
             start_stage2(state, jobs, &t);
         }
-    } else if token_of(&e.model) != Some(t.choose2.as_str()) {
-        if fresh(STAGE2, &t.choose2) {
-            start_choose2(state, jobs, &t);
-        }
-    } else if state.analysis.synthesis.is_none()
+    } else if fresh(STAGE2, &t.choose2) {
+        start_choose2(state, jobs, &t);
+    }
+}
+
+/// The workspace's speech file, synthesized once per model, so the Synthesis panel is filled.
+fn start_first_synthesis(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
+    let fresh = state.analysis.engine.started.get(SYNTHESIS) != Some(&t.choose2);
+    if state.analysis.synthesis.is_none()
         && !jobs.is_busy(SYNTHESIS)
-        && fresh(SYNTHESIS, &t.choose2)
+        && fresh
         && let Some(wav) = state.ws.file.synthesis_wav.as_deref()
     {
-        // The workspace's speech file, synthesized once per model, so the Synthesis panel is filled.
         let wav = state.ws.resolve(wav);
         state
             .analysis
@@ -215,6 +275,115 @@ pub fn tick(state: &mut State, jobs: &mut Jobs<State>) {
             .insert(SYNTHESIS, t.choose2.clone());
         synthesize(state, jobs, &wav);
     }
+}
+
+/// Opens the workspace's saved model when it matches the current inputs: loads it here (a JSON parse)
+/// and starts a job that loads the corpus data and fills the panels from it, with no Stage I or II.
+/// Returns false, with the reason in [`super::analysis::AnalysisState::model_note`], when there is no
+/// usable model (then the analysis runs as usual).
+fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bool {
+    let models = &state.ws.file.models;
+    let Some(rel) = models.analysis.clone() else {
+        return false;
+    };
+    let path = state.ws.resolve(&rel);
+    if models.fingerprint.as_deref() != Some(t.fingerprint.as_str()) {
+        state.analysis.model_note = Some(format!(
+            "The saved model {} was trained from other inputs (corpus, split or parameters have \
+             changed); running the analysis again.",
+            path.display()
+        ));
+        return false;
+    }
+    let model = match AnalysisModel::load(&path) {
+        Ok(m) => m,
+        Err(e) => {
+            state.analysis.model_note = Some(format!(
+                "The saved model {} could not be loaded ({e}); running the analysis again.",
+                path.display()
+            ));
+            return false;
+        }
+    };
+    let Some(view) = CorpusView::of(state) else {
+        return false;
+    };
+    let params = analysis_params(&state.ws.file);
+    let key = t.choose2.clone();
+    jobs.spawn(SAVED_MODEL, "Loading the saved model", move |ctl| {
+        let filled = (|| -> anyhow::Result<_> {
+            let corpus = view.load()?;
+            let data = analysis::load_corpus_data(&corpus, &params.prosody, &ctl)?;
+            let s1 = Stage1 {
+                gesture: model.gesture.chosen.clone(),
+                prosody: model.prosody.chosen.clone(),
+                labels: model.labels.clone(),
+                gesture_patterns: model.gesture.patterns.clone(),
+                prosody_patterns: model.prosody.patterns.clone(),
+            };
+            let (g, p) = stream_results(&data, [&model.gesture.sweep, &model.prosody.sweep], &s1)?;
+            let joint = joint_result(&data, &model)?;
+            Ok((corpus, data, g, p, joint))
+        })();
+        Ok(apply(move |s: &mut State| {
+            match filled {
+                Ok((corpus, data, g, p, joint)) => {
+                    let e = &mut s.analysis.engine;
+                    e.corpus = Some(Arc::new(corpus));
+                    e.data = Some(Arc::new(data));
+                    e.params = Some(Arc::new(params));
+                    e.model = Some((key, Arc::new(model)));
+                    s.analysis.gesture = Some(g);
+                    s.analysis.prosody = Some(p);
+                    s.analysis.joint = Some(joint);
+                    s.analysis.unavailable = None;
+                    s.analysis.model_note = None;
+                    s.messages
+                        .push(format!("loaded the trained model {}", path.display()));
+                }
+                Err(e) => {
+                    s.analysis.model_note = Some(format!(
+                        "The saved model {} does not fit the corpus ({e:#}); running the analysis \
+                         again.",
+                        path.display()
+                    ));
+                }
+            }
+            Ok(())
+        }))
+    });
+    true
+}
+
+/// Saves a freshly trained model next to the workspace ([`MODEL_FILE`]) and records it with the
+/// fingerprint of its inputs, so that reopening the workspace reloads it instead of re-running.
+/// Returns what to apply on the UI thread; a failed save is a message, the model stays in use.
+fn save_trained(
+    model: &AnalysisModel,
+    dir: Option<std::path::PathBuf>,
+    fingerprint: String,
+) -> impl FnOnce(&mut State) + Send + 'static {
+    let saved = dir.map(|d| {
+        let path = d.join(MODEL_FILE);
+        model.save(&path).map_err(|e| e.to_string())
+    });
+    move |s: &mut State| match saved {
+        Some(Ok(())) => {
+            if let Err(e) = s.ws.record_model(MODEL_FILE, &fingerprint) {
+                s.messages
+                    .push(format!("could not record the trained model: {e}"));
+            }
+        }
+        Some(Err(e)) => s
+            .messages
+            .push(format!("could not save the trained model: {e}")),
+        None => {}
+    }
+}
+
+/// The folder a trained model is saved in: the workspace's, once it has a file.
+fn model_dir(state: &State) -> Option<std::path::PathBuf> {
+    state.ws.path.is_some().then(|| state.ws.dir())
 }
 
 fn token_of<T>(slot: &Option<(String, T)>) -> Option<&str> {
@@ -288,13 +457,14 @@ fn start_stage1(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         .engine
         .started
         .insert(STAGE1, k_sweep.clone());
+    state.analysis.engine.stage1_starts += 1;
     state.analysis.clear_from_stage1();
     jobs.spawn(STAGE1, "Stage I sweeps (gesture, prosody)", move |ctl| {
         let corpus = view.load()?;
         let data = analysis::load_corpus_data(&corpus, &params.prosody, &ctl)?;
         let sweep = analysis::stage1_sweep(&data, &params, &ctl)?;
         let s1 = analysis::stage1_choose(&data, &sweep, cg, cp, &params, &ctl)?;
-        let (g, p) = stream_results(&data, &sweep, &s1)?;
+        let (g, p) = stream_results(&data, [&sweep.gesture.curve, &sweep.prosody.curve], &s1)?;
         let (corpus, data, params) = (Arc::new(corpus), Arc::new(data), Arc::new(params));
         let (sweep, s1) = (Arc::new(sweep), Arc::new(s1));
         Ok(apply(move |s: &mut State| {
@@ -326,9 +496,10 @@ fn start_choose1(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     params.synthesis = synthesis_params(&state.ws.file);
     let key = t.choose1.clone();
     state.analysis.engine.started.insert(STAGE1, key.clone());
+    state.analysis.engine.stage1_starts += 1;
     jobs.spawn(STAGE1, "Stage I: retrain with the chosen M", move |ctl| {
         let s1 = analysis::stage1_choose(&data, &sweep, cg, cp, &params, &ctl)?;
-        let (g, p) = stream_results(&data, &sweep, &s1)?;
+        let (g, p) = stream_results(&data, [&sweep.gesture.curve, &sweep.prosody.curve], &s1)?;
         let (s1, params) = (Arc::new(s1), Arc::new(params));
         Ok(apply(move |s: &mut State| {
             s.analysis.clear_from_stage2();
@@ -359,13 +530,16 @@ fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         .engine
         .started
         .insert(STAGE2, k_sweep.clone());
+    let (dir, fingerprint) = (model_dir(state), t.fingerprint.clone());
     jobs.spawn(STAGE2, "Stage II sweep (joint model)", move |ctl| {
         let sweep2 = analysis::stage2_sweep(&data, &s1, &params, &ctl)?;
         let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
         let model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
         let joint = joint_result(&data, &model)?;
+        let record = save_trained(&model, dir, fingerprint);
         let (sweep2, model) = (Arc::new(sweep2), Arc::new(model));
         Ok(apply(move |s: &mut State| {
+            record(s);
             let e = &mut s.analysis.engine;
             e.sweep2 = Some((k_sweep, sweep2));
             e.model = Some((k_choose, model));
@@ -389,12 +563,15 @@ fn start_choose2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     let cj = choice(state.ws.file.params.stage2.joint_m);
     let key = t.choose2.clone();
     state.analysis.engine.started.insert(STAGE2, key.clone());
+    let (dir, fingerprint) = (model_dir(state), t.fingerprint.clone());
     jobs.spawn(STAGE2, "Stage II: retrain with the chosen M", move |ctl| {
         let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
         let model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
         let joint = joint_result(&data, &model)?;
+        let record = save_trained(&model, dir, fingerprint);
         let model = Arc::new(model);
         Ok(apply(move |s: &mut State| {
+            record(s);
             s.analysis.synthesis = None;
             s.analysis.evaluation = None;
             s.analysis.engine.model = Some((key, model));
@@ -662,7 +839,7 @@ fn labels_map(
 /// The Patterns and Segments panels' view of Stage I.
 fn stream_results(
     data: &CorpusData,
-    sweep: &Stage1Sweep,
+    [g_curve, p_curve]: [&SweepSummary; 2],
     s1: &Stage1,
 ) -> Result<(StreamResult, StreamResult), analysis::AnalysisError> {
     let labels = all_labels(data, s1)?;
@@ -698,7 +875,7 @@ fn stream_results(
     };
     let g = StreamResult {
         stream: Stream::Gesture,
-        sweep: sweep_of(&sweep.gesture.curve, s1.gesture.m),
+        sweep: sweep_of(g_curve, s1.gesture.m),
         rate_hz: rate,
         labels: labels_map(&labels, |l| &l.gesture),
         segments: g_segments,
@@ -707,7 +884,7 @@ fn stream_results(
     };
     let p = StreamResult {
         stream: Stream::Prosody,
-        sweep: sweep_of(&sweep.prosody.curve, s1.prosody.m),
+        sweep: sweep_of(p_curve, s1.prosody.m),
         rate_hz: rate,
         labels: labels_map(&labels, |l| &l.prosody),
         segments: p_segments,

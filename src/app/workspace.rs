@@ -8,7 +8,7 @@
 //! { "format_version": 1,
 //!   "corpus": "corpus/corpus.json",
 //!   "params": { "prosody": { … }, "stage1": { "gesture_m": 5, … }, "stage2": { … }, "splits": {} },
-//!   "models": { "gesture": "models/gesture.json" },
+//!   "models": { "analysis": "models/analysis.json", "fingerprint": "fnv1a64:…" },
 //!   "tracked": { "story1": "tracks/story1.csv" },
 //!   "labels": { "gesture": { "0": "Nod" }, "prosody": {}, "joint": {} } }
 //! ```
@@ -146,6 +146,14 @@ pub struct Models {
     pub gesture: Option<String>,
     pub prosody: Option<String>,
     pub joint: Option<String>,
+    /// The trained analysis model (Stages I and II, the `headgesture analyze` format), saved when the
+    /// analysis finishes and reloaded on open instead of re-running it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub analysis: Option<String>,
+    /// The inputs `analysis` was trained from (corpus, splits, parameters, chosen M's), hashed; a model
+    /// whose fingerprint differs from the current inputs is stale.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<String>,
 }
 
 /// Where a story's angle file came from.
@@ -409,6 +417,22 @@ impl Workspace {
         Ok(path)
     }
 
+    /// Records the trained model (`rel`, relative to the workspace folder) and the fingerprint of its
+    /// inputs, in the document and in the saved file (only those two fields: other unsaved edits stay
+    /// unsaved, so a model trained from unsaved parameters is found stale on the next open).
+    pub fn record_model(&mut self, rel: &str, fingerprint: &str) -> Result<(), FileError> {
+        let set = |f: &mut WorkspaceFile| {
+            f.models.analysis = Some(rel.to_owned());
+            f.models.fingerprint = Some(fingerprint.to_owned());
+        };
+        set(&mut self.file);
+        if let (Some(path), Some(saved)) = (self.path.as_ref(), self.saved.as_mut()) {
+            set(saved);
+            saved.save(path)?;
+        }
+        Ok(())
+    }
+
     /// Saves under a new path; relative paths are rewritten to stay valid from the new folder.
     pub fn save_as(&mut self, path: &Path) -> Result<PathBuf, FileError> {
         let old_dir = self.dir();
@@ -426,6 +450,7 @@ impl Workspace {
             .chain(f.models.gesture.iter_mut())
             .chain(f.models.prosody.iter_mut())
             .chain(f.models.joint.iter_mut())
+            .chain(f.models.analysis.iter_mut())
             .chain(f.tracked.values_mut().map(|t| &mut t.path))
             .chain(f.synthesis_wav.iter_mut())
             .chain(f.second_mesh.iter_mut())
@@ -719,5 +744,31 @@ mod tests {
             ws.file.corpus.as_deref(),
             Some("../../a/corpus/corpus.json")
         );
+    }
+
+    #[test]
+    fn old_files_without_a_model_load_and_record_model_saves_only_the_model() {
+        // A workspace written before the trained-model fields existed.
+        let old = r#"{ "format_version": 1, "corpus": "c.json",
+            "models": { "gesture": "models/gesture.json" } }"#;
+        let f = WorkspaceFile::parse(old, Path::new("old.json")).unwrap();
+        assert_eq!(f.models.gesture.as_deref(), Some("models/gesture.json"));
+        assert_eq!((f.models.analysis, f.models.fingerprint), (None, None));
+
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("w.json");
+        WorkspaceFile::default().save(&path).unwrap();
+        let mut ws = Workspace::open(&path).unwrap();
+        ws.file.params.stage1.seed = 99; // an unsaved edit
+        ws.record_model("models/analysis.json", "fp1").unwrap();
+        let on_disk = WorkspaceFile::load(&path).unwrap();
+        assert_eq!(
+            on_disk.models.analysis.as_deref(),
+            Some("models/analysis.json")
+        );
+        assert_eq!(on_disk.models.fingerprint.as_deref(), Some("fp1"));
+        assert_eq!(on_disk.params.stage1.seed, Stage1Params::default().seed);
+        assert_eq!(ws.file.models.fingerprint.as_deref(), Some("fp1"));
+        assert!(ws.is_dirty(), "the unsaved edit is still unsaved");
     }
 }

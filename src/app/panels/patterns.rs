@@ -136,6 +136,9 @@ impl PatternsPanel {
             return;
         }
         let analysis = &cx.state.analysis;
+        if let Some(note) = analysis.model_note.as_deref() {
+            ui.label(RichText::new(note).color(ui.visuals().warn_fg_color));
+        }
         if analysis.gesture.is_none() && analysis.prosody.is_none() {
             let busy = cx.jobs.is_busy(STAGE1);
             if busy {
