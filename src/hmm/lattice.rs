@@ -1095,7 +1095,6 @@ mod tests {
     /// vectors, and a pair plus one.
     #[test]
     fn portable_and_simd_passes_agree() {
-        use std::sync::atomic::Ordering::Relaxed;
         for n in [3, 7] {
             let loops: Vec<f64> = (0..3 * n)
                 .map(|i| 0.2 + 0.7 * ((i * 5 % 11) as f64 / 11.0))
@@ -1106,9 +1105,9 @@ mod tests {
             let (t, s) = (40, 3 * n);
             let logb: Vec<f32> = (0..t * s).map(|i| -((i * 37 % 13) as f32) * 1.9).collect();
             let run = |force: u8| {
-                simd::FORCE.store(force, Relaxed);
+                simd::FORCE.with(|f| f.set(force));
                 let (ll, gamma, c, alpha, b, scales) = scaled(&tab, &logb, 7);
-                simd::FORCE.store(0, Relaxed);
+                simd::FORCE.with(|f| f.set(0));
                 let mut bits: Vec<u64> = [ll]
                     .iter()
                     .chain(&gamma)

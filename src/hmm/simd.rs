@@ -369,15 +369,18 @@ pub(crate) fn prefetch<T>(p: *const T, bytes: usize, write: bool) {
     }
 }
 
-/// Tests set this to pick the lattice kernels' backend on any CPU: 0 the best available, 1 AVX2 + FMA
-/// (if available), 2 portable with four lanes, 3 portable with eight lanes.
 #[cfg(test)]
-pub(crate) static FORCE: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+thread_local! {
+    /// Tests set this to pick the lattice kernels' backend on any CPU: 0 the best available, 1 AVX2 +
+    /// FMA (if available), 2 portable with four lanes, 3 portable with eight lanes. Per thread, so that
+    /// a test forcing a backend does not change the rounding of other tests running at the same time.
+    pub(crate) static FORCE: std::cell::Cell<u8> = const { std::cell::Cell::new(0) };
+}
 
-/// The backend tests asked for ([`FORCE`]).
+/// The backend this thread's test asked for ([`FORCE`]).
 #[cfg(test)]
 pub(crate) fn forced() -> u8 {
-    FORCE.load(std::sync::atomic::Ordering::Relaxed)
+    FORCE.with(|f| f.get())
 }
 
 /// True if the AVX-512 backend can run on this CPU (and the kernels' scalar code may use AVX2 and
