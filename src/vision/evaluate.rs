@@ -7,6 +7,7 @@
 
 use crate::gesture::angles::HeadAngles;
 use crate::gesture::euler::{euler_from_rotation, rotation_from_euler};
+use crate::metrics::correlation;
 
 /// Per-axis scores [θ, φ, ψ].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -35,28 +36,6 @@ pub fn anchor(estimate: &[[f64; 3]], truth: &[[f64; 3]], reference_frame: usize)
             [a[0].to_degrees(), a[1].to_degrees(), a[2].to_degrees()]
         })
         .collect()
-}
-
-/// Pearson correlation of two equally long series (0 when either is constant).
-pub fn correlation(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    if n < 2 {
-        return 0.0;
-    }
-    let ma = a[..n].iter().sum::<f64>() / n as f64;
-    let mb = b[..n].iter().sum::<f64>() / n as f64;
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for i in 0..n {
-        let (x, y) = (a[i] - ma, b[i] - mb);
-        sab += x * y;
-        saa += x * x;
-        sbb += y * y;
-    }
-    if saa <= 0.0 || sbb <= 0.0 {
-        0.0
-    } else {
-        sab / (saa * sbb).sqrt()
-    }
 }
 
 /// Scores `estimate` against `truth` after anchoring at `reference_frame`.
