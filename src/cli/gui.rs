@@ -87,10 +87,98 @@ struct PanelTiming {
     ui_ms: f64,
     /// One egui pass (`Context::run_ui`: the UI code plus egui's bookkeeping), median.
     pass_ms: f64,
-    /// Tessellation, rendering on the wgpu adapter and reading the image back, median.
-    render_ms: f64,
-    /// pass + render: the redraw of one frame, median.
+    /// Tessellation, median.
+    tessellate_ms: f64,
+    /// Uploading the meshes, encoding and running the render pass on the wgpu adapter into a window-sized
+    /// target kept across frames, until the adapter is done (what a window's redraw costs before the
+    /// swap), median.
+    paint_ms: f64,
+    /// pass + tessellation + paint: the redraw of one frame, median. The goal is < 16 ms.
     frame_ms: f64,
+    /// The same frame rendered by egui_kittest's own renderer, which makes a new target every frame and
+    /// copies the image back to the CPU (snapshot tests need that; a window does not), median. Reported
+    /// for comparison only.
+    kittest_render_ms: f64,
+}
+
+/// Paints egui output into one render target kept across frames, as a window's surface is.
+struct FramePainter {
+    view: wgpu::TextureView,
+    size: [u32; 2],
+}
+
+impl FramePainter {
+    fn new(rs: &egui_wgpu::RenderState, size: [u32; 2]) -> Self {
+        let texture = rs.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("bench frame target"),
+            size: wgpu::Extent3d {
+                width: size[0],
+                height: size[1],
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: rs.target_format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        });
+        Self {
+            view: texture.create_view(&wgpu::TextureViewDescriptor::default()),
+            size,
+        }
+    }
+
+    /// Tessellates and paints one frame; returns (tessellation, paint) seconds.
+    fn paint(
+        &self,
+        rs: &egui_wgpu::RenderState,
+        ctx: &egui::Context,
+        output: &egui::FullOutput,
+    ) -> anyhow::Result<(f64, f64)> {
+        let t0 = std::time::Instant::now();
+        let ppp = ctx.pixels_per_point();
+        let prims = ctx.tessellate(output.shapes.clone(), ppp);
+        let t1 = std::time::Instant::now();
+        let screen = egui_wgpu::ScreenDescriptor {
+            size_in_pixels: self.size,
+            pixels_per_point: ppp,
+        };
+        let mut renderer = rs.renderer.write();
+        let mut encoder = rs
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("bench frame"),
+            });
+        let user = renderer.update_buffers(&rs.device, &rs.queue, &mut encoder, &prims, &screen);
+        {
+            let mut pass = encoder
+                .begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("bench frame pass"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: &self.view,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                            store: wgpu::StoreOp::Store,
+                        },
+                        depth_slice: None,
+                    })],
+                    ..Default::default()
+                })
+                .forget_lifetime();
+            renderer.render(&mut pass, &prims, &screen);
+        }
+        let index = rs.queue.submit(user.into_iter().chain([encoder.finish()]));
+        rs.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(index),
+                timeout: Some(std::time::Duration::from_secs(60)),
+            })
+            .map_err(|e| anyhow::anyhow!("waiting for the adapter: {e}"))?;
+        let t2 = std::time::Instant::now();
+        Ok(((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64()))
+    }
 }
 
 pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
@@ -160,6 +248,44 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         );
     }
     let frames = args.frames.max(3);
+    let ppp = harness.ctx.pixels_per_point();
+    let painter = FramePainter::new(
+        &render_state,
+        [(w * ppp).round() as u32, (h * ppp).round() as u32],
+    );
+    // The adapter's floor: clearing the target with nothing drawn.
+    let empty = egui::FullOutput::default();
+    let mut clear = Vec::new();
+    for _ in 0..frames {
+        clear.push(painter.paint(&render_state, &harness.ctx, &empty)?.1 * 1e3);
+    }
+    let clear_ms = super::bench::median(&clear);
+    // The adapter's fill rate: one rectangle over the whole window (the workbench's panels tile the window
+    // with their backgrounds, so no frame paints less than this).
+    let mut fill_ms = Vec::new();
+    {
+        for layers in [1usize, 2] {
+            let mut out = egui::FullOutput::default();
+            for _ in 0..layers {
+                out.shapes.push(egui::epaint::ClippedShape::new(
+                    egui::Rect::EVERYTHING,
+                    egui::Shape::rect_filled(
+                        egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(w, h)),
+                        0.0,
+                        egui::Color32::from_rgba_unmultiplied(40, 60, 80, 200),
+                    ),
+                ));
+            }
+            let mut t = Vec::new();
+            for _ in 0..5 {
+                t.push(painter.paint(&render_state, &harness.ctx, &out)?.1 * 1e3);
+            }
+            fill_ms.push(super::bench::median(&t));
+        }
+    }
+    let full_window_rect_ms = fill_ms[1] - fill_ms[0];
+    eprintln!("bench gui: one more full-window rectangle: {full_window_rect_ms:.2} ms");
+    eprintln!("bench gui: clearing the target: {clear_ms:.2} ms");
     let mut panels = Vec::new();
     for panel in Panel::ALL {
         eprintln!("bench gui: {} …", panel.title());
@@ -167,34 +293,44 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         // Warm-up: the panel loads its clip, textures and GPU targets.
         for _ in 0..5 {
             harness.step();
-            harness
-                .render()
-                .map_err(|e| anyhow::anyhow!("rendering: {e}"))?;
+            painter.paint(&render_state, &harness.ctx, harness.output())?;
         }
         // Play, so that play heads move and heads animate in every frame.
         headless::workbench(&mut harness).player.play();
-        let (mut ui, mut pass, mut render) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut ui, mut pass, mut tess, mut paint, mut frame) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for _ in 0..frames {
             let t0 = Instant::now();
             harness.step();
             let t1 = Instant::now();
+            let (ts, ps) = painter.paint(&render_state, &harness.ctx, harness.output())?;
+            let wb = headless::workbench(&mut harness);
+            ui.push(wb.frame_times.last().copied().unwrap_or(0.0) * 1e3);
+            let p = (t1 - t0).as_secs_f64() * 1e3;
+            pass.push(p);
+            tess.push(ts * 1e3);
+            paint.push(ps * 1e3);
+            frame.push(p + (ts + ps) * 1e3);
+        }
+        // For comparison: kittest's renderer (new target and read-back every frame) on the same frames.
+        let mut kittest = Vec::new();
+        for _ in 0..frames.min(10) {
+            harness.step();
+            let t = Instant::now();
             harness
                 .render()
                 .map_err(|e| anyhow::anyhow!("rendering: {e}"))?;
-            let t2 = Instant::now();
-            let wb = headless::workbench(&mut harness);
-            ui.push(wb.frame_times.last().copied().unwrap_or(0.0) * 1e3);
-            pass.push((t1 - t0).as_secs_f64() * 1e3);
-            render.push((t2 - t1).as_secs_f64() * 1e3);
+            kittest.push(t.elapsed().as_secs_f64() * 1e3);
         }
         headless::workbench(&mut harness).player.pause();
-        let frame: Vec<f64> = pass.iter().zip(&render).map(|(a, b)| a + b).collect();
         panels.push(PanelTiming {
             panel: panel.key(),
             ui_ms: super::bench::median(&ui),
             pass_ms: super::bench::median(&pass),
-            render_ms: super::bench::median(&render),
+            tessellate_ms: super::bench::median(&tess),
+            paint_ms: super::bench::median(&paint),
             frame_ms: super::bench::median(&frame),
+            kittest_render_ms: super::bench::median(&kittest),
         });
     }
     let errors = headless::workbench(&mut harness).jobs.errors().len();
@@ -208,16 +344,21 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
             "adapter": format!("{} ({:?})", adapter.name, adapter.backend),
             "job_errors": errors,
             "analysed": args.analyse,
+            "clear_ms": clear_ms,
+            "full_window_rect_ms": full_window_rect_ms,
             "panels": panels,
         }))?;
     } else {
         println!(
-            "{:<12} {:>9} {:>9} {:>10} {:>9}   ({} frames, {:.0} s story, {}x{} points, {})",
+            "{:<12} {:>7} {:>8} {:>8} {:>9} {:>9} {:>10}   ({} frames, {:.0} s story, {}x{} points, {}; \
+             clearing {clear_ms:.2} ms, one full-window rectangle {full_window_rect_ms:.2} ms)",
             "panel",
             "ui ms",
             "pass ms",
-            "render ms",
+            "tess ms",
+            "paint ms",
             "frame ms",
+            "kittest ms",
             frames,
             args.story_seconds,
             w,
@@ -226,8 +367,14 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         );
         for p in &panels {
             println!(
-                "{:<12} {:>9.2} {:>9.2} {:>10.2} {:>9.2}",
-                p.panel, p.ui_ms, p.pass_ms, p.render_ms, p.frame_ms
+                "{:<12} {:>7.2} {:>8.2} {:>8.2} {:>9.2} {:>9.2} {:>10.2}",
+                p.panel,
+                p.ui_ms,
+                p.pass_ms,
+                p.tessellate_ms,
+                p.paint_ms,
+                p.frame_ms,
+                p.kittest_render_ms
             );
         }
     }
