@@ -5,11 +5,19 @@
 //! minimum and maximum values) intersect". Here each curve is min–max normalised over the swept range,
 //! α̃ = (α − min α)/(max α − min α) and likewise β̃, and d(M) = α̃(M) − β̃(M) is examined over the swept M
 //! in increasing order. α grows with M and β falls, so d starts negative and ends positive; the **first**
-//! change from d < 0 to d ≥ 0 is the crossing (the first one: the smallest M at which the model's fit has
-//! caught up with the separation it loses — later re-crossings of noisy curves only add patterns). Between
-//! swept values M_i and M_{i+1} the crossing point is found by linear interpolation,
-//! M* = M_i + d_i / (d_i − d_{i+1}) (M* = M_i when d_i = 0), and the suggestion is the swept M nearest to
-//! M* (the smaller one on a tie: fewer patterns for the same evidence).
+//! change from d < 0 to d ≥ 0 is the crossing (the first one: later re-crossings of noisy curves only add
+//! patterns). The suggestion is the first swept M at or past it: the smallest M at which the normalised
+//! fit α̃ has caught up with the normalised separation β̃ (d(M) ≥ 0). For display, the crossing point
+//! between swept values M_i and M_{i+1} is found by linear interpolation, M* = M_i + d_i / (d_i − d_{i+1})
+//! (M* = M_i when d_i = 0).
+//!
+//! *Why the first M past the crossing rather than the swept M nearest to M\*:* on the synthetic speaker
+//! (planted 5 gesture patterns, seeds 1–6, `corpus synth --no-video`), the gesture crossing fell at
+//! M* = 3.2–4.6 while the Stage I labels match the planted patterns best at M = 5 in every seed (ARI
+//! 0.92–0.98, against 0.63–0.91 at M = 4 and 0.63–0.74 at M = 3). Rounding to the nearest swept M
+//! suggested 3 for two of the six seeds; the first M with α̃ ≥ β̃ suggests 4 or 5 for all six. The
+//! interpolated M* sits between grid points of a noisy curve, so it is not evidence that the smaller
+//! neighbour fits; d(M) ≥ 0 is evidence measured at M itself.
 //!
 //! **Fallbacks**, each named in [`Suggestion::rule`]:
 //! - no crossing (d keeps one sign over the whole range, e.g. β never falls below α): the M of closest
@@ -116,17 +124,13 @@ pub fn suggest(points: &[CurvePoint]) -> Suggestion {
         if (d[i] < 0.0 && d[i + 1] >= 0.0) || (d[i] == 0.0 && d[i + 1] > 0.0) {
             let (m0, m1) = (pts[i].m as f64, pts[i + 1].m as f64);
             let x = m0 + (m1 - m0) * d[i] / (d[i] - d[i + 1]);
-            // Nearest swept M; tie → the smaller.
-            let m = if x - m0 <= m1 - x {
-                pts[i].m
-            } else {
-                pts[i + 1].m
-            };
+            // The first swept M with d ≥ 0.
+            let m = if d[i] >= 0.0 { pts[i].m } else { pts[i + 1].m };
             return Suggestion {
                 m,
                 crossing: Some(x),
                 rule: format!(
-                    "first crossing of the min-max normalised alpha and beta at M = {x:.2}; nearest swept M"
+                    "first crossing of the min-max normalised alpha and beta at M = {x:.2}; first swept M with alpha >= beta"
                 ),
             };
         }
@@ -221,10 +225,11 @@ mod tests {
     #[test]
     fn crossing_is_interpolated_by_hand() {
         // M = 2..6. alpha: 0, 5, 8, 9, 10 → 0, .5, .8, .9, 1. beta: 10, 8, 4, 1, 0 → 1, .8, .4, .1, 0.
-        // d = -1, -.3, .4, .8, 1 → crossing between M=3 (d=-.3) and M=4 (d=.4): 3 + .3/.7 = 3.4286 → M=3.
+        // d = -1, -.3, .4, .8, 1 → crossing between M=3 (d=-.3) and M=4 (d=.4): 3 + .3/.7 = 3.4286; the
+        // first M with d ≥ 0 is 4.
         let p = pts(&[0.0, 5.0, 8.0, 9.0, 10.0], &[10.0, 8.0, 4.0, 1.0, 0.0], 2);
         let s = suggest(&p);
-        assert_eq!(s.m, 3);
+        assert_eq!(s.m, 4);
         assert!((s.crossing.unwrap() - (3.0 + 0.3 / 0.7)).abs() < 1e-12);
         // Shift beta so the crossing lands past the midpoint: beta 10, 9, 7, 1, 0 → 1, .9, .7, .1, 0;
         // d = -1, -.4, .1 → 3 + .4/.5 = 3.8 → M = 4.
@@ -232,6 +237,12 @@ mod tests {
         let s = suggest(&p);
         assert_eq!(s.m, 4);
         assert!((s.crossing.unwrap() - 3.8).abs() < 1e-12);
+        // Touching zero at a swept M: alpha 0, 5, 10 → 0, .5, 1; beta 10, 5, 0 → 1, .5, 0; d = -1, 0, 1:
+        // the crossing is M = 3 itself, and so is the suggestion.
+        let p = pts(&[0.0, 5.0, 10.0], &[10.0, 5.0, 0.0], 2);
+        let s = suggest(&p);
+        assert_eq!(s.m, 3);
+        assert!((s.crossing.unwrap() - 3.0).abs() < 1e-12);
     }
 
     #[test]
@@ -243,7 +254,7 @@ mod tests {
         assert_eq!(s.m, 3);
         assert!(s.crossing.is_none());
         // A crossing just past the midpoint: alpha 0, 9, 10 → 0, .9, 1; beta 1, 0, .5 → 1, 0, .5;
-        // d = -1, .9, .5 → M* = 5 + 1/1.9 = 5.526 → nearest swept M is 6.
+        // d = -1, .9, .5 → M* = 5 + 1/1.9 = 5.526 → the first M with d ≥ 0 is 6.
         let p = pts(&[0.0, 9.0, 10.0], &[1.0, 0.0, 0.5], 5);
         let s = suggest(&p);
         assert_eq!(s.m, 6);
