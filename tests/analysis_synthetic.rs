@@ -308,3 +308,55 @@ fn a_user_choice_outside_the_sweep_is_refitted() {
     assert!(s1.labels.iter().all(|l| l.gesture.iter().all(|&g| g < 3)));
     assert_eq!(s1.prosody.m, 4);
 }
+
+#[test]
+fn stream_weights_reach_the_joint_model_and_change_its_fit() {
+    let f = fixture();
+    let mut p = params();
+    p.gesture_range = headgesture::analysis::MRange::new(5, 5);
+    p.prosody_range = headgesture::analysis::MRange::new(4, 4);
+    p.joint_range = headgesture::analysis::MRange::new(6, 6);
+    let ctl = Control::none();
+    let sweep = stage1_sweep(&f.data, &p, &ctl).unwrap();
+    let s1 = stage1_choose(
+        &f.data,
+        &sweep,
+        PatternChoice::Auto,
+        PatternChoice::Auto,
+        &p,
+        &ctl,
+    )
+    .unwrap();
+    let fit = |weights: [f64; 2]| {
+        let mut q = p.clone();
+        q.stream_weights = weights;
+        let sw = headgesture::analysis::stage2_sweep(&f.data, &s1, &q, &ctl).unwrap();
+        headgesture::analysis::stage2_choose(&s1, &sw, PatternChoice::Auto, &q, &ctl)
+            .unwrap()
+            .model
+    };
+    let unit = fit([1.0, 1.0]);
+    let heavy = fit([1.0, 4.0]);
+    assert_eq!(
+        (unit.emissions().weight(0), unit.emissions().weight(1)),
+        (1.0, 1.0)
+    );
+    assert_eq!(
+        (heavy.emissions().weight(0), heavy.emissions().weight(1)),
+        (1.0, 4.0)
+    );
+    // κ_p = 4 makes the prosody stream dominate the state posteriors, so EM ends elsewhere: the gesture
+    // emissions of the two fits differ.
+    let emis = |h: &headgesture::hmm::MultistreamDiscreteHmm| -> Vec<f64> {
+        (0..h.n_states())
+            .flat_map(|s| (0..5).map(move |v| (s, v)))
+            .map(|(s, v)| h.emissions().probability(0, s, v))
+            .collect()
+    };
+    let diff = emis(&unit)
+        .iter()
+        .zip(emis(&heavy))
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(diff > 1e-3, "largest emission difference {diff}");
+}

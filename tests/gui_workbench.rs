@@ -310,3 +310,53 @@ fn editing_utterance_thresholds_recomputes_the_prosody() {
     settle(&mut h);
     assert_eq!(utterances(&mut h).unwrap(), (n0, 0.15));
 }
+
+#[test]
+fn analysis_settings_apply_as_one_undoable_edit() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    use headgesture::analysis::MRange;
+    use headgesture::app::engine::analysis_params;
+    let (_dir, ws_path) = workspace_copy();
+    let mut h = harness(Start::File(ws_path), SIZE);
+    settle(&mut h);
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    let before = wb(&mut h).state.ws.file.params.stage1.clone();
+    assert_eq!(
+        before.prosody_m_max, None,
+        "one range for both streams at first"
+    );
+    h.get_by_label("Stage I settings").click();
+    h.run_steps(3);
+    // The spin buttons in grid order: N of Λg, N of Λp, M from/to of Λg, M from/to of Λp, restarts, seed.
+    assert_eq!(
+        h.get_all_by_role(egui::accesskit::Role::SpinButton).count(),
+        8
+    );
+    // Type a new upper end of Λp's range into its field (a click turns a drag value into a text field).
+    h.get_all_by_role(egui::accesskit::Role::SpinButton)
+        .nth(5)
+        .unwrap()
+        .click();
+    h.run_steps(2);
+    h.key_combination_modifiers(egui::Modifiers::COMMAND, &[egui::Key::A]);
+    h.event(egui::Event::Text((before.m_max + 3).to_string()));
+    h.key_press(egui::Key::Enter);
+    h.run_steps(3);
+    // Nothing reaches the workspace before "Apply and retrain".
+    assert_eq!(wb(&mut h).state.ws.file.params.stage1, before);
+    h.get_by_label("Apply and retrain").click();
+    h.run_steps(3);
+    let after = wb(&mut h).state.ws.file.params.stage1.clone();
+    assert_eq!(after.prosody_m_max, Some(before.m_max + 3));
+    assert_eq!((after.m_min, after.m_max), (before.m_min, before.m_max));
+    let p = analysis_params(&wb(&mut h).state.ws.file);
+    assert_eq!(p.gesture_range, MRange::new(before.m_min, before.m_max));
+    assert_eq!(p.prosody_range, MRange::new(before.m_min, before.m_max + 3));
+    // One undo step brings back the shared range.
+    assert!(wb(&mut h).state.ws.undo());
+    h.run_steps(2);
+    assert_eq!(wb(&mut h).state.ws.file.params.stage1, before);
+}

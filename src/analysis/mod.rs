@@ -164,6 +164,14 @@ pub struct AnalysisParams {
     pub synthesis: SynthesisParams,
     /// Synthesis trials averaged per M for the held-out ε_n [5].
     pub eps_n_trials: usize,
+    /// Stream weights [κ_g, κ_p] of Γgp's joint emission, eq. 18 [1, 1] ("which may be set to unity").
+    /// They weight the gesture and prosody label streams in training and in the Viterbi of Γp.
+    #[serde(default = "unit_stream_weights")]
+    pub stream_weights: [f64; 2],
+}
+
+fn unit_stream_weights() -> [f64; 2] {
+    [1.0, 1.0]
 }
 
 impl Default for AnalysisParams {
@@ -182,6 +190,7 @@ impl Default for AnalysisParams {
             prosody: ProsodyParams::default(),
             synthesis: SynthesisParams::default(),
             eps_n_trials: 5,
+            stream_weights: unit_stream_weights(),
         }
     }
 }

@@ -58,6 +58,7 @@ pub struct Stage2 {
 
 pub(crate) fn joint_params(m: usize, s1: &Stage1, params: &AnalysisParams) -> DiscreteHmmParams {
     MultistreamDiscreteHmm::params(m, params.joint_states, vec![s1.gesture.m, s1.prosody.m])
+        .stream_weights(params.stream_weights.to_vec())
         .restarts(params.restarts)
         .max_iterations(params.max_iterations)
         .tolerance(params.tolerance)

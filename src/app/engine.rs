@@ -100,10 +100,14 @@ pub fn analysis_params(f: &WorkspaceFile) -> AnalysisParams {
         prosody_states: p.stage1.prosody_states,
         joint_states: p.stage2.states,
         gesture_range: MRange::new(p.stage1.m_min, p.stage1.m_max),
-        prosody_range: MRange::new(p.stage1.m_min, p.stage1.m_max),
+        prosody_range: MRange::new(
+            p.stage1.prosody_m_min.unwrap_or(p.stage1.m_min),
+            p.stage1.prosody_m_max.unwrap_or(p.stage1.m_max),
+        ),
         joint_range: MRange::new(p.stage2.m_min, p.stage2.m_max),
         restarts: p.stage1.restarts,
         seed: p.stage1.seed,
+        stream_weights: [p.stage2.kappa_gesture, p.stage2.kappa_prosody],
         prosody: p.prosody.clone(),
         synthesis: synthesis_params(f),
         ..AnalysisParams::default()

@@ -47,9 +47,12 @@ pub struct Stage1Params {
     pub gesture_states: usize,
     /// States per branch of Λp (paper: 5).
     pub prosody_states: usize,
-    /// Model orders swept, inclusive.
+    /// Model orders swept, inclusive (of Λg, and of Λp unless its own range is set).
     pub m_min: usize,
     pub m_max: usize,
+    /// The swept range of Λp when it differs from Λg's.
+    pub prosody_m_min: Option<usize>,
+    pub prosody_m_max: Option<usize>,
     /// The chosen number of gesture patterns (None: the suggested one).
     pub gesture_m: Option<usize>,
     pub prosody_m: Option<usize>,
@@ -64,6 +67,8 @@ impl Default for Stage1Params {
             prosody_states: 5,
             m_min: 2,
             m_max: 8,
+            prosody_m_min: None,
+            prosody_m_max: None,
             gesture_m: None,
             prosody_m: None,
             restarts: 3,

@@ -48,6 +48,12 @@ pub struct Args {
     /// Base seed of every fit.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Stream weight κ_g of the gesture labels in Γgp (eq. 18).
+    #[arg(long, default_value_t = 1.0)]
+    pub kappa_gesture: f64,
+    /// Stream weight κ_p of the prosody labels in Γgp (eq. 18).
+    #[arg(long, default_value_t = 1.0)]
+    pub kappa_prosody: f64,
     /// Print the JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
@@ -152,8 +158,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         joint_range: args.joint_range,
         restarts: args.restarts,
         seed: args.seed,
+        stream_weights: [args.kappa_gesture, args.kappa_prosody],
         ..AnalysisParams::default()
     };
+    for (name, k) in [
+        ("--kappa-gesture", args.kappa_gesture),
+        ("--kappa-prosody", args.kappa_prosody),
+    ] {
+        if !(k.is_finite() && k > 0.0) {
+            anyhow::bail!("{name} {k}: a stream weight must be a positive number");
+        }
+    }
     let choices = Choices {
         gesture: args.gesture_patterns,
         prosody: args.prosody_patterns,

@@ -12,7 +12,9 @@ use super::patterns::sweep_plot;
 use super::{empty, header, no_corpus};
 
 #[derive(Default)]
-pub struct JointPanel {}
+pub struct JointPanel {
+    pub settings: super::settings::Draft<crate::app::workspace::Stage2Params>,
+}
 
 impl JointPanel {
     pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) {
@@ -24,6 +26,7 @@ impl JointPanel {
         if no_corpus(ui, cx) {
             return;
         }
+        super::settings::stage2(ui, &mut self.settings, &mut cx.state.ws.file.params.stage2);
         let Some(j) = cx.state.analysis.joint.clone() else {
             if cx.jobs.is_busy("stage2") {
                 ui.horizontal(|ui| {

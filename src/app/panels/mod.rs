@@ -6,6 +6,7 @@ pub mod joint;
 pub mod patterns;
 pub mod prosody;
 pub mod segments;
+pub mod settings;
 pub mod synthesis;
 pub mod tracking;
 pub mod transplant;

@@ -20,6 +20,7 @@ pub struct PatternsPanel {
     pub trajectories_of: Option<Stream>,
     /// The last frame's transforms of the gesture and prosody sweep plots (where each M is on screen).
     pub sweep_transforms: [Option<egui_plot::PlotTransform>; 2],
+    pub settings: super::settings::Draft<crate::app::workspace::Stage1Params>,
 }
 
 /// The M under a click on a sweep plot (the nearest swept M), if any.
@@ -135,6 +136,7 @@ impl PatternsPanel {
         if no_corpus(ui, cx) {
             return;
         }
+        super::settings::stage1(ui, &mut self.settings, &mut cx.state.ws.file.params.stage1);
         let analysis = &cx.state.analysis;
         if let Some(note) = analysis.model_note.as_deref() {
             ui.label(RichText::new(note).color(ui.visuals().warn_fg_color));

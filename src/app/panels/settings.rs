@@ -1,0 +1,151 @@
+//! The analysis settings of the Patterns and Joint model panels: states per branch, the swept M range of
+//! each stream, restarts, seeds and the stream weights κ of eq. 18. Edits go to a draft; "Apply and
+//! retrain" writes them into the workspace in one step (one undo step), and the analysis engine re-runs
+//! what they change. Nothing retrains while a value is being dragged.
+
+use egui::{DragValue, RichText};
+
+use super::super::workspace::{Stage1Params, Stage2Params};
+
+/// What the user is editing, kept across frames.
+#[derive(Default)]
+pub struct Draft<T> {
+    value: Option<T>,
+    /// The workspace's value the draft started from.
+    base: Option<T>,
+}
+
+fn range_row(ui: &mut egui::Ui, label: &str, min: &mut usize, max: &mut usize) {
+    ui.label(label);
+    ui.add(DragValue::new(min).range(1..=64).prefix("M from "));
+    ui.add(DragValue::new(max).range(1..=64).prefix("to "));
+    if *max < *min {
+        *max = *min;
+    }
+    ui.end_row();
+}
+
+/// The buttons under a draft; returns true when the draft is to be applied.
+fn buttons(ui: &mut egui::Ui, changed: bool, defaults: &mut bool) -> bool {
+    let mut apply = false;
+    ui.horizontal(|ui| {
+        apply = ui
+            .add_enabled(changed, egui::Button::new("Apply and retrain"))
+            .clicked();
+        if ui
+            .button("Paper defaults")
+            .on_hover_text("N = 10 (Λg), 5 (Λp), 4 (Γgp); κ = 1")
+            .clicked()
+        {
+            *defaults = true;
+        }
+        if !changed {
+            ui.weak("no changes");
+        }
+    });
+    apply
+}
+
+/// Stage I settings; edits `current` (the workspace's) only on "Apply and retrain".
+pub fn stage1(ui: &mut egui::Ui, draft: &mut Draft<Stage1Params>, current: &mut Stage1Params) {
+    egui::CollapsingHeader::new(RichText::new("Stage I settings").strong())
+        .id_salt("stage1 settings")
+        .show(ui, |ui| {
+            draft.sync(current);
+            let d = draft.value.get_or_insert_with(|| current.clone());
+            let mut p_min = d.prosody_m_min.unwrap_or(d.m_min);
+            let mut p_max = d.prosody_m_max.unwrap_or(d.m_max);
+            egui::Grid::new("stage1 settings grid")
+                .num_columns(3)
+                .spacing([10.0, 4.0])
+                .show(ui, |ui| {
+                    ui.label("States per branch N");
+                    ui.add(
+                        DragValue::new(&mut d.gesture_states)
+                            .range(2..=40)
+                            .prefix("Λg "),
+                    );
+                    ui.add(
+                        DragValue::new(&mut d.prosody_states)
+                            .range(2..=40)
+                            .prefix("Λp "),
+                    );
+                    ui.end_row();
+                    range_row(ui, "Swept M of Λg", &mut d.m_min, &mut d.m_max);
+                    range_row(ui, "Swept M of Λp", &mut p_min, &mut p_max);
+                    ui.label("Restarts, seed");
+                    ui.add(DragValue::new(&mut d.restarts).range(1..=32));
+                    ui.add(DragValue::new(&mut d.seed).prefix("seed "));
+                    ui.end_row();
+                });
+            let same = p_min == d.m_min && p_max == d.m_max;
+            d.prosody_m_min = (!same).then_some(p_min);
+            d.prosody_m_max = (!same).then_some(p_max);
+            let mut defaults = false;
+            let changed = d != current;
+            if buttons(ui, changed, &mut defaults) {
+                *current = d.clone();
+            }
+            if defaults {
+                let keep = (d.gesture_m, d.prosody_m, d.seed);
+                *d = Stage1Params::default();
+                (d.gesture_m, d.prosody_m, d.seed) = keep;
+            }
+        });
+}
+
+/// Stage II settings, as [`stage1`].
+pub fn stage2(ui: &mut egui::Ui, draft: &mut Draft<Stage2Params>, current: &mut Stage2Params) {
+    egui::CollapsingHeader::new(RichText::new("Stage II settings").strong())
+        .id_salt("stage2 settings")
+        .show(ui, |ui| {
+            draft.sync(current);
+            let d = draft.value.get_or_insert_with(|| current.clone());
+            egui::Grid::new("stage2 settings grid")
+                .num_columns(3)
+                .spacing([10.0, 4.0])
+                .show(ui, |ui| {
+                    ui.label("States per branch N");
+                    ui.add(DragValue::new(&mut d.states).range(1..=20));
+                    ui.label("");
+                    ui.end_row();
+                    range_row(ui, "Swept M of Γgp", &mut d.m_min, &mut d.m_max);
+                    ui.label("Stream weights (eq. 18)")
+                        .on_hover_text("P(ℓ^gp | s) = P(ℓ^g | s)^κg · P(ℓ^p | s)^κp");
+                    ui.add(
+                        DragValue::new(&mut d.kappa_gesture)
+                            .range(0.05..=10.0)
+                            .speed(0.01)
+                            .prefix("κg "),
+                    );
+                    ui.add(
+                        DragValue::new(&mut d.kappa_prosody)
+                            .range(0.05..=10.0)
+                            .speed(0.01)
+                            .prefix("κp "),
+                    );
+                    ui.end_row();
+                });
+            let mut defaults = false;
+            let changed = d != current;
+            if buttons(ui, changed, &mut defaults) {
+                *current = d.clone();
+            }
+            if defaults {
+                let keep = (d.joint_m, d.seed);
+                *d = Stage2Params::default();
+                (d.joint_m, d.seed) = keep;
+            }
+        });
+}
+
+impl<T: Clone + PartialEq> Draft<T> {
+    /// Forgets the draft when the workspace's value changed under it (undo, a click on a sweep plot,
+    /// another panel), so the draft always starts from what the workspace holds.
+    fn sync(&mut self, current: &T) {
+        if self.base.as_ref() != Some(current) {
+            self.value = None;
+            self.base = Some(current.clone());
+        }
+    }
+}
