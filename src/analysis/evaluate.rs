@@ -308,7 +308,8 @@ pub fn evaluate(
     for story in stories {
         let t = story.gesture_frames();
         let (_, pv) = prosody_labels(model.lambda_p(), &story.prosody, rate, t)?;
-        let (_, gamma_labels) = predict_gesture_labels(model.gamma_gp(), &pv)?;
+        let (_, gamma_labels) =
+            predict_gesture_labels(model.gamma_gp(), &pv, params.synthesis.label_decoding)?;
         let iohmm_labels = iohmm.predict(&pv)?;
         let truth = model.lambda_g().decode(&story.gesture)?.labels;
         agree_g += truth

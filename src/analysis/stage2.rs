@@ -152,7 +152,8 @@ fn held_out_eps_n(
                 let gamma = joint_params(m, s1, params)
                     .restarts(params.restarts.min(2))
                     .fit(&fold.train, &Control::none())?;
-                let (_, labels) = predict_gesture_labels(&gamma, &fold.prosody)?;
+                let (_, labels) =
+                    predict_gesture_labels(&gamma, &fold.prosody, params.synthesis.label_decoding)?;
                 let series = (0..trials)
                     .map(|t| {
                         let seed = params

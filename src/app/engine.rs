@@ -122,6 +122,7 @@ pub fn synthesis_params(f: &WorkspaceFile) -> crate::synthesis::SynthesisParams 
         overlap_frames: s.overlap_frames,
         median_width: s.median_frames,
         gaussian_width: s.gaussian_frames,
+        label_decoding: s.label_decoding,
         ..Default::default()
     }
 }

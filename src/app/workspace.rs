@@ -118,6 +118,8 @@ pub struct SynthesisParams {
     pub gaussian_frames: usize,
     pub trials: usize,
     pub seed: u64,
+    /// How ℓ^g is read off Γgp (the paper's Viterbi, or frame-wise posteriors).
+    pub label_decoding: crate::synthesis::LabelDecoding,
 }
 
 impl Default for SynthesisParams {
@@ -128,6 +130,7 @@ impl Default for SynthesisParams {
             gaussian_frames: 15,
             trials: 100,
             seed: 1,
+            label_decoding: Default::default(),
         }
     }
 }

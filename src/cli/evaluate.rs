@@ -11,6 +11,9 @@ use headgesture::analysis::evaluate::{EvaluateParams, MethodScores, evaluate_cor
 use headgesture::corpus::{Corpus, Split};
 use headgesture::progress::Control;
 
+use headgesture::synthesis::LabelDecoding;
+
+use super::synthesize::parse_label_decoding;
 use super::{TermProgress, cancel_flag, print_json};
 
 #[derive(clap::Args, Debug)]
@@ -33,6 +36,10 @@ pub struct Args {
     /// IOHMM states (default M·N of Γgp).
     #[arg(long)]
     pub iohmm_states: Option<usize>,
+    /// Overrides the model's setting. How the gesture labels are read off Γgp: `viterbi` (the paper, eq. 19 on the best state path) or
+    /// `posterior` (each frame's most probable label under Γp's state posteriors).
+    #[arg(long, value_parser = parse_label_decoding)]
+    pub label_decoding: Option<LabelDecoding>,
     /// Print the evaluation as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -51,10 +58,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let model = AnalysisModel::load(&args.model)?;
     let corpus =
         Corpus::load(&args.corpus).with_context(|| format!("loading {}", args.corpus.display()))?;
+    let mut synthesis = model.params.synthesis.clone();
+    if let Some(d) = args.label_decoding {
+        synthesis.label_decoding = d;
+    }
     let params = EvaluateParams {
         trials: args.trials,
         seed: args.seed,
-        synthesis: model.params.synthesis.clone(),
+        synthesis,
         iohmm_states: args.iohmm_states,
         ..EvaluateParams::default()
     };

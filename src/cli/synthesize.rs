@@ -9,7 +9,7 @@ use anyhow::Context;
 use headgesture::analysis::AnalysisModel;
 use headgesture::audio::load_wav;
 use headgesture::progress::Control;
-use headgesture::synthesis::{DurationRule, SynthesisParams, synthesize};
+use headgesture::synthesis::{DurationRule, LabelDecoding, SynthesisParams, synthesize};
 
 use super::{TermProgress, cancel_flag, print_json};
 
@@ -33,9 +33,22 @@ pub struct Args {
     /// Draw the state durations instead of using the expected occupancy.
     #[arg(long)]
     pub sampled_durations: bool,
+    /// How the gesture labels are read off Γgp: `viterbi` (the paper, eq. 19 on the best state path) or
+    /// `posterior` (each frame's most probable label under Γp's state posteriors).
+    #[arg(long, default_value = "viterbi", value_parser = parse_label_decoding)]
+    pub label_decoding: LabelDecoding,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `viterbi` or `posterior`.
+pub fn parse_label_decoding(s: &str) -> Result<LabelDecoding, String> {
+    match s {
+        "viterbi" => Ok(LabelDecoding::Viterbi),
+        "posterior" => Ok(LabelDecoding::Posterior),
+        _ => Err(format!("`{s}`: use `viterbi` or `posterior`")),
+    }
 }
 
 #[derive(serde::Serialize)]
@@ -69,6 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             DurationRule::ExpectedOccupancy
         },
+        label_decoding: args.label_decoding,
         ..SynthesisParams::default()
     };
     let bar = TermProgress::new();

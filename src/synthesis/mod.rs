@@ -63,6 +63,21 @@ pub enum DurationRule {
     Sampled,
 }
 
+/// How ℓ^g is read off Γgp for the prosody labels of new speech (§4.1.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LabelDecoding {
+    /// The paper: the Viterbi state path of Γp, then ℓ^g_k = argmax_m P(m | s_k, Γg) (eq. 19).
+    #[default]
+    Viterbi,
+    /// Beyond the paper: the state posteriors γ_k(s) of Γp (forward–backward), then
+    /// ℓ^g_k = argmax_m Σ_s γ_k(s) P(m | s, Γg) — the most probable gesture label of each frame given the
+    /// whole prosody label stream (the minimum-error rule for frame labels). Where the prosody leaves
+    /// the gesture uncertain it picks the label that is most probable over all the states the path may
+    /// be in, rather than the label of the one best path.
+    Posterior,
+}
+
 /// Settings of synthesis (defaults in brackets).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SynthesisParams {
@@ -75,6 +90,9 @@ pub struct SynthesisParams {
     /// Gaussian smoothing width in frames [15] (§4.1.5).
     pub gaussian_width: usize,
     pub durations: DurationRule,
+    /// How ℓ^g is found from ℓ^p [Viterbi, the paper's].
+    #[serde(default)]
+    pub label_decoding: LabelDecoding,
 }
 
 impl Default for SynthesisParams {
@@ -85,6 +103,7 @@ impl Default for SynthesisParams {
             median_width: 11,
             gaussian_width: 15,
             durations: DurationRule::ExpectedOccupancy,
+            label_decoding: LabelDecoding::Viterbi,
         }
     }
 }
@@ -137,11 +156,14 @@ pub fn label_segments(labels: &[usize]) -> Vec<Segment> {
     out
 }
 
-/// §4.1.3: Viterbi with Γp on ℓ^p (video rate), then ℓ^g_k = argmax_m P(m | s_k, Γg) (eq. 19). `gamma_gp`
-/// is the two-stream Γgp (stream 0 gesture, stream 1 prosody); it is split here.
+/// §4.1.3: Viterbi with Γp on ℓ^p (video rate), then ℓ^g_k = argmax_m P(m | s_k, Γg) (eq. 19), or with
+/// [`LabelDecoding::Posterior`] the frame-wise most probable label under Γp's state posteriors. `gamma_gp`
+/// is the two-stream Γgp (stream 0 gesture, stream 1 prosody); it is split here. The returned states are
+/// the Viterbi path either way.
 pub fn predict_gesture_labels(
     gamma_gp: &MultistreamDiscreteHmm,
     prosody_labels: &[usize],
+    decoding: LabelDecoding,
 ) -> Result<(Vec<StateRef>, Vec<usize>), AnalysisError> {
     let gamma_p = gamma_gp.split_stream(1)?;
     let gamma_g = gamma_gp.split_stream(0)?;
@@ -156,11 +178,41 @@ pub fn predict_gesture_labels(
     }
     let d = gamma_p.decode_labels(prosody_labels)?;
     let top = gamma_g.topology();
-    let labels = d
-        .states
-        .iter()
-        .map(|s| gamma_g.emissions().most_likely_symbol(0, top.index(*s)))
-        .collect();
+    let labels = match decoding {
+        LabelDecoding::Viterbi => d
+            .states
+            .iter()
+            .map(|s| gamma_g.emissions().most_likely_symbol(0, top.index(*s)))
+            .collect(),
+        LabelDecoding::Posterior => {
+            let frames: Vec<[usize; 1]> = prosody_labels.iter().map(|&l| [l]).collect();
+            let post = gamma_p.posteriors(&frames)?;
+            let em = gamma_g.emissions();
+            let g = em.alphabet_size(0);
+            post.iter()
+                .map(|row| {
+                    let mut score = vec![0.0; g];
+                    for (s, &w) in row.iter().enumerate() {
+                        if w > 0.0 {
+                            for (m, sc) in score.iter_mut().enumerate() {
+                                *sc += w * em.probability(0, s, m);
+                            }
+                        }
+                    }
+                    // argmax, the smaller label on a tie.
+                    (0..g)
+                        .fold((0, f64::NEG_INFINITY), |(bm, bv), m| {
+                            if score[m] > bv {
+                                (m, score[m])
+                            } else {
+                                (bm, bv)
+                            }
+                        })
+                        .0
+                })
+                .collect()
+        }
+    };
     Ok((d.states, labels))
 }
 
@@ -354,7 +406,8 @@ pub fn synthesize_features(
             needed: model.gamma_gp().n_states(),
         });
     }
-    let (states, gesture_labels) = predict_gesture_labels(model.gamma_gp(), &pv)?;
+    let (states, gesture_labels) =
+        predict_gesture_labels(model.gamma_gp(), &pv, params.label_decoding)?;
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let generated = generate_angles(
         model.lambda_g(),
@@ -391,7 +444,111 @@ pub fn synthesize(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hmm::{GaussianEmissions, Topology};
+    use crate::hmm::{DiscreteEmissions, GaussianEmissions, Topology};
+
+    /// By enumerating every state path of the dense chain equivalent to Γp: the eq. 19 labels of every
+    /// best path (exact ties happen: paths that permute the same factors), and each frame's posterior score
+    /// Σ_s γ_k(s) P(m | s) of every gesture label m.
+    #[allow(clippy::type_complexity)]
+    fn brute_force_labels(
+        h: &MultistreamDiscreteHmm,
+        prosody: &[usize],
+    ) -> (Vec<Vec<usize>>, Vec<Vec<f64>>) {
+        let chain = h.topology().dense();
+        let s = chain.start.len();
+        let t = prosody.len();
+        let em = h.emissions();
+        let g = em.alphabet_size(0);
+        let label = |st: usize| {
+            (0..g).fold(0, |b, m| {
+                if em.probability(0, st, m) > em.probability(0, st, b) {
+                    m
+                } else {
+                    b
+                }
+            })
+        };
+        let mut weights = Vec::new();
+        let mut gamma = vec![vec![0.0; s]; t];
+        let mut path = vec![0usize; t];
+        for code in 0..s.pow(t as u32) {
+            let mut c = code;
+            for p in path.iter_mut() {
+                *p = c % s;
+                c /= s;
+            }
+            let mut w = chain.start[path[0]] * chain.end_weights[path[t - 1]];
+            for k in 0..t {
+                w *= em.probability(1, path[k], prosody[k]);
+                if k + 1 < t {
+                    w *= chain.transitions[path[k]][path[k + 1]];
+                }
+            }
+            for k in 0..t {
+                gamma[k][path[k]] += w;
+            }
+            weights.push((w, path.clone()));
+        }
+        let best = weights.iter().map(|x| x.0).fold(0.0, f64::max);
+        let best_labels = weights
+            .iter()
+            .filter(|(w, _)| *w >= best * (1.0 - 1e-9))
+            .map(|(_, p)| p.iter().map(|&st| label(st)).collect())
+            .collect();
+        let scores = gamma
+            .iter()
+            .map(|row| {
+                (0..g)
+                    .map(|m| (0..s).map(|st| row[st] * em.probability(0, st, m)).sum())
+                    .collect()
+            })
+            .collect();
+        (best_labels, scores)
+    }
+
+    #[test]
+    fn gesture_labels_match_brute_force_for_both_decodings() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut differ = 0;
+        for _ in 0..25 {
+            let (m, n, g, p) = (2, 2, 3, 2);
+            let loops: Vec<f64> = (0..m * n).map(|_| rng.random_range(0.2..0.9)).collect();
+            let e0: f64 = rng.random_range(0.1..0.9);
+            let row = |k: usize, rng: &mut ChaCha8Rng| {
+                let v: Vec<f64> = (0..k).map(|_| rng.random_range(0.05..1.0)).collect();
+                let sum: f64 = v.iter().sum();
+                v.into_iter().map(|x| x / sum).collect::<Vec<f64>>()
+            };
+            let probs = vec![
+                (0..m * n).map(|_| row(g, &mut rng)).collect(),
+                (0..m * n).map(|_| row(p, &mut rng)).collect(),
+            ];
+            let h = MultistreamDiscreteHmm::new(
+                Topology::new(m, n, loops, vec![e0, 1.0 - e0], SequenceEnd::Complete).unwrap(),
+                DiscreteEmissions::new(probs, vec![1.0, 1.0]).unwrap(),
+            )
+            .unwrap();
+            let prosody: Vec<usize> = (0..7).map(|_| rng.random_range(0..p)).collect();
+            let (best, scores) = brute_force_labels(&h, &prosody);
+            let (_, v) = predict_gesture_labels(&h, &prosody, LabelDecoding::Viterbi).unwrap();
+            let (_, post) = predict_gesture_labels(&h, &prosody, LabelDecoding::Posterior).unwrap();
+            assert!(
+                best.contains(&v),
+                "Viterbi labels {v:?}, best paths give {best:?}"
+            );
+            for (k, (&l, sc)) in post.iter().zip(&scores).enumerate() {
+                let top = sc.iter().cloned().fold(0.0, f64::max);
+                assert!(
+                    sc[l] >= top * (1.0 - 1e-9),
+                    "frame {k}: label {l} scores {}, the best {top} ({sc:?})",
+                    sc[l]
+                );
+            }
+            differ += usize::from(v != post);
+        }
+        // The cases tell the two rules apart.
+        assert!(differ > 0);
+    }
 
     #[test]
     fn segments_merge_equal_labels() {

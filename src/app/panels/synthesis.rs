@@ -46,7 +46,7 @@ impl SynthesisPanel {
                 ui.label("Speech");
                 ui.add(
                     egui::TextEdit::singleline(&mut self.wav_text)
-                        .desired_width(ui.available_width() - 520.0)
+                        .desired_width((ui.available_width() - 700.0).max(160.0))
                         .hint_text("speech.wav"),
                 );
                 if ui.button("Browse…").clicked() {
@@ -56,6 +56,32 @@ impl SynthesisPanel {
                 ui.add(egui::DragValue::new(
                     &mut cx.state.ws.file.params.synthesis.seed,
                 ));
+                {
+                    use crate::synthesis::LabelDecoding;
+                    let d = &mut cx.state.ws.file.params.synthesis.label_decoding;
+                    egui::ComboBox::from_id_salt("label decoding")
+                        .selected_text(match d {
+                            LabelDecoding::Viterbi => "labels: Viterbi (eq. 19)",
+                            LabelDecoding::Posterior => "labels: posterior",
+                        })
+                        .show_ui(ui, |ui| {
+                            ui.selectable_value(
+                                d,
+                                LabelDecoding::Viterbi,
+                                "Viterbi path, eq. 19 (paper)",
+                            );
+                            ui.selectable_value(
+                                d,
+                                LabelDecoding::Posterior,
+                                "frame-wise posterior (most probable label per frame)",
+                            );
+                        })
+                        .response
+                        .on_hover_text(
+                            "How the gesture labels are read off Γgp for new speech; changing it \
+                             re-runs Stage II's held-out ε_n",
+                        );
+                }
                 let busy = cx.jobs.is_busy("synthesis");
                 if ui
                     .add_enabled(
