@@ -77,6 +77,7 @@ pub fn run_with(start: Start, panel: Option<Panel>, size: Option<[f32; 2]>) -> a
                     start,
                     panel,
                     ready_file: std::env::var_os("HEADGESTURE_READY_FILE").map(Into::into),
+                    background_by_clear_color: true,
                     ..Options::default()
                 },
             );

@@ -131,7 +131,15 @@ pub struct Options {
     /// Run the analysis (Stages I and II) by itself once the corpus is ready (off in tests that do not
     /// look at it).
     pub analyse: bool,
+    /// The window clears to the central panel's colour ([`eframe::App::clear_color`]) instead of the
+    /// central panel painting its background: the same picture with one full-window layer less to
+    /// rasterise (about 44 ms a frame at 1600×1000 on lavapipe). Off where nothing clears to that colour
+    /// (egui_kittest snapshots clear to transparent).
+    pub background_by_clear_color: bool,
 }
+
+/// The central panel's background.
+pub const CENTRAL_FILL: egui::Color32 = egui::Color32::from_rgb(0x16, 0x18, 0x1c);
 
 impl Default for Options {
     fn default() -> Self {
@@ -143,6 +151,7 @@ impl Default for Options {
             panel: None,
             ready_file: None,
             analyse: true,
+            background_by_clear_color: false,
         }
     }
 }
@@ -533,7 +542,11 @@ impl Workbench {
         egui::CentralPanel::default()
             .frame(
                 egui::Frame::central_panel(ui.style())
-                    .fill(egui::Color32::from_rgb(0x16, 0x18, 0x1c))
+                    .fill(if self.opts.background_by_clear_color {
+                        egui::Color32::TRANSPARENT
+                    } else {
+                        CENTRAL_FILL
+                    })
                     .inner_margin(egui::Margin::same(14)),
             )
             .show(ui, |ui| {
@@ -1015,6 +1028,10 @@ impl Workbench {
 impl eframe::App for Workbench {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         Workbench::ui(self, ui);
+    }
+
+    fn clear_color(&self, _visuals: &egui::Visuals) -> [f32; 4] {
+        CENTRAL_FILL.to_normalized_gamma_f32()
     }
 
     fn on_exit(&mut self) {

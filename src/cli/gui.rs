@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use clap::Args as ClapArgs;
+use headgesture::app::workbench::CENTRAL_FILL;
 use headgesture::app::{self, Panel, Start};
 
 #[derive(ClapArgs)]
@@ -95,10 +96,37 @@ struct PanelTiming {
     paint_ms: f64,
     /// pass + tessellation + paint: the redraw of one frame, median. The goal is < 16 ms.
     frame_ms: f64,
+    /// Area of the frame's triangles over the window's area (1 = every pixel shaded once), median; the
+    /// paint time on a software rasteriser grows with it.
+    overdraw: f64,
     /// The same frame rendered by egui_kittest's own renderer, which makes a new target every frame and
     /// copies the image back to the CPU (snapshot tests need that; a window does not), median. Reported
     /// for comparison only.
     kittest_render_ms: f64,
+}
+
+/// The area (points²) the triangles of a frame cover, each clamped to its clip rectangle: what the
+/// rasteriser shades. Divided by the window's area it is the frame's overdraw (1 = every pixel once).
+fn covered_points(prims: &[egui::ClippedPrimitive]) -> f64 {
+    let mut area = 0.0;
+    for p in prims {
+        let egui::epaint::Primitive::Mesh(mesh) = &p.primitive else {
+            continue;
+        };
+        let clip = p.clip_rect;
+        let at = |i: u32| {
+            let v = mesh.vertices[i as usize].pos;
+            (
+                f64::from(v.x.clamp(clip.min.x, clip.max.x)),
+                f64::from(v.y.clamp(clip.min.y, clip.max.y)),
+            )
+        };
+        for t in mesh.indices.chunks_exact(3) {
+            let (a, b, c) = (at(t[0]), at(t[1]), at(t[2]));
+            area += 0.5 * ((b.0 - a.0) * (c.1 - a.1) - (c.0 - a.0) * (b.1 - a.1)).abs();
+        }
+    }
+    area
 }
 
 /// Paints egui output into one render target kept across frames, as a window's surface is.
@@ -129,13 +157,13 @@ impl FramePainter {
         }
     }
 
-    /// Tessellates and paints one frame; returns (tessellation, paint) seconds.
+    /// Tessellates and paints one frame; returns (tessellation, paint) seconds and the frame's overdraw.
     fn paint(
         &self,
         rs: &egui_wgpu::RenderState,
         ctx: &egui::Context,
         output: &egui::FullOutput,
-    ) -> anyhow::Result<(f64, f64)> {
+    ) -> anyhow::Result<(f64, f64, f64)> {
         let t0 = std::time::Instant::now();
         let ppp = ctx.pixels_per_point();
         let prims = ctx.tessellate(output.shapes.clone(), ppp);
@@ -159,7 +187,16 @@ impl FramePainter {
                         view: &self.view,
                         resolve_target: None,
                         ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                            // What eframe clears a window to: the workbench's clear colour.
+                            load: wgpu::LoadOp::Clear({
+                                let [r, g, b, a] = CENTRAL_FILL.to_normalized_gamma_f32();
+                                wgpu::Color {
+                                    r: r as f64,
+                                    g: g as f64,
+                                    b: b as f64,
+                                    a: a as f64,
+                                }
+                            }),
                             store: wgpu::StoreOp::Store,
                         },
                         depth_slice: None,
@@ -177,7 +214,9 @@ impl FramePainter {
             })
             .map_err(|e| anyhow::anyhow!("waiting for the adapter: {e}"))?;
         let t2 = std::time::Instant::now();
-        Ok(((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64()))
+        let overdraw = covered_points(&prims) / (self.size[0] as f64 * self.size[1] as f64)
+            * f64::from(ppp * ppp);
+        Ok(((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), overdraw))
     }
 }
 
@@ -231,10 +270,18 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
             start: Start::File(ws.clone()),
             // The frame-time benchmark measures drawing; the analysis only runs (before timing) on request.
             analyse: args.analyse,
+            // As in the window: the background is the clear colour (see `FramePainter::paint`).
+            background_by_clear_color: true,
             ..Options::default()
         },
         [w, h],
     );
+    // egui_kittest wraps the UI in a central-panel frame filled with the style's panel colour, a
+    // full-window layer that eframe's window does not have: make it transparent so the frames timed are
+    // the window's (the workbench paints its own panels with explicit fills).
+    harness
+        .ctx
+        .all_styles_mut(|s| s.visuals.panel_fill = egui::Color32::TRANSPARENT);
     let adapter = render_state.adapter.get_info();
     eprintln!(
         "bench gui: loading the story (prosody of {:.0} s of speech) …",
@@ -297,13 +344,20 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         }
         // Play, so that play heads move and heads animate in every frame.
         headless::workbench(&mut harness).player.play();
-        let (mut ui, mut pass, mut tess, mut paint, mut frame) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut ui, mut pass, mut tess, mut paint, mut frame, mut over) = (
+            Vec::new(),
+            Vec::new(),
+            Vec::new(),
+            Vec::new(),
+            Vec::new(),
+            Vec::new(),
+        );
         for _ in 0..frames {
             let t0 = Instant::now();
             harness.step();
             let t1 = Instant::now();
-            let (ts, ps) = painter.paint(&render_state, &harness.ctx, harness.output())?;
+            let (ts, ps, od) = painter.paint(&render_state, &harness.ctx, harness.output())?;
+            over.push(od);
             let wb = headless::workbench(&mut harness);
             ui.push(wb.frame_times.last().copied().unwrap_or(0.0) * 1e3);
             let p = (t1 - t0).as_secs_f64() * 1e3;
@@ -330,6 +384,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
             tessellate_ms: super::bench::median(&tess),
             paint_ms: super::bench::median(&paint),
             frame_ms: super::bench::median(&frame),
+            overdraw: super::bench::median(&over),
             kittest_render_ms: super::bench::median(&kittest),
         });
     }
@@ -350,7 +405,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         }))?;
     } else {
         println!(
-            "{:<12} {:>7} {:>8} {:>8} {:>9} {:>9} {:>10}   ({} frames, {:.0} s story, {}x{} points, {}; \
+            "{:<12} {:>7} {:>8} {:>8} {:>9} {:>9} {:>9} {:>10}   ({} frames, {:.0} s story, {}x{} points, {}; \
              clearing {clear_ms:.2} ms, one full-window rectangle {full_window_rect_ms:.2} ms)",
             "panel",
             "ui ms",
@@ -358,6 +413,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
             "tess ms",
             "paint ms",
             "frame ms",
+            "overdraw",
             "kittest ms",
             frames,
             args.story_seconds,
@@ -367,13 +423,14 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         );
         for p in &panels {
             println!(
-                "{:<12} {:>7.2} {:>8.2} {:>8.2} {:>9.2} {:>9.2} {:>10.2}",
+                "{:<12} {:>7.2} {:>8.2} {:>8.2} {:>9.2} {:>9.2} {:>9.2} {:>10.2}",
                 p.panel,
                 p.ui_ms,
                 p.pass_ms,
                 p.tessellate_ms,
                 p.paint_ms,
                 p.frame_ms,
+                p.overdraw,
                 p.kittest_render_ms
             );
         }
