@@ -492,6 +492,40 @@ fn reopening_a_workspace_reloads_its_trained_model_without_stage_one() {
     nav(&mut h, Panel::Patterns);
     h.run_steps(3);
     assert_shows_each(&h, &labels);
+    // Choosing another swept M refits nothing from scratch: the saved model kept every swept fit, so the
+    // re-choice takes the sweep's own model for that M, and no Stage I sweep runs.
+    let other = saved
+        .gesture
+        .swept
+        .iter()
+        .map(|(m, _)| *m)
+        .find(|&m| m != mg)
+        .expect("two gesture M swept");
+    wb(&mut h).state.ws.file.params.stage1.gesture_m = Some(other);
+    h.run_steps(2);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        let model = w.state.analysis.engine.model().expect("retrained model");
+        assert_eq!(model.gesture.chosen.m, other);
+        let swept = &saved
+            .gesture
+            .swept
+            .iter()
+            .find(|(m, _)| *m == other)
+            .unwrap()
+            .1;
+        assert_eq!(
+            &model.gesture.chosen.model, swept,
+            "the sweep's fit for M = {other}"
+        );
+    }
+    let jobs = stage_jobs(&mut h);
+    assert!(
+        !jobs.iter().any(|n| n.starts_with("Stage I sweeps")),
+        "no Stage I sweep after reloading: {jobs:?}"
+    );
     // A changed parameter makes the saved model stale: the analysis runs again, and the panel says why.
     drop(h);
     let mut file = headgesture::app::workspace::WorkspaceFile::load(&ws).unwrap();

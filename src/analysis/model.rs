@@ -65,6 +65,45 @@ pub mod hmm_json {
     }
 }
 
+/// Every model of a sweep, `[{"m": M, "model": …}, …]`, each HMM as [`hmm_json`] writes it.
+pub mod swept_json {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    use crate::hmm::{Emissions, ParallelHmm};
+
+    pub fn serialize<E: Emissions, S: Serializer>(
+        models: &[(usize, ParallelHmm<E>)],
+        s: S,
+    ) -> Result<S::Ok, S::Error> {
+        let mut out = Vec::with_capacity(models.len());
+        for (m, h) in models {
+            let text = h.to_json().map_err(serde::ser::Error::custom)?;
+            let model: serde_json::Value =
+                serde_json::from_str(&text).map_err(serde::ser::Error::custom)?;
+            out.push(serde_json::json!({ "m": m, "model": model }));
+        }
+        s.collect_seq(out)
+    }
+
+    pub fn deserialize<'de, E: Emissions, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<Vec<(usize, ParallelHmm<E>)>, D::Error> {
+        #[derive(Deserialize)]
+        struct Entry {
+            m: usize,
+            model: serde_json::Value,
+        }
+        Vec::<Entry>::deserialize(d)?
+            .into_iter()
+            .map(|e| {
+                ParallelHmm::from_json(&e.model.to_string(), &format!("swept HMM, M = {}", e.m))
+                    .map(|h| (e.m, h))
+                    .map_err(serde::de::Error::custom)
+            })
+            .collect()
+    }
+}
+
 /// The names the user gave the patterns of each stream (index = label).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PatternNames {
@@ -142,6 +181,10 @@ pub struct StageOneStream {
     #[serde(flatten)]
     pub chosen: ChosenStream,
     pub patterns: Vec<PatternTrajectory>,
+    /// The fitted model of every swept M, so that choosing another M after loading needs no new sweep
+    /// (empty in models written before they were kept).
+    #[serde(default, skip_serializing_if = "Vec::is_empty", with = "swept_json")]
+    pub swept: Vec<(usize, ParallelGaussianHmm)>,
 }
 
 /// Stage II in the model.
@@ -162,6 +205,9 @@ pub struct StageTwo {
     pub prosody_emissions: Vec<Vec<f64>>,
     /// argmax_m P(m | s, Γg) per state (eq. 19).
     pub gesture_of_state: Vec<usize>,
+    /// Every swept Γgp, as [`StageOneStream::swept`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty", with = "swept_json")]
+    pub swept: Vec<(usize, MultistreamDiscreteHmm)>,
 }
 
 /// The saved analysis model (see the module docs).
@@ -258,11 +304,13 @@ impl AnalysisModel {
                 sweep: sweep1.gesture.curve.clone(),
                 chosen: s1.gesture.clone(),
                 patterns: s1.gesture_patterns.clone(),
+                swept: sweep1.gesture.models().to_vec(),
             },
             prosody: StageOneStream {
                 sweep: sweep1.prosody.curve.clone(),
                 chosen: s1.prosody.clone(),
                 patterns: s1.prosody_patterns.clone(),
+                swept: sweep1.prosody.models().to_vec(),
             },
             joint: StageTwo {
                 sweep: sweep2.curve.clone(),
@@ -273,6 +321,7 @@ impl AnalysisModel {
                 gesture_emissions,
                 prosody_emissions,
                 gesture_of_state,
+                swept: sweep2.models().to_vec(),
             },
             labels: s2.labels.clone(),
             names: PatternNames::defaults(s1.gesture.m, s1.prosody.m, s2.m),

@@ -35,6 +35,25 @@ impl StreamSweep {
         self.models.iter().find(|(k, _)| *k == m).map(|(_, h)| h)
     }
 
+    /// The fitted model of every swept M.
+    pub fn models(&self) -> &[(usize, ParallelGaussianHmm)] {
+        &self.models
+    }
+
+    /// A sweep as a saved model keeps it (its curve and its models), so that a re-choice of M after
+    /// loading needs no new sweep.
+    pub fn from_saved(
+        stream: Stream,
+        curve: SweepSummary,
+        models: Vec<(usize, ParallelGaussianHmm)>,
+    ) -> Self {
+        Self {
+            stream,
+            curve,
+            models,
+        }
+    }
+
     /// The M values swept.
     pub fn swept(&self) -> Vec<usize> {
         self.curve.points.iter().map(|p| p.m).collect()

@@ -44,6 +44,26 @@ impl Stage2Sweep {
     pub fn model(&self, m: usize) -> Option<&MultistreamDiscreteHmm> {
         self.models.iter().find(|(k, _)| *k == m).map(|(_, h)| h)
     }
+
+    /// Every swept Γgp.
+    pub fn models(&self) -> &[(usize, MultistreamDiscreteHmm)] {
+        &self.models
+    }
+
+    /// A sweep as a saved model keeps it (see [`crate::analysis::StreamSweep::from_saved`]).
+    pub fn from_saved(
+        curve: SweepSummary,
+        eps_n_data: String,
+        min_m: usize,
+        models: Vec<(usize, MultistreamDiscreteHmm)>,
+    ) -> Self {
+        Self {
+            curve,
+            eps_n_data,
+            min_m,
+            models,
+        }
+    }
 }
 
 /// Stage II after choosing M.

@@ -315,6 +315,7 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
     };
     let params = analysis_params(&state.ws.file);
     let key = t.choose2.clone();
+    let (k_sweep1, k_choose1) = (t.sweep1.clone(), t.choose1.clone());
     jobs.spawn(SAVED_MODEL, "Loading the saved model", move |ctl| {
         let filled = (|| -> anyhow::Result<_> {
             let corpus = view.load()?;
@@ -328,12 +329,43 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
             };
             let (g, p) = stream_results(&data, [&model.gesture.sweep, &model.prosody.sweep], &s1)?;
             let joint = joint_result(&data, &model)?;
-            Ok((corpus, data, g, p, joint))
+            // The sweeps as they were, when the model kept every swept fit: choosing another M then
+            // needs no new sweep, and gives what the sweep gave.
+            let sweeps = (!model.gesture.swept.is_empty()
+                && !model.prosody.swept.is_empty()
+                && !model.joint.swept.is_empty())
+            .then(|| {
+                let sweep1 = Stage1Sweep {
+                    gesture: analysis::StreamSweep::from_saved(
+                        analysis::Stream::Gesture,
+                        model.gesture.sweep.clone(),
+                        model.gesture.swept.clone(),
+                    ),
+                    prosody: analysis::StreamSweep::from_saved(
+                        analysis::Stream::Prosody,
+                        model.prosody.sweep.clone(),
+                        model.prosody.swept.clone(),
+                    ),
+                };
+                let sweep2 = Stage2Sweep::from_saved(
+                    model.joint.sweep.clone(),
+                    model.joint.eps_n_data.clone(),
+                    s1.gesture.m,
+                    model.joint.swept.clone(),
+                );
+                (Arc::new(sweep1), Arc::new(s1), Arc::new(sweep2))
+            });
+            Ok((corpus, data, g, p, joint, sweeps))
         })();
         Ok(apply(move |s: &mut State| {
             match filled {
-                Ok((corpus, data, g, p, joint)) => {
+                Ok((corpus, data, g, p, joint, sweeps)) => {
                     let e = &mut s.analysis.engine;
+                    if let Some((sweep1, s1, sweep2)) = sweeps {
+                        e.sweep1 = Some((k_sweep1, sweep1));
+                        e.stage1 = Some((k_choose1.clone(), s1));
+                        e.sweep2 = Some((k_choose1, sweep2));
+                    }
                     e.corpus = Some(Arc::new(corpus));
                     e.data = Some(Arc::new(data));
                     e.params = Some(Arc::new(params));
