@@ -360,3 +360,86 @@ fn analysis_settings_apply_as_one_undoable_edit() {
     h.run_steps(2);
     assert_eq!(wb(&mut h).state.ws.file.params.stage1, before);
 }
+
+#[cfg(feature = "vision")]
+#[test]
+fn angles_tracked_into_the_corpus_show_with_lost_frames_and_overlay() {
+    if gpu_or_skip().is_none() || !headgesture::video::ffmpeg_available() {
+        eprintln!("skipping: needs the GPU adapter and ffmpeg (video stories)");
+        return;
+    }
+    use headgesture::vision::run::DETAILS_HEADER;
+    let (dir, ws_path) = workspace_copy();
+    // story1 loses its workspace entry (the demo points it at the true angles) and gets what
+    // `headgesture track --corpus` writes instead: tracked/story1.csv and tracked/story1.frames.csv.
+    let mut file = WorkspaceFile::load(&ws_path).unwrap();
+    assert!(file.tracked.remove("story1").is_some());
+    file.save(&ws_path).unwrap();
+    let corpus = dir.path().join("corpus");
+    let tracked = corpus.join("tracked");
+    std::fs::create_dir_all(&tracked).unwrap();
+    std::fs::copy(
+        corpus.join("truth/story1/angles.csv"),
+        tracked.join("story1.csv"),
+    )
+    .unwrap();
+    let cols = DETAILS_HEADER.split(',').count();
+    let row = |frame: usize, quality: &str, ellipse: &str, points: &str| {
+        let mut c = vec![String::new(); cols];
+        c[0] = frame.to_string();
+        c[2] = quality.into();
+        for (i, v) in ellipse
+            .split(' ')
+            .enumerate()
+            .filter(|_| !ellipse.is_empty())
+        {
+            c[11 + i] = v.into();
+        }
+        c[cols - 1] = points.into();
+        c.join(",")
+    };
+    let details = [
+        DETAILS_HEADER.to_string(),
+        row(0, "reference", "32 24 10 14 5", "30.5 20.25;33 26"),
+        row(1, "incremental", "32 24 10 14 5", "30.5 20.25"),
+        row(5, "no_face", "", ""),
+    ]
+    .join("\n");
+    std::fs::write(tracked.join("story1.frames.csv"), details).unwrap();
+
+    let mut h = harness(Start::File(ws_path.clone()), SIZE);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        let s1 = &w.state.session.stories[0];
+        let a = s1.angles.as_ref().expect("story1 has its tracked angles");
+        assert!(a.source.contains("tracked/story1.csv"), "{}", a.source);
+        let lost: Vec<usize> = (0..a.lost.len()).filter(|&k| a.lost[k]).collect();
+        assert_eq!(lost, vec![5]);
+        let o = a.overlay[0].as_ref().expect("frame 0 overlay");
+        assert_eq!(o.ellipse, Some([32.0, 24.0, 10.0, 14.0, 5.0]));
+        assert_eq!(o.points, vec![[30.5, 20.25], [33.0, 26.0]]);
+        assert!(a.overlay[5].as_ref().unwrap().ellipse.is_none());
+        assert!(a.overlay[2].is_none());
+        assert!(s1.angles_stamp.is_some());
+        // story2 keeps the workspace's entry.
+        let s2 = &w.state.session.stories[1];
+        assert!(s2.angles.as_ref().unwrap().source.contains("true angles"));
+    }
+    drop(h);
+    // Angles older than the video are stale: no angles, and the note says how to track again.
+    let old = std::time::SystemTime::UNIX_EPOCH + std::time::Duration::from_secs(1_000_000);
+    std::fs::File::options()
+        .write(true)
+        .open(tracked.join("story1.csv"))
+        .unwrap()
+        .set_modified(old)
+        .unwrap();
+    let mut h = harness(Start::File(ws_path), SIZE);
+    settle(&mut h);
+    let s1 = &wb(&mut h).state.session.stories[0];
+    assert!(s1.angles.is_none());
+    let note = s1.angles_note.clone().unwrap_or_default();
+    assert!(note.contains("older than the video"), "{note}");
+}

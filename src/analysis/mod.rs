@@ -165,13 +165,18 @@ pub struct AnalysisParams {
     /// Synthesis trials averaged per M for the held-out ε_n [5].
     pub eps_n_trials: usize,
     /// Stream weights [κ_g, κ_p] of Γgp's joint emission, eq. 18 [1, 1] ("which may be set to unity").
-    /// They weight the gesture and prosody label streams in training and in the Viterbi of Γp.
-    #[serde(default = "unit_stream_weights")]
+    /// They weight the gesture and prosody label streams in training Γgp (and its α, β); the one-stream
+    /// Γp that synthesis splits off decodes the prosody labels alone, unweighted.
+    #[serde(default = "unit_stream_weights", skip_serializing_if = "is_unit")]
     pub stream_weights: [f64; 2],
 }
 
 fn unit_stream_weights() -> [f64; 2] {
     [1.0, 1.0]
+}
+
+fn is_unit(w: &[f64; 2]) -> bool {
+    *w == [1.0, 1.0]
 }
 
 impl Default for AnalysisParams {

@@ -6,8 +6,9 @@
 //! α̃ = (α − min α)/(max α − min α) and likewise β̃, and d(M) = α̃(M) − β̃(M) is examined over the swept M
 //! in increasing order. α grows with M and β falls, so d starts negative and ends positive; the **first**
 //! change from d < 0 to d ≥ 0 is the crossing (the first one: later re-crossings of noisy curves only add
-//! patterns). The suggestion is the first swept M at or past it: the smallest M at which the normalised
-//! fit α̃ has caught up with the normalised separation β̃ (d(M) ≥ 0). For display, the crossing point
+//! patterns). The suggestion is the first swept M at or past it: the first M, after one with d < 0, at
+//! which the normalised fit α̃ has caught up with the normalised separation β̃ (d(M) ≥ 0). (When d ≥ 0
+//! already at the smallest swept M, that start does not count as the crossing.) For display, the crossing point
 //! between swept values M_i and M_{i+1} is found by linear interpolation, M* = M_i + d_i / (d_i − d_{i+1})
 //! (M* = M_i when d_i = 0).
 //!
@@ -130,7 +131,7 @@ pub fn suggest(points: &[CurvePoint]) -> Suggestion {
                 m,
                 crossing: Some(x),
                 rule: format!(
-                    "first crossing of the min-max normalised alpha and beta at M = {x:.2}; first swept M with alpha >= beta"
+                    "first crossing of the min-max normalised alpha and beta at M = {x:.2}; the first swept M past it with alpha >= beta"
                 ),
             };
         }
@@ -259,6 +260,16 @@ mod tests {
         let s = suggest(&p);
         assert_eq!(s.m, 6);
         assert!((s.crossing.unwrap() - (5.0 + 1.0 / 1.9)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_start_above_the_line_is_not_the_crossing() {
+        // alpha 5, 0, 10 → .5, 0, 1; beta 0, 10, 2 → 0, 1, .2; d = .5, -1, .8: d ≥ 0 at M = 2 is where
+        // the curves start, not where they cross; the crossing is between M = 3 and 4 (3 + 1/1.8).
+        let p = pts(&[5.0, 0.0, 10.0], &[0.0, 10.0, 2.0], 2);
+        let s = suggest(&p);
+        assert_eq!(s.m, 4);
+        assert!((s.crossing.unwrap() - (3.0 + 1.0 / 1.8)).abs() < 1e-12);
     }
 
     #[test]

@@ -23,8 +23,9 @@
 //! parameter and chosen M). On open, before any Stage I, a recorded model whose fingerprint matches is
 //! loaded and the panels are filled from it (the corpus data are loaded for decoding the test stories);
 //! a stale, missing or unreadable model is named with the reason in the Patterns panel and the analysis
-//! runs as usual. A model loaded this way has no Stage I sweep in memory, so choosing another M runs
-//! the Stage I sweep again.
+//! runs as usual. The model keeps every swept fit, so the sweeps are rebuilt from it and choosing another
+//! M takes the sweep's own fit; only a model saved without them (older versions) runs the Stage I sweep
+//! again.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -153,15 +154,41 @@ fn fnv1a_hex(text: &str) -> String {
 fn tokens(state: &State) -> Tokens {
     let f = &state.ws.file;
     let mut params = analysis_params(f);
-    // The synthesis settings only matter for Stage II's held-out ε_n.
-    let synth = serde_json::to_string(&params.synthesis).unwrap_or_default();
-    params.synthesis = Default::default();
+    // The synthesis settings and Γgp's own settings only matter for Stage II: they are inputs of the
+    // Stage I choice (whose job hands the parameters on to Stage II), not of the Stage I sweep.
+    let stage2_only = serde_json::to_string(&(
+        &params.synthesis,
+        params.stream_weights,
+        params.joint_states,
+        params.joint_range,
+        params.eps_n_trials,
+    ))
+    .unwrap_or_default();
+    let defaults = AnalysisParams::default();
+    params.synthesis = defaults.synthesis.clone();
+    params.stream_weights = defaults.stream_weights;
+    params.joint_states = defaults.joint_states;
+    params.joint_range = defaults.joint_range;
+    params.eps_n_trials = defaults.eps_n_trials;
+    let synth = stage2_only;
     let inputs1 = format!(
         "{}|{:?}|{}",
         serde_json::to_string(&params).unwrap_or_default(),
         f.params.splits,
         serde_json::to_string(&f.tracked).unwrap_or_default(),
     );
+    // Angle files tracked into the corpus: a re-tracked file is a new input.
+    let stamps: Vec<(&str, &str)> = state
+        .session
+        .stories
+        .iter()
+        .filter_map(|s| Some((s.id.as_str(), s.angles_stamp.as_deref()?)))
+        .collect();
+    let inputs1 = if stamps.is_empty() {
+        inputs1
+    } else {
+        format!("{inputs1}|{stamps:?}")
+    };
     let s1 = &f.params.stage1;
     let inputs2 = format!(
         "{inputs1}|{:?}|{:?}|{synth}",
@@ -294,8 +321,8 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
     let path = state.ws.resolve(&rel);
     if models.fingerprint.as_deref() != Some(t.fingerprint.as_str()) {
         state.analysis.model_note = Some(format!(
-            "The saved model {} was trained from other inputs (corpus, split or parameters have \
-             changed); running the analysis again.",
+            "The saved model {} was trained from other inputs (the corpus, a split, a parameter or \
+             this version's analysis has changed); running the analysis again.",
             path.display()
         ));
         return false;
@@ -530,7 +557,12 @@ fn start_choose1(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     let (cg, cp) = (choice(s1p.gesture_m), choice(s1p.prosody_m));
     // The synthesis settings may have changed since the sweep (they feed Stage II's ε_n).
     let mut params = (*params).clone();
-    params.synthesis = synthesis_params(&state.ws.file);
+    let now = analysis_params(&state.ws.file);
+    params.synthesis = now.synthesis;
+    params.stream_weights = now.stream_weights;
+    params.joint_states = now.joint_states;
+    params.joint_range = now.joint_range;
+    params.eps_n_trials = now.eps_n_trials;
     let key = t.choose1.clone();
     state.analysis.engine.started.insert(STAGE1, key.clone());
     state.analysis.engine.stage1_starts += 1;

@@ -8,7 +8,9 @@ use std::sync::Arc;
 
 use crate::audio::{self, Audio};
 use crate::corpus::import_angles;
-use crate::corpus::manifest::{CheckOptions, CheckReport, Manifest, Motion, Split, check_manifest};
+use crate::corpus::manifest::{
+    CheckOptions, CheckReport, Corpus, CorpusError, Manifest, Motion, Split, check_manifest,
+};
 use crate::gesture::angles::HeadAngles;
 use crate::progress::Control;
 use crate::prosody::{ProsodyFeatures, ProsodyParams, prosody_features};
@@ -22,6 +24,91 @@ pub struct AnglesData {
     /// For the UI: "angles CSV (talking_heads)", "tracked", "true angles (synthetic speaker)".
     pub source: String,
     pub lost: Vec<bool>,
+    /// Per frame, what the tracker saw in the left view (from the details CSV `headgesture track`
+    /// writes next to the angles); empty when there is none.
+    pub overlay: Vec<Option<TrackOverlay>>,
+}
+
+/// The tracker's face ellipse and tracked points of one frame, in left-image pixels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackOverlay {
+    /// Centre x, centre y, semi-axes a, b, angle (degrees).
+    pub ellipse: Option<[f32; 5]>,
+    pub points: Vec<[f32; 2]>,
+}
+
+/// Lost frames and overlays from a tracker details CSV (`<story>.frames.csv`, written by
+/// `headgesture track`; columns by name, see `vision::run::DETAILS_HEADER`).
+pub fn read_track_details(
+    path: &Path,
+    frames: usize,
+) -> anyhow::Result<(Vec<bool>, Vec<Option<TrackOverlay>>)> {
+    use anyhow::Context;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .with_context(|| format!("{}: empty file", path.display()))?
+        .split(',')
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .with_context(|| format!("{}: no `{name}` column", path.display()))
+    };
+    let (c_frame, c_quality, c_points) = (col("frame")?, col("quality")?, col("points")?);
+    let c_ellipse = [
+        col("ellipse_cx")?,
+        col("ellipse_cy")?,
+        col("ellipse_a")?,
+        col("ellipse_b")?,
+        col("ellipse_angle_deg")?,
+    ];
+    let mut lost = vec![false; frames];
+    let mut overlay = vec![None; frames];
+    for (i, line) in lines.enumerate() {
+        let row = i + 2;
+        let cells: Vec<&str> = line.split(',').collect();
+        let cell = |c: usize| {
+            cells
+                .get(c)
+                .copied()
+                .with_context(|| format!("{}: line {row}: too few columns", path.display()))
+        };
+        let k: usize = cell(c_frame)?
+            .trim()
+            .parse()
+            .with_context(|| format!("{}: line {row}: bad frame number", path.display()))?;
+        if k >= frames {
+            continue;
+        }
+        lost[k] = matches!(cell(c_quality)?.trim(), "no_face" | "too_few_points");
+        let mut e = [0f32; 5];
+        let mut has_ellipse = true;
+        for (v, &c) in e.iter_mut().zip(&c_ellipse) {
+            match cell(c)?.trim().parse::<f32>() {
+                Ok(x) if x.is_finite() => *v = x,
+                _ => has_ellipse = false,
+            }
+        }
+        let points = cell(c_points)?
+            .split(';')
+            .filter_map(|p| {
+                let mut it = p.split_whitespace().map(|v| v.parse::<f32>());
+                match (it.next(), it.next()) {
+                    (Some(Ok(x)), Some(Ok(y))) => Some([x, y]),
+                    _ => None,
+                }
+            })
+            .collect();
+        overlay[k] = Some(TrackOverlay {
+            ellipse: has_ellipse.then_some(e),
+            points,
+        });
+    }
+    Ok((lost, overlay))
 }
 
 /// The video files of a story.
@@ -43,6 +130,9 @@ pub struct StoryData {
     pub angles: Option<Arc<AnglesData>>,
     /// Why there are no angles (e.g. "not tracked yet").
     pub angles_note: Option<String>,
+    /// Size and modification time of the tracked angle file read from the corpus, so that a re-tracked
+    /// file makes a saved model stale.
+    pub angles_stamp: Option<String>,
     pub prosody: Option<Arc<ProsodyFeatures>>,
     pub video: Option<VideoFiles>,
     pub truth_dir: Option<PathBuf>,
@@ -114,6 +204,14 @@ pub fn load(
         _ => PathBuf::from("."),
     };
     let mut stories = Vec::new();
+    // For the tracked angles of video stories (`tracked/<story>.csv`, as `headgesture track --corpus`
+    // writes them), read the way the CLI's analysis reads them.
+    let corpus = manifest.as_ref().map(|m| Corpus {
+        path: corpus_path.to_path_buf(),
+        dir: dir.clone(),
+        manifest: m.clone(),
+        report: report.clone(),
+    });
     if let Some(m) = &manifest {
         let n = m.stories.len() as u64;
         for (i, s) in m.stories.iter().enumerate() {
@@ -126,7 +224,7 @@ pub fn load(
             if broken {
                 continue;
             }
-            stories.push(load_story(&dir, s, ws, ws_dir)?);
+            stories.push(load_story(&dir, s, ws, ws_dir, corpus.as_ref())?);
         }
         ctl.report("loading stories", n, n);
     }
@@ -145,12 +243,14 @@ fn load_story(
     s: &crate::corpus::Story,
     ws: &WorkspaceFile,
     ws_dir: &Path,
+    corpus: Option<&Corpus>,
 ) -> anyhow::Result<StoryData> {
     let audio_path = dir.join(&s.audio);
     let audio = audio::load_wav(&audio_path)?;
     let waveform = Arc::new(Envelope::new(&audio.samples, audio.sample_rate_hz as f64));
     let mut angles = None;
     let mut angles_note = None;
+    let mut angles_stamp = None;
     let mut video = None;
     match &s.motion {
         Motion::Angles { path, format, .. } => {
@@ -160,6 +260,7 @@ fn load_story(
                 angles: imported.angles,
                 source: format!("angles CSV ({})", format.name()),
                 lost,
+                overlay: Vec::new(),
             }));
         }
         Motion::Stereo {
@@ -203,9 +304,43 @@ fn load_story(
                     angles: a,
                     source,
                     lost,
+                    overlay: Vec::new(),
                 }));
             }
-            None => angles_note = Some("not tracked yet (Tracking panel)".into()),
+            None => match corpus.map(|c| (c, c.load_angles(s))) {
+                Some((c, Ok(imported))) => {
+                    let path = c.tracked_angles_path(s);
+                    let n = imported.angles.len();
+                    let details = path.with_file_name(format!("{}.frames.csv", s.id));
+                    let (lost, overlay) = if details.is_file() {
+                        read_track_details(&details, n)?
+                    } else {
+                        (vec![false; n], Vec::new())
+                    };
+                    angles_stamp = file_stamp(&path);
+                    angles = Some(Arc::new(AnglesData {
+                        angles: imported.angles,
+                        source: format!(
+                            "tracked from the video ({})",
+                            path.strip_prefix(dir).unwrap_or(&path).display()
+                        ),
+                        lost,
+                        overlay,
+                    }));
+                }
+                Some((_, Err(e @ CorpusError::StaleTracking { .. }))) => {
+                    angles_note = Some(e.to_string())
+                }
+                Some((_, Err(CorpusError::NotTracked { .. }))) | None => {
+                    angles_note = Some(format!(
+                        "not tracked yet: `headgesture track --corpus {}`",
+                        corpus
+                            .map(|c| c.path.display().to_string())
+                            .unwrap_or_else(|| "corpus.json".into())
+                    ))
+                }
+                Some((_, Err(e))) => return Err(e.into()),
+            },
         }
     }
     Ok(StoryData {
@@ -217,6 +352,7 @@ fn load_story(
         motion_kind: s.motion.kind(),
         angles,
         angles_note,
+        angles_stamp,
         prosody: None,
         video,
         truth_dir: s.truth.as_ref().map(|t| dir.join(t)),
@@ -230,4 +366,20 @@ pub fn story_prosody(
     ctl: Control,
 ) -> anyhow::Result<ProsodyFeatures> {
     Ok(prosody_features(audio, params, &ctl)?)
+}
+
+/// `length@mtime` of a file (None when it cannot be read).
+fn file_stamp(path: &Path) -> Option<String> {
+    let m = std::fs::metadata(path).ok()?;
+    let t = m
+        .modified()
+        .ok()?
+        .duration_since(std::time::UNIX_EPOCH)
+        .ok()?;
+    Some(format!(
+        "{}@{}.{:09}",
+        m.len(),
+        t.as_secs(),
+        t.subsec_nanos()
+    ))
 }

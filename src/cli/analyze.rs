@@ -48,7 +48,7 @@ pub struct Args {
     /// Base seed of every fit.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Stream weight κ_g of the gesture labels in Γgp (eq. 18).
+    /// Stream weight κ_g of the gesture labels in training Γgp (eq. 18).
     #[arg(long, default_value_t = 1.0)]
     pub kappa_gesture: f64,
     /// Stream weight κ_p of the prosody labels in Γgp (eq. 18).

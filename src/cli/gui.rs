@@ -105,8 +105,8 @@ struct PanelTiming {
     kittest_render_ms: f64,
 }
 
-/// The area (points²) the triangles of a frame cover, each clamped to its clip rectangle: what the
-/// rasteriser shades. Divided by the window's area it is the frame's overdraw (1 = every pixel once).
+/// An estimate of the area (points²) the triangles of a frame cover (vertices clamped to each clip
+/// rectangle, which approximates clipping): about what the rasteriser shades. Divided by the window's area it is the frame's overdraw (1 = every pixel once).
 fn covered_points(prims: &[egui::ClippedPrimitive]) -> f64 {
     let mut area = 0.0;
     for p in prims {

@@ -35,8 +35,9 @@ pub struct Args {
     pub sampled_durations: bool,
     /// How the gesture labels are read off Γgp: `viterbi` (the paper, eq. 19 on the best state path) or
     /// `posterior` (each frame's most probable label under Γp's state posteriors).
-    #[arg(long, default_value = "viterbi", value_parser = parse_label_decoding)]
-    pub label_decoding: LabelDecoding,
+    /// Default: the model's own setting (Viterbi unless it was trained with another).
+    #[arg(long, value_parser = parse_label_decoding)]
+    pub label_decoding: Option<LabelDecoding>,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
@@ -82,7 +83,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             DurationRule::ExpectedOccupancy
         },
-        label_decoding: args.label_decoding,
+        label_decoding: args
+            .label_decoding
+            .unwrap_or(model.params.synthesis.label_decoding),
         ..SynthesisParams::default()
     };
     let bar = TermProgress::new();

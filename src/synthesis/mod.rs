@@ -78,6 +78,12 @@ pub enum LabelDecoding {
     Posterior,
 }
 
+impl LabelDecoding {
+    fn is_viterbi(&self) -> bool {
+        *self == LabelDecoding::Viterbi
+    }
+}
+
 /// Settings of synthesis (defaults in brackets).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SynthesisParams {
@@ -91,7 +97,7 @@ pub struct SynthesisParams {
     pub gaussian_width: usize,
     pub durations: DurationRule,
     /// How ℓ^g is found from ℓ^p [Viterbi, the paper's].
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "LabelDecoding::is_viterbi")]
     pub label_decoding: LabelDecoding,
 }
 

@@ -34,7 +34,10 @@ fn buttons(ui: &mut egui::Ui, changed: bool, defaults: &mut bool) -> bool {
             .clicked();
         if ui
             .button("Paper defaults")
-            .on_hover_text("N = 10 (Λg), 5 (Λp), 4 (Γgp); κ = 1")
+            .on_hover_text(
+                "The paper's N = 10 (Λg), 5 (Λp), 4 (Γgp) and κ = 1, with the workspace's default M \
+                 ranges and restarts; the chosen M's and the seed are kept",
+            )
             .clicked()
         {
             *defaults = true;

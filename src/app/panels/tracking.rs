@@ -99,6 +99,12 @@ impl TrackingPanel {
         ui.add_space(4.0);
 
         let story = &cx.state.session.stories[idx];
+        let overlay = story
+            .angles
+            .as_ref()
+            .and_then(|a| a.overlay.get(frame))
+            .and_then(|o| o.clone());
+        let has_overlay = story.angles.as_ref().is_some_and(|a| !a.overlay.is_empty());
         let avail = ui.available_size();
         let video_h = (avail.y * 0.55).max(160.0);
         if story.video.is_some() {
@@ -132,6 +138,11 @@ impl TrackingPanel {
                                             ),
                                             egui::Color32::WHITE,
                                         );
+                                        if name == "left"
+                                            && let Some(o) = &overlay
+                                        {
+                                            draw_overlay(ui.painter(), r, scale, o);
+                                        }
                                         if shown != frame {
                                             ui.painter().text(
                                                 r.right_top() + egui::vec2(-6.0, 6.0),
@@ -167,10 +178,14 @@ impl TrackingPanel {
                     });
                 }
             });
-            ui.weak(
-                "Tracked points and the fitted face ellipse are drawn here once the tracker (vision) has \
-                 run on this story.",
-            );
+            if has_overlay {
+                ui.weak("Left view: the fitted face ellipse E_k and the points the tracker kept (green).");
+            } else {
+                ui.weak(
+                    "Tracked points and the fitted face ellipse are drawn on the left view once the \
+                     story is tracked (`headgesture track --corpus …` writes them next to the angles).",
+                );
+            }
         } else {
             empty(
                 ui,
@@ -213,5 +228,36 @@ impl TrackingPanel {
                 "Run the tracker on this story's video to get its Euler angles.",
             ),
         }
+    }
+}
+
+/// The tracker's ellipse and points of one frame over the left image drawn at `r` (image pixels × `scale`).
+fn draw_overlay(
+    painter: &egui::Painter,
+    r: egui::Rect,
+    scale: f32,
+    o: &crate::app::session::TrackOverlay,
+) {
+    let at = |x: f32, y: f32| r.min + egui::vec2(x, y) * scale;
+    if let Some([cx, cy, a, b, angle]) = o.ellipse {
+        let (s, c) = angle.to_radians().sin_cos();
+        let pts: Vec<egui::Pos2> = (0..48)
+            .map(|i| {
+                let t = i as f32 / 48.0 * std::f32::consts::TAU;
+                let (x, y) = (a * t.cos(), b * t.sin());
+                at(cx + x * c - y * s, cy + x * s + y * c)
+            })
+            .collect();
+        painter.add(egui::Shape::closed_line(
+            pts,
+            egui::Stroke::new(1.5, theme::ACCENT),
+        ));
+    }
+    for p in &o.points {
+        painter.circle_filled(
+            at(p[0], p[1]),
+            2.0,
+            egui::Color32::from_rgb(0x5c, 0xd6, 0x7a),
+        );
     }
 }
