@@ -443,3 +443,60 @@ fn angles_tracked_into_the_corpus_show_with_lost_frames_and_overlay() {
     let note = s1.angles_note.clone().unwrap_or_default();
     assert!(note.contains("older than the video"), "{note}");
 }
+
+#[cfg(feature = "vision")]
+#[test]
+fn tracking_a_story_from_the_panel_writes_the_corpus_file_and_reloads() {
+    if gpu_or_skip().is_none() || !headgesture::video::ffmpeg_available() {
+        eprintln!("skipping: needs the GPU adapter and ffmpeg (video stories)");
+        return;
+    }
+    let (dir, ws_path) = workspace_copy();
+    let mut file = WorkspaceFile::load(&ws_path).unwrap();
+    assert!(file.tracked.remove("story1").is_some());
+    file.save(&ws_path).unwrap();
+    let mut h = harness(Start::File(ws_path), SIZE);
+    settle(&mut h);
+    assert!(wb(&mut h).state.session.stories[0].angles.is_none());
+    nav(&mut h, Panel::Tracking);
+    h.run_steps(3);
+    h.get_by_label("▶ Track this story").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let tracked = dir.path().join("corpus/tracked/story1.csv");
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        assert!(tracked.is_file(), "{} written", tracked.display());
+        assert!(
+            dir.path()
+                .join("corpus/tracked/story1.frames.csv")
+                .is_file(),
+            "the details CSV beside it"
+        );
+        let a = w.state.session.stories[0]
+            .angles
+            .as_ref()
+            .expect("story1 has angles after tracking");
+        assert!(a.source.contains("tracked/story1.csv"), "{}", a.source);
+        assert_eq!(
+            a.overlay.len(),
+            a.angles.len(),
+            "one overlay slot per frame"
+        );
+        assert!(
+            w.state
+                .messages
+                .iter()
+                .any(|m| m.starts_with("tracked story1"))
+        );
+    }
+    // One tracked angle per video frame (the accuracy of the tracker is tested in tests/vision_*.rs on
+    // larger video; this 64×48 clip only shows the panel's path).
+    let truth = headgesture::gesture::angles::HeadAngles::read_csv(
+        &dir.path().join("corpus/truth/story1/angles.csv"),
+    )
+    .unwrap();
+    let got = headgesture::gesture::angles::HeadAngles::read_csv(&tracked).unwrap();
+    assert_eq!(got.len(), truth.len());
+}

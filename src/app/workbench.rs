@@ -179,6 +179,8 @@ pub enum Action {
     RunAnalysis,
     /// Save the trained model (with the pattern names) and the training stories' TextGrids.
     Export,
+    /// Track a video story into the corpus's `tracked/<story>.csv` (§2.1), as `track --corpus` does.
+    Track(String),
 }
 
 /// Everything job results are applied to.
@@ -393,6 +395,7 @@ impl Workbench {
                 Action::Evaluate => self.evaluate(),
                 Action::RunAnalysis => engine::rerun(&mut self.state),
                 Action::Export => engine::export(&mut self.state, &mut self.jobs),
+                Action::Track(id) => self.track(id),
             }
         }
         self.analyse();
@@ -412,6 +415,50 @@ impl Workbench {
         if self.opts.analyse {
             engine::tick(&mut self.state, &mut self.jobs);
         }
+    }
+
+    /// Tracks one video story in the background (progress and Cancel in the status bar); the corpus is
+    /// reloaded when it is done, and the story's angles are then the tracked ones.
+    fn track(&mut self, id: String) {
+        #[cfg(feature = "vision")]
+        {
+            let Some(corpus_path) = self.state.ws.corpus_path() else {
+                return;
+            };
+            let name = format!("Tracking {id}");
+            self.jobs.spawn("tracking", name, move |ctl| {
+                let corpus = crate::corpus::Corpus::load(&corpus_path)?;
+                let story = corpus
+                    .manifest
+                    .stories
+                    .iter()
+                    .find(|s| s.id == id)
+                    .ok_or_else(|| anyhow::anyhow!("{}: no story `{id}`", corpus_path.display()))?;
+                let out = crate::vision::corpus::track_story(
+                    &corpus,
+                    story,
+                    crate::vision::TrackerParams::default(),
+                    ctl,
+                )?
+                .ok_or_else(|| anyhow::anyhow!("story `{id}` has no video to track"))?;
+                let summary = format!(
+                    "tracked {id}: {} frames, {} lost, {:.0} frames/s",
+                    out.summary.frames, out.summary.lost_frames, out.summary.fps
+                );
+                Ok(apply(move |s: &mut State| {
+                    // The tracked file replaces whatever the workspace pointed this story at.
+                    s.ws.file.tracked.remove(&id);
+                    s.messages.push(summary);
+                    s.actions.push(Action::LoadCorpus);
+                    Ok(())
+                }))
+            });
+        }
+        #[cfg(not(feature = "vision"))]
+        self.jobs.report_error(
+            "Tracking",
+            format!("story `{id}`: this build has no tracker (built without the `vision` feature)"),
+        );
     }
 
     fn synthesize(&mut self, wav: PathBuf) {

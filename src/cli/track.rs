@@ -8,7 +8,6 @@
 //! Writes `angles.csv` (the shared `HeadAngles` layout plus first differences and flags) and a per-frame
 //! details CSV (`<out>.frames.csv`: quality, counts, ellipse, tracked points).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -20,9 +19,7 @@ use headgesture::gesture::rigid::RigidSolver;
 use headgesture::progress::{Control, Progress};
 use headgesture::vision::evaluate::{AxisScores, score};
 use headgesture::vision::mono::HeadShapeParams;
-use headgesture::vision::overlay::OverlayWriter;
-use headgesture::vision::run::{DETAILS_HEADER, write_angles_csv, write_details_row};
-use headgesture::vision::{TrackInput, TrackOptions, TrackSummary, TrackerParams, track_video};
+use headgesture::vision::{TrackInput, TrackOptions, TrackSummary, TrackerParams};
 
 use super::{TermProgress, cancel_flag, print_json};
 
@@ -150,11 +147,7 @@ struct TruthReport {
 }
 
 fn default_frames_csv(out: &Path) -> PathBuf {
-    let stem = out
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "angles".into());
-    out.with_file_name(format!("{stem}.frames.csv"))
+    headgesture::vision::corpus::details_path(out)
 }
 
 /// `x,y,w,h` as four integers.
@@ -268,7 +261,7 @@ fn print_summary(s: &TrackSummary, out: &Path, truth: Option<&TruthReport>) {
 
 /// `track --corpus`: every video story (or the chosen ones) into `tracked/<id>.csv`.
 fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
-    use headgesture::corpus::{Corpus, Motion};
+    use headgesture::corpus::Corpus;
     let corpus = Corpus::load(manifest)?;
     for id in &args.story {
         if !corpus.manifest.stories.iter().any(|s| &s.id == id) {
@@ -280,32 +273,10 @@ fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
         if !args.story.is_empty() && !args.story.contains(&story.id) {
             continue;
         }
-        let (input, calibration, intrinsics) = match &story.motion {
-            Motion::Stereo {
-                left,
-                right,
-                calibration,
-                ..
-            } => (
-                TrackInput::Stereo {
-                    left: corpus.resolve(left),
-                    right: corpus.resolve(right),
-                },
-                Some(calibration.to_camera()),
-                None,
-            ),
-            Motion::Video {
-                path, intrinsics, ..
-            } => (
-                TrackInput::Mono(corpus.resolve(path)),
-                None,
-                intrinsics.map(|i| CameraIntrinsics {
-                    focal_px: i.focal_px,
-                    cx: i.principal_point_px[0],
-                    cy: i.principal_point_px[1],
-                }),
-            ),
-            Motion::Angles { .. } => continue,
+        let Some((input, opts)) =
+            headgesture::vision::corpus::story_input(&corpus, story, tracker_params(args)?)
+        else {
+            continue;
         };
         let out_path = corpus.tracked_angles_path(story);
         if !args.force && corpus.load_angles(story).is_ok() {
@@ -326,15 +297,6 @@ fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
         if let Some(dir) = out_path.parent() {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
-        let mut params = tracker_params(args)?;
-        if intrinsics.is_some() {
-            params.intrinsics = intrinsics;
-        }
-        let opts = TrackOptions {
-            params,
-            calibration,
-            ..TrackOptions::default()
-        };
         eprintln!("{}: tracking {}", story.id, input.main_path().display());
         let frames_csv = default_frames_csv(&out_path);
         let out = track_to_files(&input, &opts, &out_path, &frames_csv, None)
@@ -407,8 +369,8 @@ fn tracker_params(args: &Args) -> anyhow::Result<TrackerParams> {
     Ok(params)
 }
 
-/// Tracks `input` into the angle CSV `out` and the per-frame details CSV (streamed while tracking and
-/// moved into place when it succeeds), with an optional overlay video.
+/// Tracks `input` into the angle CSV `out` and the per-frame details CSV (see
+/// [`headgesture::vision::corpus::track_to_files`]), with a progress bar and Ctrl-C.
 fn track_to_files(
     input: &TrackInput,
     opts: &TrackOptions,
@@ -419,55 +381,16 @@ fn track_to_files(
     let bar = TermProgress::new();
     let sink = |p: Progress| bar.report(p);
     let ctl = Control::new(&sink, cancel_flag());
-    let mut overlay: Option<OverlayWriter> = None;
-    let mut result = None;
-    // The details CSV is written while tracking (streamed) and moved into place when tracking succeeds.
-    headgesture::fsutil::atomic_write_with(frames_csv, |w| {
-        writeln!(w, "{DETAILS_HEADER}")?;
-        let mut on_frame = |rec: &headgesture::vision::FrameRecord,
-                            f: &headgesture::vision::input::Frames,
-                            rate_hz: f64|
-         -> headgesture::vision::Result<()> {
-            if rec.frame == 0
-                && let Some(p) = &overlay_path
-            {
-                overlay = Some(OverlayWriter::new(p, rate_hz));
-            }
-            write_details_row(w, rec, rate_hz).map_err(|e| {
-                headgesture::vision::VisionError::File(headgesture::fsutil::FileError::new(
-                    "writing", frames_csv, e,
-                ))
-            })?;
-            if let Some(o) = overlay.as_mut() {
-                o.push(&f.left, rec)?;
-            }
-            Ok(())
-        };
-        let r = track_video(input, opts, ctl, &mut on_frame);
-        let failed = r.is_err();
-        result = Some(r);
-        if failed {
-            Err(std::io::Error::other("tracking failed"))
-        } else {
-            Ok(())
-        }
-    })
-    .or_else(|e| {
-        // A tracking error is reported below; only a real write failure is reported here.
-        if matches!(result, Some(Err(_))) {
-            Ok(())
-        } else {
-            Err(e)
-        }
-    })?;
+    let out = headgesture::vision::corpus::track_to_files(
+        input,
+        opts,
+        out_path,
+        frames_csv,
+        overlay_path,
+        ctl,
+    );
     bar.finish();
-    let out = result
-        .context("tracking did not run")?
-        .with_context(|| format!("tracking {}", input.main_path().display()))?;
-    if let Some(o) = overlay {
-        o.finish()?;
-    }
-    write_angles_csv(out_path, &out)?;
+    let out = out.with_context(|| format!("tracking {}", input.main_path().display()))?;
     for w in &out.summary.warnings {
         eprintln!("warning: {w}");
     }

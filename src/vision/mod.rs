@@ -19,6 +19,7 @@
 //!    (eqs. 6–7, [`crate::gesture::kalman`]), the per-frame details CSV, the overlay video, evaluation
 //!    against a truth CSV.
 
+pub mod corpus;
 pub mod evaluate;
 pub mod face;
 pub mod flow;

@@ -7,7 +7,7 @@ use egui::RichText;
 use super::super::frames::{FrameReader, FrameTexture};
 use super::super::plots;
 use super::super::theme;
-use super::super::workbench::AppCtx;
+use super::super::workbench::{Action, AppCtx};
 use super::prosody::clicked_time;
 use super::{empty, header, load_story_clip, no_corpus, story_picker};
 
@@ -82,6 +82,31 @@ impl TrackingPanel {
                 cx.player.seek((frame as f64 + 1.5) / rate);
             }
             ui.separator();
+            if story.video.is_some() {
+                let busy = cx.jobs.is_busy("tracking");
+                let tracked = story
+                    .angles
+                    .as_ref()
+                    .is_some_and(|a| a.source.starts_with("tracked"));
+                let label = if tracked {
+                    "▶ Track again"
+                } else {
+                    "▶ Track this story"
+                };
+                if ui
+                    .add_enabled(!busy, egui::Button::new(label))
+                    .on_hover_text(
+                        "Runs the §2.1 tracker on this story's video into the corpus's \
+                         tracked/<story>.csv (as `headgesture track --corpus`), then reloads",
+                    )
+                    .clicked()
+                {
+                    cx.state.actions.push(Action::Track(story.id.clone()));
+                }
+                if busy {
+                    ui.spinner();
+                }
+            }
             match (&story.angles, &story.angles_note) {
                 (Some(a), _) => {
                     ui.label(RichText::new(format!("angles: {}", a.source)).weak());
