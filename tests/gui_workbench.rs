@@ -369,12 +369,9 @@ fn angles_tracked_into_the_corpus_show_with_lost_frames_and_overlay() {
         return;
     }
     use headgesture::vision::run::DETAILS_HEADER;
-    let (dir, ws_path) = workspace_copy();
     // story1 loses its workspace entry (the demo points it at the true angles) and gets what
     // `headgesture track --corpus` writes instead: tracked/story1.csv and tracked/story1.frames.csv.
-    let mut file = WorkspaceFile::load(&ws_path).unwrap();
-    assert!(file.tracked.remove("story1").is_some());
-    file.save(&ws_path).unwrap();
+    let (dir, ws_path) = workspace_without_story1_angles();
     let corpus = dir.path().join("corpus");
     let tracked = corpus.join("tracked");
     std::fs::create_dir_all(&tracked).unwrap();
@@ -451,10 +448,7 @@ fn tracking_a_story_from_the_panel_writes_the_corpus_file_and_reloads() {
         eprintln!("skipping: needs the GPU adapter and ffmpeg (video stories)");
         return;
     }
-    let (dir, ws_path) = workspace_copy();
-    let mut file = WorkspaceFile::load(&ws_path).unwrap();
-    assert!(file.tracked.remove("story1").is_some());
-    file.save(&ws_path).unwrap();
+    let (dir, ws_path) = workspace_without_story1_angles();
     let mut h = harness(Start::File(ws_path), SIZE);
     settle(&mut h);
     assert!(wb(&mut h).state.session.stories[0].angles.is_none());
@@ -499,4 +493,13 @@ fn tracking_a_story_from_the_panel_writes_the_corpus_file_and_reloads() {
     .unwrap();
     let got = headgesture::gesture::angles::HeadAngles::read_csv(&tracked).unwrap();
     assert_eq!(got.len(), truth.len());
+}
+
+/// A copy of the shared workspace in which story1 (a video story) has no angles of the workspace's own.
+fn workspace_without_story1_angles() -> (tempfile::TempDir, std::path::PathBuf) {
+    let (dir, ws_path) = workspace_copy();
+    let mut file = WorkspaceFile::load(&ws_path).unwrap();
+    assert!(file.tracked.remove("story1").is_some());
+    file.save(&ws_path).unwrap();
+    (dir, ws_path)
 }
