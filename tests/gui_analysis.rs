@@ -576,3 +576,28 @@ fn a_corrupt_saved_model_is_named_in_the_panel_and_the_analysis_reruns() {
     // The re-run saved a good model again.
     assert!(AnalysisModel::load(&model_path).is_ok());
 }
+
+#[test]
+fn a_saved_model_trained_with_other_parameters_is_not_reused() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws, _labels) = analysed_workspace();
+    let model_path = ws.parent().unwrap().join(engine::MODEL_FILE);
+    // Replace the recorded model by one whose parameters differ (as if another `analyze` wrote it);
+    // the workspace's fingerprint still matches.
+    let mut model = AnalysisModel::load(&model_path).unwrap();
+    model.params.restarts += 1;
+    model.save(&model_path).unwrap();
+    let mut h = analysing(Start::File(ws));
+    settle(&mut h);
+    let w = wb(&mut h);
+    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    assert_eq!(
+        w.state.analysis.engine.stage1_starts(),
+        1,
+        "the analysis re-ran"
+    );
+    let note = w.state.analysis.model_note.clone().unwrap_or_default();
+    assert!(note.contains("other parameters"), "{note:?}");
+}

@@ -341,6 +341,23 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
         return false;
     };
     let params = analysis_params(&state.ws.file);
+    // The fingerprint names the inputs the workspace recorded; the file itself must also have been
+    // trained with these parameters (it may have been replaced, e.g. by `headgesture analyze --out`).
+    // The pooled prosody statistics are filled in by the analysis, so they are not compared.
+    let same_params = {
+        let (mut a, mut b) = (model.params.clone(), params.clone());
+        a.prosody.fixed_stats = None;
+        b.prosody.fixed_stats = None;
+        a == b
+    };
+    if !same_params {
+        state.analysis.model_note = Some(format!(
+            "The saved model {} was trained with other parameters than this workspace's; running the \
+             analysis again.",
+            path.display()
+        ));
+        return false;
+    }
     let key = t.choose2.clone();
     let (k_sweep1, k_choose1) = (t.sweep1.clone(), t.choose1.clone());
     jobs.spawn(SAVED_MODEL, "Loading the saved model", move |ctl| {
