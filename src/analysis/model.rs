@@ -47,21 +47,36 @@ pub mod hmm_json {
 
     use crate::hmm::{Emissions, ParallelHmm};
 
+    /// The HMM as a JSON value (its own `to_json` layout).
+    pub(super) fn to_value<E: Emissions>(
+        model: &ParallelHmm<E>,
+    ) -> Result<serde_json::Value, String> {
+        let text = model.to_json().map_err(|e| e.to_string())?;
+        serde_json::from_str(&text).map_err(|e| e.to_string())
+    }
+
+    /// The HMM back from [`to_value`]'s value; `origin` names it in errors.
+    pub(super) fn from_value<E: Emissions>(
+        value: &serde_json::Value,
+        origin: &str,
+    ) -> Result<ParallelHmm<E>, String> {
+        ParallelHmm::from_json(&value.to_string(), origin).map_err(|e| e.to_string())
+    }
+
     pub fn serialize<E: Emissions, S: Serializer>(
         model: &ParallelHmm<E>,
         s: S,
     ) -> Result<S::Ok, S::Error> {
-        let text = model.to_json().map_err(serde::ser::Error::custom)?;
-        let value: serde_json::Value =
-            serde_json::from_str(&text).map_err(serde::ser::Error::custom)?;
-        value.serialize(s)
+        to_value(model)
+            .map_err(serde::ser::Error::custom)?
+            .serialize(s)
     }
 
     pub fn deserialize<'de, E: Emissions, D: Deserializer<'de>>(
         d: D,
     ) -> Result<ParallelHmm<E>, D::Error> {
         let value = serde_json::Value::deserialize(d)?;
-        ParallelHmm::from_json(&value.to_string(), "embedded HMM").map_err(serde::de::Error::custom)
+        from_value(&value, "embedded HMM").map_err(serde::de::Error::custom)
     }
 }
 
@@ -69,6 +84,7 @@ pub mod hmm_json {
 pub mod swept_json {
     use serde::{Deserialize, Deserializer, Serializer};
 
+    use super::hmm_json::{from_value, to_value};
     use crate::hmm::{Emissions, ParallelHmm};
 
     pub fn serialize<E: Emissions, S: Serializer>(
@@ -77,9 +93,7 @@ pub mod swept_json {
     ) -> Result<S::Ok, S::Error> {
         let mut out = Vec::with_capacity(models.len());
         for (m, h) in models {
-            let text = h.to_json().map_err(serde::ser::Error::custom)?;
-            let model: serde_json::Value =
-                serde_json::from_str(&text).map_err(serde::ser::Error::custom)?;
+            let model = to_value(h).map_err(serde::ser::Error::custom)?;
             out.push(serde_json::json!({ "m": m, "model": model }));
         }
         s.collect_seq(out)
@@ -96,7 +110,7 @@ pub mod swept_json {
         Vec::<Entry>::deserialize(d)?
             .into_iter()
             .map(|e| {
-                ParallelHmm::from_json(&e.model.to_string(), &format!("swept HMM, M = {}", e.m))
+                from_value(&e.model, &format!("swept HMM, M = {}", e.m))
                     .map(|h| (e.m, h))
                     .map_err(serde::de::Error::custom)
             })

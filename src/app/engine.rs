@@ -151,26 +151,34 @@ fn fnv1a_hex(text: &str) -> String {
     format!("fnv1a64:{h:016x}")
 }
 
+/// The settings only Stage II reads: Γgp's own and the synthesis settings (for its held-out ε_n). They are
+/// inputs of the Stage I choice, whose job hands the parameters on to Stage II, not of the Stage I sweep.
+/// [`stage2_key`] lists the same fields.
+fn set_stage2_settings(into: &mut AnalysisParams, from: &AnalysisParams) {
+    into.synthesis = from.synthesis.clone();
+    into.stream_weights = from.stream_weights;
+    into.joint_states = from.joint_states;
+    into.joint_range = from.joint_range;
+    into.eps_n_trials = from.eps_n_trials;
+}
+
+/// The fields of [`set_stage2_settings`], serialised for the tokens.
+fn stage2_key(p: &AnalysisParams) -> String {
+    serde_json::to_string(&(
+        &p.synthesis,
+        p.stream_weights,
+        p.joint_states,
+        p.joint_range,
+        p.eps_n_trials,
+    ))
+    .unwrap_or_default()
+}
+
 fn tokens(state: &State) -> Tokens {
     let f = &state.ws.file;
     let mut params = analysis_params(f);
-    // The synthesis settings and Γgp's own settings only matter for Stage II: they are inputs of the
-    // Stage I choice (whose job hands the parameters on to Stage II), not of the Stage I sweep.
-    let stage2_only = serde_json::to_string(&(
-        &params.synthesis,
-        params.stream_weights,
-        params.joint_states,
-        params.joint_range,
-        params.eps_n_trials,
-    ))
-    .unwrap_or_default();
-    let defaults = AnalysisParams::default();
-    params.synthesis = defaults.synthesis.clone();
-    params.stream_weights = defaults.stream_weights;
-    params.joint_states = defaults.joint_states;
-    params.joint_range = defaults.joint_range;
-    params.eps_n_trials = defaults.eps_n_trials;
-    let synth = stage2_only;
+    let synth = stage2_key(&params);
+    set_stage2_settings(&mut params, &AnalysisParams::default());
     let inputs1 = format!(
         "{}|{:?}|{}",
         serde_json::to_string(&params).unwrap_or_default(),
@@ -572,14 +580,9 @@ fn start_choose1(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     };
     let s1p = &state.ws.file.params.stage1;
     let (cg, cp) = (choice(s1p.gesture_m), choice(s1p.prosody_m));
-    // The synthesis settings may have changed since the sweep (they feed Stage II's ε_n).
+    // The Stage II settings may have changed since the sweep.
     let mut params = (*params).clone();
-    let now = analysis_params(&state.ws.file);
-    params.synthesis = now.synthesis;
-    params.stream_weights = now.stream_weights;
-    params.joint_states = now.joint_states;
-    params.joint_range = now.joint_range;
-    params.eps_n_trials = now.eps_n_trials;
+    set_stage2_settings(&mut params, &analysis_params(&state.ws.file));
     let key = t.choose1.clone();
     state.analysis.engine.started.insert(STAGE1, key.clone());
     state.analysis.engine.stage1_starts += 1;

@@ -311,7 +311,7 @@ fn load_story(
                 Some((c, Ok(imported))) => {
                     let path = c.tracked_angles_path(s);
                     let n = imported.angles.len();
-                    let details = path.with_file_name(format!("{}.frames.csv", s.id));
+                    let details = c.tracked_details_path(s);
                     let (lost, overlay) = if details.is_file() {
                         read_track_details(&details, n)?
                     } else {

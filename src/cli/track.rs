@@ -146,10 +146,6 @@ struct TruthReport {
     scores: AxisScores,
 }
 
-fn default_frames_csv(out: &Path) -> PathBuf {
-    headgesture::vision::corpus::details_path(out)
-}
-
 /// `x,y,w,h` as four integers.
 fn rect_arg(name: &str, v: &Option<Vec<i32>>) -> anyhow::Result<Option<[i32; 4]>> {
     match v.as_deref() {
@@ -206,7 +202,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let frames_csv = args
         .frames_csv
         .clone()
-        .unwrap_or_else(|| default_frames_csv(&out_path));
+        .unwrap_or_else(|| headgesture::corpus::manifest::details_csv_path(&out_path));
     let out = track_to_files(
         &input,
         &opts,
@@ -273,10 +269,8 @@ fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
         if !args.story.is_empty() && !args.story.contains(&story.id) {
             continue;
         }
-        let Some((input, opts)) =
-            headgesture::vision::corpus::story_input(&corpus, story, tracker_params(args)?)
-        else {
-            continue;
+        let Some(video) = corpus.video_paths(story).into_iter().next() else {
+            continue; // an angles file: nothing to track
         };
         let out_path = corpus.tracked_angles_path(story);
         if !args.force && corpus.load_angles(story).is_ok() {
@@ -294,13 +288,14 @@ fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
             });
             continue;
         }
-        if let Some(dir) = out_path.parent() {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        }
-        eprintln!("{}: tracking {}", story.id, input.main_path().display());
-        let frames_csv = default_frames_csv(&out_path);
-        let out = track_to_files(&input, &opts, &out_path, &frames_csv, None)
-            .with_context(|| format!("story `{}`", story.id))?;
+        eprintln!("{}: tracking {}", story.id, video.display());
+        let params = tracker_params(args)?;
+        let out = with_progress(|ctl| {
+            headgesture::vision::corpus::track_story(&corpus, story, params, ctl)
+        })
+        .with_context(|| format!("story `{}`: tracking {}", story.id, video.display()))?
+        .with_context(|| format!("story `{}` has no video", story.id))?;
+        print_warnings(&out);
         let truth_path = corpus
             .truth_dir(story)
             .map(|d| d.join("angles.csv"))
@@ -369,6 +364,21 @@ fn tracker_params(args: &Args) -> anyhow::Result<TrackerParams> {
     Ok(params)
 }
 
+/// Runs `work` with a progress bar on stderr (when it is a terminal) and Ctrl-C as the cancel flag.
+fn with_progress<T>(work: impl FnOnce(Control<'_>) -> T) -> T {
+    let bar = TermProgress::new();
+    let sink = |p: Progress| bar.report(p);
+    let out = work(Control::new(&sink, cancel_flag()));
+    bar.finish();
+    out
+}
+
+fn print_warnings(out: &headgesture::vision::TrackOutput) {
+    for w in &out.summary.warnings {
+        eprintln!("warning: {w}");
+    }
+}
+
 /// Tracks `input` into the angle CSV `out` and the per-frame details CSV (see
 /// [`headgesture::vision::corpus::track_to_files`]), with a progress bar and Ctrl-C.
 fn track_to_files(
@@ -378,21 +388,17 @@ fn track_to_files(
     frames_csv: &Path,
     overlay_path: Option<&Path>,
 ) -> anyhow::Result<headgesture::vision::TrackOutput> {
-    let bar = TermProgress::new();
-    let sink = |p: Progress| bar.report(p);
-    let ctl = Control::new(&sink, cancel_flag());
-    let out = headgesture::vision::corpus::track_to_files(
-        input,
-        opts,
-        out_path,
-        frames_csv,
-        overlay_path,
-        ctl,
-    );
-    bar.finish();
-    let out = out.with_context(|| format!("tracking {}", input.main_path().display()))?;
-    for w in &out.summary.warnings {
-        eprintln!("warning: {w}");
-    }
+    let out = with_progress(|ctl| {
+        headgesture::vision::corpus::track_to_files(
+            input,
+            opts,
+            out_path,
+            frames_csv,
+            overlay_path,
+            ctl,
+        )
+    })
+    .with_context(|| format!("tracking {}", input.main_path().display()))?;
+    print_warnings(&out);
     Ok(out)
 }

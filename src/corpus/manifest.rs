@@ -368,6 +368,11 @@ impl Corpus {
         self.dir.join(TRACKED_DIR).join(format!("{}.csv", story.id))
     }
 
+    /// The tracker's per-frame details beside them: `tracked/<story id>.frames.csv`.
+    pub fn tracked_details_path(&self, story: &Story) -> PathBuf {
+        details_csv_path(&self.tracked_angles_path(story))
+    }
+
     /// The video files of a story whose motion source is video (empty for an angles file).
     pub fn video_paths(&self, story: &Story) -> Vec<PathBuf> {
         match &story.motion {
@@ -413,6 +418,15 @@ impl Corpus {
             }
         }
     }
+}
+
+/// The tracker's per-frame details CSV written beside an angle CSV: `<stem>.frames.csv`.
+pub fn details_csv_path(angles_csv: &Path) -> PathBuf {
+    let stem = angles_csv
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "angles".into());
+    angles_csv.with_file_name(format!("{stem}.frames.csv"))
 }
 
 /// The folder, next to the manifest, that holds the tracked angles of video stories.

@@ -4,7 +4,7 @@
 //! Tracking panel both run [`track_story`].
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use super::overlay::OverlayWriter;
 use super::run::{DETAILS_HEADER, write_angles_csv, write_details_row};
@@ -16,18 +16,9 @@ use crate::fsutil::{FileError, atomic_write_with};
 use crate::gesture::camera::CameraIntrinsics;
 use crate::progress::Control;
 
-/// The details CSV written beside an angle CSV: `<stem>.frames.csv`.
-pub fn details_path(angles_csv: &Path) -> PathBuf {
-    let stem = angles_csv
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "angles".into());
-    angles_csv.with_file_name(format!("{stem}.frames.csv"))
-}
-
 /// A video story's input and options from its manifest entry (the calibration of a stereo pair, the
 /// intrinsics of a single video); None for a story whose motion is an angles file.
-pub fn story_input(
+fn story_input(
     corpus: &Corpus,
     story: &Story,
     mut params: TrackerParams,
@@ -144,13 +135,6 @@ pub fn track_story(
         std::fs::create_dir_all(dir)
             .map_err(|e| VisionError::File(FileError::new("creating", dir, e)))?;
     }
-    track_to_files(
-        &input,
-        &opts,
-        &out_path,
-        &details_path(&out_path),
-        None,
-        ctl,
-    )
-    .map(Some)
+    let details = corpus.tracked_details_path(story);
+    track_to_files(&input, &opts, &out_path, &details, None, ctl).map(Some)
 }

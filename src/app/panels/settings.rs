@@ -25,13 +25,22 @@ fn range_row(ui: &mut egui::Ui, label: &str, min: &mut usize, max: &mut usize) {
     ui.end_row();
 }
 
-/// The buttons under a draft; returns true when the draft is to be applied.
-fn buttons(ui: &mut egui::Ui, changed: bool, defaults: &mut bool) -> bool {
-    let mut apply = false;
+/// The buttons under a draft: "Apply and retrain" writes the draft into `current`; "Paper defaults"
+/// resets the draft with `reset`.
+fn buttons<T: Clone + PartialEq>(
+    ui: &mut egui::Ui,
+    draft: &mut T,
+    current: &mut T,
+    reset: impl FnOnce(&mut T),
+) {
+    let changed = draft != current;
     ui.horizontal(|ui| {
-        apply = ui
+        if ui
             .add_enabled(changed, egui::Button::new("Apply and retrain"))
-            .clicked();
+            .clicked()
+        {
+            *current = draft.clone();
+        }
         if ui
             .button("Paper defaults")
             .on_hover_text(
@@ -40,13 +49,12 @@ fn buttons(ui: &mut egui::Ui, changed: bool, defaults: &mut bool) -> bool {
             )
             .clicked()
         {
-            *defaults = true;
+            reset(draft);
         }
         if !changed {
             ui.weak("no changes");
         }
     });
-    apply
 }
 
 /// Stage I settings; edits `current` (the workspace's) only on "Apply and retrain".
@@ -84,16 +92,11 @@ pub fn stage1(ui: &mut egui::Ui, draft: &mut Draft<Stage1Params>, current: &mut 
             let same = p_min == d.m_min && p_max == d.m_max;
             d.prosody_m_min = (!same).then_some(p_min);
             d.prosody_m_max = (!same).then_some(p_max);
-            let mut defaults = false;
-            let changed = d != current;
-            if buttons(ui, changed, &mut defaults) {
-                *current = d.clone();
-            }
-            if defaults {
+            buttons(ui, d, current, |d| {
                 let keep = (d.gesture_m, d.prosody_m, d.seed);
                 *d = Stage1Params::default();
                 (d.gesture_m, d.prosody_m, d.seed) = keep;
-            }
+            });
         });
 }
 
@@ -129,16 +132,11 @@ pub fn stage2(ui: &mut egui::Ui, draft: &mut Draft<Stage2Params>, current: &mut 
                     );
                     ui.end_row();
                 });
-            let mut defaults = false;
-            let changed = d != current;
-            if buttons(ui, changed, &mut defaults) {
-                *current = d.clone();
-            }
-            if defaults {
+            buttons(ui, d, current, |d| {
                 let keep = (d.joint_m, d.seed);
                 *d = Stage2Params::default();
                 (d.joint_m, d.seed) = keep;
-            }
+            });
         });
 }
 
