@@ -45,6 +45,20 @@ fn hundred_trials_are_reproducible_with_a_seed() {
     // The ceiling beats random patterns on every distance.
     let (o, r) = (&a.oracle_labels, &a.random_segments);
     assert!(o.eps_n[0] < r.eps_n[0] && o.eps_m[0] < r.eps_m[0] && o.eps_e[0] < r.eps_e[0]);
+    // The degraded oracle: the agreement it reaches tracks its keep probability (whole segments are
+    // kept or relabelled to another pattern), and losing labels costs distance.
+    assert_eq!(a.oracle_degraded.len(), 3);
+    for d in &a.oracle_degraded {
+        assert!(
+            (d.agreement[0] - d.keep).abs() < 0.12,
+            "keep {} agreement {:?}",
+            d.keep,
+            d.agreement
+        );
+    }
+    let worst = a.oracle_degraded.last().unwrap();
+    assert!(worst.keep < 0.5);
+    assert!(worst.scores.eps_e[0] > o.eps_e[0] && worst.scores.eps_n[0] > o.eps_n[0]);
     // JSON layout of the CLI: [mean, std] pairs under the method names.
     let v = serde_json::to_value(&a).unwrap();
     assert_eq!(v["gamma_gp"]["eps_n"].as_array().unwrap().len(), 2);

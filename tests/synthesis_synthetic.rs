@@ -95,6 +95,53 @@ fn the_same_seed_gives_the_same_angles() {
 }
 
 #[test]
+fn sampled_label_paths_change_with_the_seed_and_repeat_with_it() {
+    use headgesture::synthesis::LabelDecoding;
+    let f = fixture();
+    let audio = test_audio();
+    let p = |seed, label_decoding| SynthesisParams {
+        seed,
+        label_decoding,
+        ..SynthesisParams::default()
+    };
+    let run = |seed| {
+        synthesize(
+            &f.model,
+            &audio,
+            &p(seed, LabelDecoding::Sampled),
+            &Control::none(),
+        )
+        .unwrap()
+    };
+    let (a, b) = (run(5), run(5));
+    assert_eq!(a.angles, b.angles);
+    assert_eq!(a.gesture_labels, b.gesture_labels);
+    // Other seeds draw other paths: over a few seeds the labels differ somewhere.
+    assert!((6..10).any(|s| run(s).gesture_labels != a.gesture_labels));
+    // eq. 19 along the drawn path, and no drawn state is one that cannot emit its frame's prosody label.
+    let gamma = f.model.gamma_gp();
+    let top = gamma.topology();
+    let (bg, bp) = (
+        &f.model.joint.gesture_emissions,
+        &f.model.joint.prosody_emissions,
+    );
+    for (k, (state, (&g, &l))) in a
+        .joint_states
+        .iter()
+        .zip(a.gesture_labels.iter().zip(&a.prosody_labels))
+        .enumerate()
+    {
+        let row = &bg[top.index(*state)];
+        assert_eq!(
+            row[g],
+            row.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            "frame {k}"
+        );
+        assert!(bp[top.index(*state)][l] > 0.0, "frame {k}");
+    }
+}
+
+#[test]
 fn prosody_transplant_with_another_speakers_speech() {
     let Some(wav) = shared("praat_reference/espeak_60s.wav") else {
         return;

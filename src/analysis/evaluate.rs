@@ -16,6 +16,13 @@
 //! - **`oracle_labels`** — a ceiling, not a method: the same generation from the Λg Viterbi labels of the
 //!   *original* test motion, i.e. what any prosody→gesture mapping would score if it predicted ℓ^g
 //!   perfectly. The gap between it and `gamma_gp` is the mapping's; its gap to zero is Λg generation's.
+//! - **`oracle_degraded`** — beyond the paper, a yardstick between those two: the oracle labels with each
+//!   oracle segment kept with probability `keep` ([`EvaluateParams::oracle_keep`], default 0.75, 0.5,
+//!   0.25) and otherwise replaced by *another* pattern, drawn in proportion to the training frame shares
+//!   of the other patterns (a fresh draw every trial), then the same generation. Each row reports the
+//!   frame agreement it reached with the oracle labels, so `label_agreement.gamma_gp` can be read against
+//!   it: how well a prosody→gesture mapping must label the frames before its generated motion beats,
+//!   say, the mean pose on ε_e on this corpus.
 //!
 //! Each method is run `trials` times (default 100; trial t uses seed `seed + t`, one ChaCha8 stream per
 //! method), and every measure is reported as [mean, std] over trials (std with n − 1) — Table 1's layout:
@@ -53,6 +60,8 @@ pub struct EvaluateParams {
     pub iohmm_states: Option<usize>,
     /// Largest lag searched for the motion–intensity correlation (s) [1.0].
     pub max_lag_s: f64,
+    /// Keep probabilities of the degraded-oracle rows (module docs) [0.75, 0.5, 0.25]; empty = none.
+    pub oracle_keep: Vec<f64>,
 }
 
 impl Default for EvaluateParams {
@@ -63,6 +72,7 @@ impl Default for EvaluateParams {
             synthesis: SynthesisParams::default(),
             iohmm_states: None,
             max_lag_s: 1.0,
+            oracle_keep: vec![0.75, 0.5, 0.25],
         }
     }
 }
@@ -106,6 +116,9 @@ pub struct Evaluation {
     pub random_segments: MethodScores,
     pub mean_pose: MethodScores,
     pub oracle_labels: MethodScores,
+    /// The oracle labels degraded segment by segment, one row per [`EvaluateParams::oracle_keep`].
+    #[serde(default)]
+    pub oracle_degraded: Vec<DegradedOracle>,
     pub original: OriginalStats,
     pub iohmm_states: usize,
     /// Per-frame training log-likelihood of the IOHMM.
@@ -113,6 +126,16 @@ pub struct Evaluation {
     /// Fraction of frames where the predicted ℓ^g of Γgp and of the IOHMM agree with the Stage I labels
     /// of the original motion (Λg Viterbi on the test angles).
     pub label_agreement: LabelAgreement,
+}
+
+/// One degraded-oracle row (module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DegradedOracle {
+    /// Probability that an oracle segment keeps its label.
+    pub keep: f64,
+    /// Fraction of frames whose label equals the oracle label, [mean, std] over trials.
+    pub agreement: [f64; 2],
+    pub scores: MethodScores,
 }
 
 /// Agreement of predicted gesture labels with the Λg decoding of the original motion.
@@ -140,6 +163,8 @@ pub fn evaluate_corpus(
 /// Per test story: what every trial needs.
 struct Prepared<'a> {
     story: &'a StoryData,
+    /// ℓ^p at the video rate.
+    prosody: Vec<usize>,
     gamma_labels: Vec<usize>,
     iohmm_labels: Vec<usize>,
     oracle_labels: Vec<usize>,
@@ -194,6 +219,40 @@ fn random_segments<R: Rng>(
         out.extend(std::iter::repeat_n(m, d.max(1)));
     }
     out.truncate(t);
+    out
+}
+
+/// The oracle labels with each segment kept with probability `keep`, otherwise relabelled with another
+/// pattern drawn in proportion to `share` (the training frame shares) over the other patterns. A pattern
+/// with no share is never drawn; when no other pattern has any, the segment keeps its label.
+fn degrade<R: Rng>(labels: &[usize], keep: f64, share: &[f64], rng: &mut R) -> Vec<usize> {
+    let mut out = labels.to_vec();
+    for seg in crate::synthesis::label_segments(labels) {
+        if rng.random::<f64>() < keep {
+            continue;
+        }
+        let own = seg.branch;
+        let total: f64 = (0..share.len())
+            .filter(|&m| m != own)
+            .map(|m| share[m])
+            .sum();
+        if total <= 0.0 {
+            continue;
+        }
+        let mut u = rng.random::<f64>() * total;
+        let mut pick = own;
+        for (m, &w) in share.iter().enumerate() {
+            if m == own || w <= 0.0 {
+                continue;
+            }
+            pick = m;
+            if u < w {
+                break;
+            }
+            u -= w;
+        }
+        out[seg.start..seg.end].iter_mut().for_each(|l| *l = pick);
+    }
     out
 }
 
@@ -277,6 +336,16 @@ pub fn evaluate(
             reason: "at least one trial".into(),
         });
     }
+    if let Some(k) = params
+        .oracle_keep
+        .iter()
+        .find(|k| !(0.0..=1.0).contains(*k))
+    {
+        return Err(AnalysisError::InvalidParameter {
+            name: "oracle_keep",
+            reason: format!("a probability in [0, 1], got {k}"),
+        });
+    }
     let rate = model.gesture_rate_hz;
     if let Some(s) = stories
         .iter()
@@ -308,8 +377,14 @@ pub fn evaluate(
     for story in stories {
         let t = story.gesture_frames();
         let (_, pv) = prosody_labels(model.lambda_p(), &story.prosody, rate, t)?;
-        let (_, gamma_labels) =
-            predict_gesture_labels(model.gamma_gp(), &pv, params.synthesis.label_decoding)?;
+        // A sampled rule draws another path every trial (below); this draw, with the base seed, is the
+        // one whose agreement is reported.
+        let (_, gamma_labels) = predict_gesture_labels(
+            model.gamma_gp(),
+            &pv,
+            params.synthesis.label_decoding,
+            params.seed,
+        )?;
         let iohmm_labels = iohmm.predict(&pv)?;
         let truth = model.lambda_g().decode(&story.gesture)?.labels;
         agree_g += truth
@@ -331,13 +406,16 @@ pub fn evaluate(
             .collect();
         prepared.push(Prepared {
             story,
+            prosody: pv.clone(),
             gamma_labels,
             iohmm_labels,
             oracle_labels: truth,
             intensity: resample_nearest(&db, PROSODY_RATE_HZ, rate, t),
         });
     }
-    let majority = {
+    // Training frame shares of the gesture patterns (the majority baseline and the degraded oracle's
+    // replacement draws).
+    let share: Vec<f64> = {
         let mut counts = vec![0usize; model.pattern_counts()[0]];
         let mut n = 0usize;
         for l in &model.labels {
@@ -346,9 +424,9 @@ pub fn evaluate(
                 n += 1;
             }
         }
-        counts.iter().copied().max().unwrap_or(0) as f64 / n.max(1) as f64
+        counts.iter().map(|&c| c as f64 / n.max(1) as f64).collect()
     };
-
+    let majority = share.iter().copied().fold(0.0, f64::max);
     let original: Vec<[f64; 3]> = stories.iter().flat_map(|s| s.angles.deg.clone()).collect();
     let intensity: Vec<f64> = prepared.iter().flat_map(|p| p.intensity.clone()).collect();
     let cov = metrics::covariance(&original)?;
@@ -365,29 +443,54 @@ pub fn evaluate(
     let done = std::sync::atomic::AtomicU64::new(0);
     ctl.report(stage, 0, params.trials as u64);
 
-    type Trial = [TrialMeasures; 4];
+    // Methods: 0 Γgp, 1 IOHMM, 2 random segments, 3 oracle, then one degraded oracle per keep.
+    let methods = 4 + params.oracle_keep.len();
+    let decoding = params.synthesis.label_decoding;
+    type Trial = (Vec<TrialMeasures>, Vec<f64>);
     let trials: Vec<Result<Trial, AnalysisError>> = (0..params.trials)
         .into_par_iter()
         .map(|trial| {
             ctl.check()?;
             let seed = params.seed.wrapping_add(trial as u64);
-            let mut out: Vec<TrialMeasures> = Vec::with_capacity(4);
-            for method in 0..4u64 {
+            let mut out: Vec<TrialMeasures> = Vec::with_capacity(methods);
+            let mut agreement = Vec::with_capacity(params.oracle_keep.len());
+            for method in 0..methods {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                rng.set_stream(method + 1);
+                rng.set_stream(method as u64 + 1);
                 let mut synth = Vec::with_capacity(original.len());
+                let mut same = 0usize;
                 for p in &prepared {
                     let labels = match method {
+                        0 if decoding.is_random() => {
+                            predict_gesture_labels(model.gamma_gp(), &p.prosody, decoding, seed)?.1
+                        }
                         0 => p.gamma_labels.clone(),
                         1 => p.iohmm_labels.clone(),
-                        3 => p.oracle_labels.clone(),
-                        _ => {
+                        2 => {
                             random_segments(p.story.gesture_frames(), &prior, &durations, &mut rng)
+                        }
+                        3 => p.oracle_labels.clone(),
+                        k => {
+                            let l = degrade(
+                                &p.oracle_labels,
+                                params.oracle_keep[k - 4],
+                                &share,
+                                &mut rng,
+                            );
+                            same += l
+                                .iter()
+                                .zip(&p.oracle_labels)
+                                .filter(|(a, b)| a == b)
+                                .count();
+                            l
                         }
                     };
                     let g =
                         generate_angles(lambda_g, &labels, bounds, &params.synthesis, &mut rng)?;
                     synth.extend(g.smoothed_deg);
+                }
+                if method >= 4 {
+                    agreement.push(same as f64 / original.len().max(1) as f64);
                 }
                 out.push(measure(
                     &original,
@@ -400,18 +503,30 @@ pub fn evaluate(
             }
             let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             ctl.report(stage, d, params.trials as u64);
-            out.try_into().map_err(|_| AnalysisError::InvalidParameter {
-                name: "trial",
-                reason: "internal: four methods per trial".into(),
-            })
+            Ok((out, agreement))
         })
         .collect();
-    let mut per = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
+    let mut per: Vec<Vec<TrialMeasures>> = (0..methods).map(|_| Vec::new()).collect();
+    let mut agree: Vec<Vec<f64>> = vec![Vec::new(); params.oracle_keep.len()];
     for t in trials {
-        for (k, m) in t?.into_iter().enumerate() {
+        let (measures, agreement) = t?;
+        for (k, m) in measures.into_iter().enumerate() {
             per[k].push(m);
         }
+        for (k, a) in agreement.into_iter().enumerate() {
+            agree[k].push(a);
+        }
     }
+    let oracle_degraded = params
+        .oracle_keep
+        .iter()
+        .enumerate()
+        .map(|(k, &keep)| DegradedOracle {
+            keep,
+            agreement: MeanStd::of(&agree[k]).pair(),
+            scores: scores(&per[4 + k]),
+        })
+        .collect();
     let still = vec![model.mean_pose_deg; original.len()];
     let mean_pose = measure(&original, &still, &cov, &intensity, rate, params.max_lag_s)?;
     let orig_lag = lag_of(&original, &intensity, rate, params.max_lag_s);
@@ -427,6 +542,7 @@ pub fn evaluate(
         random_segments: scores(&per[2]),
         mean_pose: scores(std::slice::from_ref(&mean_pose)),
         oracle_labels: scores(&per[3]),
+        oracle_degraded,
         original: OriginalStats {
             std_deg: metrics::axis_std(&original),
             velocity_deg_s: metrics::mean_abs_velocity(&original, rate),
@@ -484,6 +600,50 @@ mod tests {
         assert!((s.eps_n[1] - (7.0f64 / 3.0).sqrt()).abs() < 1e-12);
         assert!((s.eps_m[0] - 14.0 / 3.0).abs() < 1e-12);
         assert_eq!(s.lag_correlation.unwrap()[1], 0.0);
+    }
+
+    #[test]
+    fn degraded_oracle_keeps_or_relabels_whole_segments() {
+        // Segments [0 0 0][1 1][2 2 2 2][0]; pattern 3 has no training frames.
+        let labels = [0, 0, 0, 1, 1, 2, 2, 2, 2, 0];
+        let share = [0.5, 0.25, 0.25, 0.0];
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        assert_eq!(degrade(&labels, 1.0, &share, &mut rng), labels);
+        let mut drawn = [0usize; 4];
+        for _ in 0..4000 {
+            let d = degrade(&labels, 0.0, &share, &mut rng);
+            for seg in crate::synthesis::label_segments(&labels) {
+                let new = d[seg.start];
+                // Whole segments move together, always to another pattern, never to an unseen one.
+                assert!(d[seg.start..seg.end].iter().all(|&l| l == new));
+                assert_ne!(new, seg.branch);
+                assert_ne!(new, 3);
+                if seg.branch == 1 {
+                    drawn[new] += 1;
+                }
+            }
+        }
+        // From pattern 1 the others are drawn 0.5 : 0.25, i.e. 2/3 pattern 0.
+        let f = drawn[0] as f64 / (drawn[0] + drawn[2]) as f64;
+        assert!((f - 2.0 / 3.0).abs() < 0.03, "{f}");
+        // keep = 0.5: about half of the segments keep their label.
+        let kept: usize = (0..4000)
+            .map(|_| {
+                let d = degrade(&labels, 0.5, &share, &mut rng);
+                crate::synthesis::label_segments(&labels)
+                    .iter()
+                    .filter(|s| d[s.start] == s.branch)
+                    .count()
+            })
+            .sum();
+        let f = kept as f64 / 16000.0;
+        assert!((f - 0.5).abs() < 0.02, "{f}");
+        // Pattern 3 (no share) moves to pattern 0; pattern 0, the only one with a share, has nowhere
+        // else to go and keeps its label.
+        assert_eq!(
+            degrade(&[3, 3, 0], 0.0, &[1.0, 0.0, 0.0, 0.0], &mut rng),
+            vec![0, 0, 0]
+        );
     }
 
     #[test]

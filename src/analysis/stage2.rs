@@ -172,18 +172,33 @@ fn held_out_eps_n(
                 let gamma = joint_params(m, s1, params)
                     .restarts(params.restarts.min(2))
                     .fit(&fold.train, &Control::none())?;
-                let (_, labels) =
-                    predict_gesture_labels(&gamma, &fold.prosody, params.synthesis.label_decoding)?;
+                let decoding = params.synthesis.label_decoding;
+                // Deterministic rules decode once; a sampled path is drawn per trial.
+                let fixed = if decoding.is_random() {
+                    None
+                } else {
+                    Some(predict_gesture_labels(&gamma, &fold.prosody, decoding, 0)?.1)
+                };
                 let series = (0..trials)
                     .map(|t| {
                         let seed = params
                             .seed
                             .wrapping_add(0x5eed)
                             .wrapping_add((t * 1000 + f) as u64);
+                        let drawn;
+                        let labels = match &fixed {
+                            Some(l) => l,
+                            None => {
+                                drawn =
+                                    predict_gesture_labels(&gamma, &fold.prosody, decoding, seed)?
+                                        .1;
+                                &drawn
+                            }
+                        };
                         let mut rng = ChaCha8Rng::seed_from_u64(seed);
                         let mut p = params.synthesis.clone();
                         p.seed = seed;
-                        generate_angles(&s1.gesture.model, &labels, Some(bounds), &p, &mut rng)
+                        generate_angles(&s1.gesture.model, labels, Some(bounds), &p, &mut rng)
                             .map(|g| g.smoothed_deg)
                     })
                     .collect::<Result<Vec<_>, _>>()?;

@@ -806,13 +806,24 @@ pub fn evaluate(state: &mut State, jobs: &mut Jobs<State>) {
                 eps_m: m.eps_m,
                 eps_e: m.eps_e,
             };
-            let rows = vec![
+            let mut rows = vec![
                 row("Γgp (this model)", &ev.gamma_gp),
                 row(&format!("IOHMM ({} states)", ev.iohmm_states), &ev.iohmm),
                 row("random segments", &ev.random_segments),
                 row("mean pose", &ev.mean_pose),
                 row("Γgp with the true labels", &ev.oracle_labels),
             ];
+            // The yardstick: how good the labels must be (Γgp's own agreement is in the first row's
+            // hover).
+            rows.extend(ev.oracle_degraded.iter().map(|d| {
+                row(
+                    &format!(
+                        "true labels, {:.0} % of frames kept",
+                        100.0 * d.agreement[0]
+                    ),
+                    &d.scores,
+                )
+            }));
             Ok(apply(move |s: &mut State| {
                 s.analysis.evaluation = Some(rows);
                 Ok(())

@@ -36,13 +36,42 @@ pub struct Args {
     /// IOHMM states (default M·N of Γgp).
     #[arg(long)]
     pub iohmm_states: Option<usize>,
-    /// Overrides the model's setting. How the gesture labels are read off Γgp: `viterbi` (the paper, eq. 19 on the best state path) or
-    /// `posterior` (each frame's most probable label under Γp's state posteriors).
+    /// Overrides the model's setting. How the gesture labels are read off Γgp: `viterbi` (the paper, eq. 19
+    /// on the best state path), `posterior` (each frame's most probable label under Γp's state
+    /// posteriors) or `sampled` (a path drawn from Γp's posterior, another every trial).
     #[arg(long, value_parser = parse_label_decoding)]
     pub label_decoding: Option<LabelDecoding>,
+    /// Keep probabilities of the degraded-oracle rows: the oracle labels with each segment kept with this
+    /// probability, otherwise relabelled (comma-separated; `none` for no rows).
+    #[arg(long, default_value = "0.75,0.5,0.25", value_parser = parse_keep)]
+    pub oracle_keep: Keep,
     /// Print the evaluation as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The `--oracle-keep` list.
+#[derive(Debug, Clone)]
+pub struct Keep(pub Vec<f64>);
+
+fn parse_keep(s: &str) -> Result<Keep, String> {
+    if s.trim() == "none" {
+        return Ok(Keep(Vec::new()));
+    }
+    s.split(',')
+        .map(|v| {
+            let k: f64 = v
+                .trim()
+                .parse()
+                .map_err(|_| format!("`{v}` is not a number"))?;
+            if (0.0..=1.0).contains(&k) {
+                Ok(k)
+            } else {
+                Err(format!("{k} is not a probability in [0, 1]"))
+            }
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Keep)
 }
 
 fn parse_split(s: &str) -> Result<Split, String> {
@@ -67,6 +96,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         synthesis,
         iohmm_states: args.iohmm_states,
+        oracle_keep: args.oracle_keep.0.clone(),
         ..EvaluateParams::default()
     };
     let bar = TermProgress::new();
@@ -95,6 +125,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         row("iohmm", &e.iohmm);
         row("random_segments", &e.random_segments);
         row("mean_pose", &e.mean_pose);
+        row("oracle_labels", &e.oracle_labels);
+        for d in &e.oracle_degraded {
+            row(
+                &format!("oracle {:.0}% agree", 100.0 * d.agreement[0]),
+                &d.scores,
+            );
+        }
+        eprintln!(
+            "label agreement with the oracle: gamma_gp {:.3}, iohmm {:.3}, majority {:.3}",
+            e.label_agreement.gamma_gp, e.label_agreement.iohmm, e.label_agreement.majority
+        );
         Ok(())
     }
 }

@@ -33,8 +33,9 @@ pub struct Args {
     /// Draw the state durations instead of using the expected occupancy.
     #[arg(long)]
     pub sampled_durations: bool,
-    /// How the gesture labels are read off Γgp: `viterbi` (the paper, eq. 19 on the best state path) or
-    /// `posterior` (each frame's most probable label under Γp's state posteriors).
+    /// How the gesture labels are read off Γgp: `viterbi` (the paper, eq. 19 on the best state path),
+    /// `posterior` (each frame's most probable label under Γp's state posteriors) or `sampled` (eq. 19
+    /// along a state path drawn from Γp's posterior with the seed).
     /// Default: the model's own setting (Viterbi unless it was trained with another).
     #[arg(long, value_parser = parse_label_decoding)]
     pub label_decoding: Option<LabelDecoding>,
@@ -43,12 +44,13 @@ pub struct Args {
     pub json: bool,
 }
 
-/// `viterbi` or `posterior`.
+/// `viterbi`, `posterior` or `sampled`.
 pub fn parse_label_decoding(s: &str) -> Result<LabelDecoding, String> {
     match s {
         "viterbi" => Ok(LabelDecoding::Viterbi),
         "posterior" => Ok(LabelDecoding::Posterior),
-        _ => Err(format!("`{s}`: use `viterbi` or `posterior`")),
+        "sampled" => Ok(LabelDecoding::Sampled),
+        _ => Err(format!("`{s}`: use `viterbi`, `posterior` or `sampled`")),
     }
 }
 

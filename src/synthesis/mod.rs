@@ -76,9 +76,21 @@ pub enum LabelDecoding {
     /// the gesture uncertain it picks the label that is most probable over all the states the path may
     /// be in, rather than the label of the one best path.
     Posterior,
+    /// Beyond the paper: a state path of Γp *drawn* from its posterior P(s | ℓ^p) (forward filtering,
+    /// backward sampling), then eq. 19 along it; each seed draws another path. Where the prosody
+    /// discriminates, the draws agree with the Viterbi path; where it does not, they spread over the
+    /// branches in proportion to their posterior mass instead of settling on one branch for the whole
+    /// stretch (the Viterbi path of an uninformative stretch stays in the branch whose self-loops are
+    /// strongest, so one gesture repeats).
+    Sampled,
 }
 
 impl LabelDecoding {
+    /// True when the labels depend on the synthesis seed.
+    pub fn is_random(&self) -> bool {
+        *self == LabelDecoding::Sampled
+    }
+
     fn is_viterbi(&self) -> bool {
         *self == LabelDecoding::Viterbi
     }
@@ -163,13 +175,15 @@ pub fn label_segments(labels: &[usize]) -> Vec<Segment> {
 }
 
 /// §4.1.3: Viterbi with Γp on ℓ^p (video rate), then ℓ^g_k = argmax_m P(m | s_k, Γg) (eq. 19), or with
-/// [`LabelDecoding::Posterior`] the frame-wise most probable label under Γp's state posteriors. `gamma_gp`
-/// is the two-stream Γgp (stream 0 gesture, stream 1 prosody); it is split here. The returned states are
-/// the Viterbi path either way.
+/// [`LabelDecoding::Posterior`] the frame-wise most probable label under Γp's state posteriors, or with
+/// [`LabelDecoding::Sampled`] eq. 19 along a path drawn from Γp's posterior with `seed`. `gamma_gp` is the
+/// two-stream Γgp (stream 0 gesture, stream 1 prosody); it is split here. The returned states are the
+/// Viterbi path, or the drawn path for `Sampled`.
 pub fn predict_gesture_labels(
     gamma_gp: &MultistreamDiscreteHmm,
     prosody_labels: &[usize],
     decoding: LabelDecoding,
+    seed: u64,
 ) -> Result<(Vec<StateRef>, Vec<usize>), AnalysisError> {
     let gamma_p = gamma_gp.split_stream(1)?;
     let gamma_g = gamma_gp.split_stream(0)?;
@@ -182,9 +196,20 @@ pub fn predict_gesture_labels(
             needed: n,
         });
     }
-    let d = gamma_p.decode_labels(prosody_labels)?;
     let top = gamma_g.topology();
+    if decoding == LabelDecoding::Sampled {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(LABEL_STREAM);
+        let path = sample_state_path(&gamma_p, prosody_labels, &mut rng)?;
+        let labels = path
+            .iter()
+            .map(|&i| gamma_g.emissions().most_likely_symbol(0, i))
+            .collect();
+        return Ok((path.into_iter().map(|i| top.state_ref(i)).collect(), labels));
+    }
+    let d = gamma_p.decode_labels(prosody_labels)?;
     let labels = match decoding {
+        LabelDecoding::Sampled => unreachable!("handled above"),
         LabelDecoding::Viterbi => d
             .states
             .iter()
@@ -220,6 +245,104 @@ pub fn predict_gesture_labels(
         }
     };
     Ok((d.states, labels))
+}
+
+/// The ChaCha8 stream of the label draws of [`LabelDecoding::Sampled`] (the angle draws use stream 0 of
+/// the same seed, so choosing another decoding leaves the angle draws alone).
+const LABEL_STREAM: u64 = 7;
+
+/// A state path (flat indices of the dense chain) drawn from P(s | labels) of a single-stream discrete
+/// HMM: scaled forward filtering, then backward sampling, s_T ∝ α_T(s)·end(s) and
+/// s_t ∝ α_t(s)·A(s, s_{t+1}). Emissions are raised to the stream weight, as eq. 18 does.
+fn sample_state_path<R: Rng>(
+    h: &MultistreamDiscreteHmm,
+    labels: &[usize],
+    rng: &mut R,
+) -> Result<Vec<usize>, AnalysisError> {
+    let chain = h.topology().dense();
+    let em = h.emissions();
+    let w = em.weight(0);
+    let s = chain.start.len();
+    let t = labels.len();
+    let no_path = |frame: usize| {
+        AnalysisError::Hmm(crate::hmm::HmmError::InvalidModel(format!(
+            "no state path of Γp explains the prosody labels up to frame {frame}"
+        )))
+    };
+    let b = |st: usize, l: usize| {
+        let p = em.probability(0, st, l);
+        if w == 1.0 { p } else { p.powf(w) }
+    };
+    let mut alpha = vec![vec![0.0; s]; t];
+    for k in 0..t {
+        let l = labels[k];
+        if k == 0 {
+            for j in 0..s {
+                alpha[0][j] = chain.start[j] * b(j, l);
+            }
+        } else {
+            let (done, rest) = alpha.split_at_mut(k);
+            let prev = &done[k - 1];
+            let row = &mut rest[0];
+            for (i, &a) in prev.iter().enumerate() {
+                if a > 0.0 {
+                    for (j, &tr) in chain.transitions[i].iter().enumerate() {
+                        row[j] += a * tr;
+                    }
+                }
+            }
+            for (j, r) in row.iter_mut().enumerate() {
+                *r *= b(j, l);
+            }
+        }
+        let sum: f64 = alpha[k].iter().sum();
+        if !(sum > 0.0 && sum.is_finite()) {
+            return Err(no_path(k));
+        }
+        alpha[k].iter_mut().for_each(|a| *a /= sum);
+    }
+    let mut draw =
+        |weights: &mut dyn Iterator<Item = f64>, frame: usize| -> Result<usize, AnalysisError> {
+            let w: Vec<f64> = weights.collect();
+            let total: f64 = w.iter().sum();
+            if !(total > 0.0 && total.is_finite()) {
+                return Err(no_path(frame));
+            }
+            let mut u = rng.random::<f64>() * total;
+            let mut pick = 0;
+            for (j, &x) in w.iter().enumerate() {
+                if x > 0.0 {
+                    pick = j;
+                    if u < x {
+                        break;
+                    }
+                    u -= x;
+                }
+            }
+            Ok(pick)
+        };
+    let mut path = vec![0usize; t];
+    if t == 0 {
+        return Ok(path);
+    }
+    path[t - 1] = draw(
+        &mut alpha[t - 1]
+            .iter()
+            .zip(&chain.end_weights)
+            .map(|(a, e)| a * e),
+        t - 1,
+    )?;
+    for k in (0..t - 1).rev() {
+        let next = path[k + 1];
+        path[k] = draw(
+            &mut alpha[k]
+                .iter()
+                .enumerate()
+                .map(|(i, a)| a * chain.transitions[i][next]),
+            k,
+        )?;
+    }
+    Ok(path)
 }
 
 /// Whole frames per state from expected occupancies summing to `d`: largest remainder, ≥ 1 each.
@@ -413,7 +536,7 @@ pub fn synthesize_features(
         });
     }
     let (states, gesture_labels) =
-        predict_gesture_labels(model.gamma_gp(), &pv, params.label_decoding)?;
+        predict_gesture_labels(model.gamma_gp(), &pv, params.label_decoding, params.seed)?;
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let generated = generate_angles(
         model.lambda_g(),
@@ -536,8 +659,9 @@ mod tests {
             .unwrap();
             let prosody: Vec<usize> = (0..7).map(|_| rng.random_range(0..p)).collect();
             let (best, scores) = brute_force_labels(&h, &prosody);
-            let (_, v) = predict_gesture_labels(&h, &prosody, LabelDecoding::Viterbi).unwrap();
-            let (_, post) = predict_gesture_labels(&h, &prosody, LabelDecoding::Posterior).unwrap();
+            let (_, v) = predict_gesture_labels(&h, &prosody, LabelDecoding::Viterbi, 0).unwrap();
+            let (_, post) =
+                predict_gesture_labels(&h, &prosody, LabelDecoding::Posterior, 0).unwrap();
             assert!(
                 best.contains(&v),
                 "Viterbi labels {v:?}, best paths give {best:?}"
@@ -554,6 +678,82 @@ mod tests {
         }
         // The cases tell the two rules apart.
         assert!(differ > 0);
+    }
+
+    #[test]
+    fn sampled_state_paths_follow_the_exact_posterior() {
+        // Every state path of a 2-branch, 2-state Γgp over 4 frames (4^4 paths) weighed exactly; the
+        // paths drawn with seeds 0..20000 must occur with those posterior probabilities.
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for case in 0..3 {
+            let (m, n, g, p) = (2, 2, 3, 2);
+            let loops: Vec<f64> = (0..m * n).map(|_| rng.random_range(0.2..0.9)).collect();
+            let e0: f64 = rng.random_range(0.1..0.9);
+            let row = |k: usize, rng: &mut ChaCha8Rng| {
+                let v: Vec<f64> = (0..k).map(|_| rng.random_range(0.05..1.0)).collect();
+                let sum: f64 = v.iter().sum();
+                v.into_iter().map(|x| x / sum).collect::<Vec<f64>>()
+            };
+            let probs = vec![
+                (0..m * n).map(|_| row(g, &mut rng)).collect(),
+                (0..m * n).map(|_| row(p, &mut rng)).collect(),
+            ];
+            let end = if case == 1 {
+                SequenceEnd::Free
+            } else {
+                SequenceEnd::Complete
+            };
+            let h = MultistreamDiscreteHmm::new(
+                Topology::new(m, n, loops, vec![e0, 1.0 - e0], end).unwrap(),
+                DiscreteEmissions::new(probs, vec![1.0, 1.0]).unwrap(),
+            )
+            .unwrap();
+            let prosody: Vec<usize> = (0..4).map(|_| rng.random_range(0..p)).collect();
+            let chain = h.topology().dense();
+            let s = chain.start.len();
+            let t = prosody.len();
+            let mut exact = vec![0.0; s.pow(t as u32)];
+            for (code, w) in exact.iter_mut().enumerate() {
+                let path: Vec<usize> = (0..t).map(|k| code / s.pow(k as u32) % s).collect();
+                *w = chain.start[path[0]] * chain.end_weights[path[t - 1]];
+                for k in 0..t {
+                    *w *= h.emissions().probability(1, path[k], prosody[k]);
+                    if k + 1 < t {
+                        *w *= chain.transitions[path[k]][path[k + 1]];
+                    }
+                }
+            }
+            let z: f64 = exact.iter().sum();
+            let draws = 20_000;
+            let mut seen = vec![0usize; exact.len()];
+            for seed in 0..draws {
+                let (states, labels) =
+                    predict_gesture_labels(&h, &prosody, LabelDecoding::Sampled, seed).unwrap();
+                let top = h.topology();
+                let code: usize = states
+                    .iter()
+                    .enumerate()
+                    .map(|(k, st)| top.index(*st) * s.pow(k as u32))
+                    .sum();
+                seen[code] += 1;
+                // eq. 19 along the drawn path.
+                for (st, &l) in states.iter().zip(&labels) {
+                    assert_eq!(l, h.emissions().most_likely_symbol(0, top.index(*st)));
+                }
+            }
+            for (code, (&c, &w)) in seen.iter().zip(&exact).enumerate() {
+                let f = c as f64 / draws as f64;
+                assert!(
+                    (f - w / z).abs() < 0.012,
+                    "case {case}, path {code}: drawn {f:.4}, posterior {:.4}",
+                    w / z
+                );
+            }
+            // The same seed draws the same path.
+            let a = predict_gesture_labels(&h, &prosody, LabelDecoding::Sampled, 3).unwrap();
+            let b = predict_gesture_labels(&h, &prosody, LabelDecoding::Sampled, 3).unwrap();
+            assert_eq!(a, b);
+        }
     }
 
     #[test]

@@ -63,6 +63,7 @@ impl SynthesisPanel {
                         .selected_text(match d {
                             LabelDecoding::Viterbi => "labels: Viterbi (eq. 19)",
                             LabelDecoding::Posterior => "labels: posterior",
+                            LabelDecoding::Sampled => "labels: sampled path",
                         })
                         .show_ui(ui, |ui| {
                             ui.selectable_value(
@@ -74,6 +75,11 @@ impl SynthesisPanel {
                                 d,
                                 LabelDecoding::Posterior,
                                 "frame-wise posterior (most probable label per frame)",
+                            );
+                            ui.selectable_value(
+                                d,
+                                LabelDecoding::Sampled,
+                                "a path drawn from the posterior (another per seed)",
                             );
                         })
                         .response
