@@ -635,29 +635,34 @@ mod tests {
         (best_labels, scores)
     }
 
+    /// A random two-stream Γgp with 2 branches of 2 states, 3 gesture and 2 prosody labels.
+    fn random_gamma_gp(rng: &mut ChaCha8Rng, end: SequenceEnd) -> MultistreamDiscreteHmm {
+        let (m, n, g, p) = (2, 2, 3, 2);
+        let loops: Vec<f64> = (0..m * n).map(|_| rng.random_range(0.2..0.9)).collect();
+        let e0: f64 = rng.random_range(0.1..0.9);
+        let row = |k: usize, rng: &mut ChaCha8Rng| {
+            let v: Vec<f64> = (0..k).map(|_| rng.random_range(0.05..1.0)).collect();
+            let sum: f64 = v.iter().sum();
+            v.into_iter().map(|x| x / sum).collect::<Vec<f64>>()
+        };
+        let probs = vec![
+            (0..m * n).map(|_| row(g, rng)).collect(),
+            (0..m * n).map(|_| row(p, rng)).collect(),
+        ];
+        MultistreamDiscreteHmm::new(
+            Topology::new(m, n, loops, vec![e0, 1.0 - e0], end).unwrap(),
+            DiscreteEmissions::new(probs, vec![1.0, 1.0]).unwrap(),
+        )
+        .unwrap()
+    }
+
     #[test]
     fn gesture_labels_match_brute_force_for_both_decodings() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let mut differ = 0;
         for _ in 0..25 {
-            let (m, n, g, p) = (2, 2, 3, 2);
-            let loops: Vec<f64> = (0..m * n).map(|_| rng.random_range(0.2..0.9)).collect();
-            let e0: f64 = rng.random_range(0.1..0.9);
-            let row = |k: usize, rng: &mut ChaCha8Rng| {
-                let v: Vec<f64> = (0..k).map(|_| rng.random_range(0.05..1.0)).collect();
-                let sum: f64 = v.iter().sum();
-                v.into_iter().map(|x| x / sum).collect::<Vec<f64>>()
-            };
-            let probs = vec![
-                (0..m * n).map(|_| row(g, &mut rng)).collect(),
-                (0..m * n).map(|_| row(p, &mut rng)).collect(),
-            ];
-            let h = MultistreamDiscreteHmm::new(
-                Topology::new(m, n, loops, vec![e0, 1.0 - e0], SequenceEnd::Complete).unwrap(),
-                DiscreteEmissions::new(probs, vec![1.0, 1.0]).unwrap(),
-            )
-            .unwrap();
-            let prosody: Vec<usize> = (0..7).map(|_| rng.random_range(0..p)).collect();
+            let h = random_gamma_gp(&mut rng, SequenceEnd::Complete);
+            let prosody: Vec<usize> = (0..7).map(|_| rng.random_range(0..2)).collect();
             let (best, scores) = brute_force_labels(&h, &prosody);
             let (_, v) = predict_gesture_labels(&h, &prosody, LabelDecoding::Viterbi, 0).unwrap();
             let (_, post) =
@@ -686,29 +691,13 @@ mod tests {
         // paths drawn with seeds 0..20000 must occur with those posterior probabilities.
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         for case in 0..3 {
-            let (m, n, g, p) = (2, 2, 3, 2);
-            let loops: Vec<f64> = (0..m * n).map(|_| rng.random_range(0.2..0.9)).collect();
-            let e0: f64 = rng.random_range(0.1..0.9);
-            let row = |k: usize, rng: &mut ChaCha8Rng| {
-                let v: Vec<f64> = (0..k).map(|_| rng.random_range(0.05..1.0)).collect();
-                let sum: f64 = v.iter().sum();
-                v.into_iter().map(|x| x / sum).collect::<Vec<f64>>()
-            };
-            let probs = vec![
-                (0..m * n).map(|_| row(g, &mut rng)).collect(),
-                (0..m * n).map(|_| row(p, &mut rng)).collect(),
-            ];
             let end = if case == 1 {
                 SequenceEnd::Free
             } else {
                 SequenceEnd::Complete
             };
-            let h = MultistreamDiscreteHmm::new(
-                Topology::new(m, n, loops, vec![e0, 1.0 - e0], end).unwrap(),
-                DiscreteEmissions::new(probs, vec![1.0, 1.0]).unwrap(),
-            )
-            .unwrap();
-            let prosody: Vec<usize> = (0..4).map(|_| rng.random_range(0..p)).collect();
+            let h = random_gamma_gp(&mut rng, end);
+            let prosody: Vec<usize> = (0..4).map(|_| rng.random_range(0..2)).collect();
             let chain = h.topology().dense();
             let s = chain.start.len();
             let t = prosody.len();
