@@ -118,26 +118,39 @@ fn sampled_label_paths_change_with_the_seed_and_repeat_with_it() {
     assert_eq!(a.gesture_labels, b.gesture_labels);
     // Other seeds draw other paths: over a few seeds the labels differ somewhere.
     assert!((6..10).any(|s| run(s).gesture_labels != a.gesture_labels));
-    // eq. 19 along the drawn path, and no drawn state is one that cannot emit its frame's prosody label.
+    // eq. 19 along the drawn path, and the drawn path is one the topology allows: it starts in a
+    // branch's first state, moves only by a self-loop, to the next state, or from a last state to a first
+    // one, and (SequenceEnd::Complete) ends in a last state.
     let gamma = f.model.gamma_gp();
     let top = gamma.topology();
-    let (bg, bp) = (
-        &f.model.joint.gesture_emissions,
-        &f.model.joint.prosody_emissions,
-    );
-    for (k, (state, (&g, &l))) in a
-        .joint_states
-        .iter()
-        .zip(a.gesture_labels.iter().zip(&a.prosody_labels))
-        .enumerate()
-    {
-        let row = &bg[top.index(*state)];
+    let chain = top.dense();
+    let bg = &f.model.joint.gesture_emissions;
+    let idx: Vec<usize> = a.joint_states.iter().map(|s| top.index(*s)).collect();
+    for (k, (&i, &g)) in idx.iter().zip(&a.gesture_labels).enumerate() {
+        let row = &bg[i];
         assert_eq!(
             row[g],
             row.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
             "frame {k}"
         );
-        assert!(bp[top.index(*state)][l] > 0.0, "frame {k}");
+    }
+    assert_eq!(a.joint_states[0].state, 0);
+    assert!(chain.start[idx[0]] > 0.0);
+    for (k, w) in idx.windows(2).enumerate() {
+        let (from, to) = (a.joint_states[k], a.joint_states[k + 1]);
+        let allowed = to == from
+            || (to.branch == from.branch && to.state == from.state + 1)
+            || (from.state + 1 == top.n_states() && to.state == 0);
+        assert!(allowed, "frame {k}: {from:?} -> {to:?}");
+        assert!(chain.transitions[w[0]][w[1]] > 0.0, "frame {k}");
+    }
+    let last = *a.joint_states.last().unwrap();
+    if top.end() == headgesture::hmm::SequenceEnd::Complete {
+        assert_eq!(
+            last.state + 1,
+            top.n_states(),
+            "ends inside a branch: {last:?}"
+        );
     }
 }
 

@@ -141,6 +141,7 @@ pub struct DegradedOracle {
 /// Agreement of predicted gesture labels with the Λg decoding of the original motion.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LabelAgreement {
+    /// Γgp's (for a sampled label rule: the mean over the trials' draws).
     pub gamma_gp: f64,
     pub iohmm: f64,
     /// The frequency of the most common training label: what always guessing it scores.
@@ -374,16 +375,19 @@ pub fn evaluate(
 
     let (mut agree_g, mut agree_i, mut total) = (0usize, 0usize, 0usize);
     let mut prepared = Vec::with_capacity(stories.len());
-    for story in stories {
+    // Under a sampled label rule every story draws from its own seed (the trial's, moved by the story's
+    // index), so that the stories of one trial are not driven by the same numbers.
+    let story_seed = |seed: u64, i: usize| seed ^ ((i as u64) << 40);
+    for (i, story) in stories.iter().enumerate() {
         let t = story.gesture_frames();
         let (_, pv) = prosody_labels(model.lambda_p(), &story.prosody, rate, t)?;
-        // A sampled rule draws another path every trial (below); this draw, with the base seed, is the
-        // one whose agreement is reported.
+        // A sampled rule draws another path every trial (below), and its agreement is the mean over the
+        // trials' draws; this draw (the base seed's) only fills the deterministic rules' slot.
         let (_, gamma_labels) = predict_gesture_labels(
             model.gamma_gp(),
             &pv,
             params.synthesis.label_decoding,
-            params.seed,
+            story_seed(params.seed, i),
         )?;
         let iohmm_labels = iohmm.predict(&pv)?;
         let truth = model.lambda_g().decode(&story.gesture)?.labels;
@@ -453,16 +457,27 @@ pub fn evaluate(
             ctl.check()?;
             let seed = params.seed.wrapping_add(trial as u64);
             let mut out: Vec<TrialMeasures> = Vec::with_capacity(methods);
-            let mut agreement = Vec::with_capacity(params.oracle_keep.len());
+            let mut agreement = Vec::with_capacity(1 + params.oracle_keep.len());
             for method in 0..methods {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 rng.set_stream(method as u64 + 1);
                 let mut synth = Vec::with_capacity(original.len());
                 let mut same = 0usize;
-                for p in &prepared {
+                for (i, p) in prepared.iter().enumerate() {
                     let labels = match method {
                         0 if decoding.is_random() => {
-                            predict_gesture_labels(model.gamma_gp(), &p.prosody, decoding, seed)?.1
+                            let (_, l) = predict_gesture_labels(
+                                model.gamma_gp(),
+                                &p.prosody,
+                                decoding,
+                                story_seed(seed, i),
+                            )?;
+                            same += l
+                                .iter()
+                                .zip(&p.oracle_labels)
+                                .filter(|(a, b)| a == b)
+                                .count();
+                            l
                         }
                         0 => p.gamma_labels.clone(),
                         1 => p.iohmm_labels.clone(),
@@ -489,7 +504,8 @@ pub fn evaluate(
                         generate_angles(lambda_g, &labels, bounds, &params.synthesis, &mut rng)?;
                     synth.extend(g.smoothed_deg);
                 }
-                if method >= 4 {
+                // Slot 0: Γgp's agreement (sampled rules only); then one per degraded row.
+                if method == 0 || method >= 4 {
                     agreement.push(same as f64 / original.len().max(1) as f64);
                 }
                 out.push(measure(
@@ -507,7 +523,7 @@ pub fn evaluate(
         })
         .collect();
     let mut per: Vec<Vec<TrialMeasures>> = (0..methods).map(|_| Vec::new()).collect();
-    let mut agree: Vec<Vec<f64>> = vec![Vec::new(); params.oracle_keep.len()];
+    let mut agree: Vec<Vec<f64>> = vec![Vec::new(); 1 + params.oracle_keep.len()];
     for t in trials {
         let (measures, agreement) = t?;
         for (k, m) in measures.into_iter().enumerate() {
@@ -523,7 +539,7 @@ pub fn evaluate(
         .enumerate()
         .map(|(k, &keep)| DegradedOracle {
             keep,
-            agreement: MeanStd::of(&agree[k]).pair(),
+            agreement: MeanStd::of(&agree[1 + k]).pair(),
             scores: scores(&per[4 + k]),
         })
         .collect();
@@ -552,7 +568,11 @@ pub fn evaluate(
         iohmm_states,
         iohmm_train_loglik: iohmm.train_loglik,
         label_agreement: LabelAgreement {
-            gamma_gp: agree_g as f64 / total.max(1) as f64,
+            gamma_gp: if decoding.is_random() {
+                MeanStd::of(&agree[0]).pair()[0]
+            } else {
+                agree_g as f64 / total.max(1) as f64
+            },
             iohmm: agree_i as f64 / total.max(1) as f64,
             majority,
         },

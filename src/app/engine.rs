@@ -807,14 +807,20 @@ pub fn evaluate(state: &mut State, jobs: &mut Jobs<State>) {
                 eps_e: m.eps_e,
             };
             let mut rows = vec![
-                row("Γgp (this model)", &ev.gamma_gp),
+                row(
+                    &format!(
+                        "Γgp (this model; labels agree on {:.0} % of frames)",
+                        100.0 * ev.label_agreement.gamma_gp
+                    ),
+                    &ev.gamma_gp,
+                ),
                 row(&format!("IOHMM ({} states)", ev.iohmm_states), &ev.iohmm),
                 row("random segments", &ev.random_segments),
                 row("mean pose", &ev.mean_pose),
                 row("Γgp with the true labels", &ev.oracle_labels),
             ];
             // The yardstick: how good the labels must be (Γgp's own agreement is in the first row's
-            // hover).
+            // name, measured against the same labels: Λg's decoding of the test motion).
             rows.extend(ev.oracle_degraded.iter().map(|d| {
                 row(
                     &format!(

@@ -247,13 +247,15 @@ pub fn predict_gesture_labels(
     Ok((d.states, labels))
 }
 
-/// The ChaCha8 stream of the label draws of [`LabelDecoding::Sampled`] (the angle draws use stream 0 of
-/// the same seed, so choosing another decoding leaves the angle draws alone).
-const LABEL_STREAM: u64 = 7;
+/// The ChaCha8 stream of the label draws of [`LabelDecoding::Sampled`]: the angle draws use stream 0 of
+/// the same seed (so choosing another decoding leaves them alone), and the evaluation's methods use the
+/// small stream numbers 1, 2, …; this one is out of their reach.
+const LABEL_STREAM: u64 = 1 << 32;
 
 /// A state path (flat indices of the dense chain) drawn from P(s | labels) of a single-stream discrete
 /// HMM: scaled forward filtering, then backward sampling, s_T ∝ α_T(s)·end(s) and
-/// s_t ∝ α_t(s)·A(s, s_{t+1}). Emissions are raised to the stream weight, as eq. 18 does.
+/// s_t ∝ α_t(s)·A(s, s_{t+1}). The emissions are used as they are: Γp from
+/// [`MultistreamDiscreteHmm::split_stream`] has stream weight 1, as its Viterbi path and posteriors see it.
 fn sample_state_path<R: Rng>(
     h: &MultistreamDiscreteHmm,
     labels: &[usize],
@@ -261,18 +263,32 @@ fn sample_state_path<R: Rng>(
 ) -> Result<Vec<usize>, AnalysisError> {
     let chain = h.topology().dense();
     let em = h.emissions();
-    let w = em.weight(0);
+    let alphabet = em.alphabet_size(0);
+    if let Some((frame, &symbol)) = labels.iter().enumerate().find(|(_, l)| **l >= alphabet) {
+        return Err(AnalysisError::Hmm(crate::hmm::HmmError::SymbolOutOfRange {
+            sequence: 0,
+            frame,
+            stream: 0,
+            symbol,
+            alphabet,
+        }));
+    }
     let s = chain.start.len();
     let t = labels.len();
-    let no_path = |frame: usize| {
-        AnalysisError::Hmm(crate::hmm::HmmError::InvalidModel(format!(
-            "no state path of Γp explains the prosody labels up to frame {frame}"
-        )))
+    // Frames are 0-based. The forward pass fails where no path can emit the labels so far; the last
+    // draw fails where no path that emits them all can end there (SequenceEnd::Complete).
+    let no_path = |frame: usize, ending: bool| {
+        AnalysisError::Hmm(crate::hmm::HmmError::InvalidModel(if ending {
+            format!(
+                "no state path of Γp can emit the prosody labels and end after frame {frame} (0-based)"
+            )
+        } else {
+            format!(
+                "no state path of Γp can emit the prosody labels of frames 0..={frame} (0-based)"
+            )
+        }))
     };
-    let b = |st: usize, l: usize| {
-        let p = em.probability(0, st, l);
-        if w == 1.0 { p } else { p.powf(w) }
-    };
+    let b = |st: usize, l: usize| em.probability(0, st, l);
     let mut alpha = vec![vec![0.0; s]; t];
     for k in 0..t {
         let l = labels[k];
@@ -297,16 +313,17 @@ fn sample_state_path<R: Rng>(
         }
         let sum: f64 = alpha[k].iter().sum();
         if !(sum > 0.0 && sum.is_finite()) {
-            return Err(no_path(k));
+            return Err(no_path(k, false));
         }
         alpha[k].iter_mut().for_each(|a| *a /= sum);
     }
     let mut draw =
         |weights: &mut dyn Iterator<Item = f64>, frame: usize| -> Result<usize, AnalysisError> {
+            let ending = frame + 1 == t;
             let w: Vec<f64> = weights.collect();
             let total: f64 = w.iter().sum();
             if !(total > 0.0 && total.is_finite()) {
-                return Err(no_path(frame));
+                return Err(no_path(frame, ending));
             }
             let mut u = rng.random::<f64>() * total;
             let mut pick = 0;
