@@ -1,0 +1,94 @@
+#!/usr/bin/env python3
+"""The issue-6 measurements over synthetic seeds, as one table: Stage I/II recovery and Table 1.
+
+For each seed: `corpus synth --no-video` (4 × 90 s, stories 1–3 train, 4 test) into OUT/seedS (kept
+between runs: an existing corpus or model is reused), `analyze`, `evaluate` (100 trials), then prints
+per seed the chosen M's against the planted counts with the adjusted Rand indices, and ε_n / ε_m / ε_e
+of every method with Γgp's label agreement and the degraded-oracle rows, plus the planted per-frame
+ceiling of tools/planted_bayes.py. Extra arguments after `--` go to `evaluate` (for example
+`-- --label-decoding sampled`).
+
+    python3 tools/seed_table.py [--bin target/release/headgesture] [--out /tmp/seeds] [--seeds 1-6] [-- ARGS]
+
+Standard library only; needs the release binary (`cargo build --release`, or `scripts/run` once).
+"""
+import argparse
+import json
+import pathlib
+import subprocess
+import sys
+
+HERE = pathlib.Path(__file__).resolve().parent
+
+
+def seeds(spec):
+    out = []
+    for part in spec.split(","):
+        if "-" in part:
+            a, b = part.split("-")
+            out += range(int(a), int(b) + 1)
+        else:
+            out.append(int(part))
+    return out
+
+
+def run(cmd):
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit(f"{' '.join(map(str, cmd))} failed ({r.returncode}):\n{r.stderr.strip()}")
+    return r.stdout
+
+
+def fmt(m):
+    return f"{m['eps_n'][0]:.3f} / {m['eps_m'][0]:.3f} / {m['eps_e'][0]:.2f}°"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--bin", default=str(HERE.parent / "target/release/headgesture"))
+    ap.add_argument("--out", default="/tmp/seeds")
+    ap.add_argument("--seeds", default="1-6")
+    ap.add_argument("evaluate_args", nargs="*")
+    a = ap.parse_args()
+    hg = a.bin
+    if not pathlib.Path(hg).exists():
+        sys.exit(f"{hg}: no such binary (cargo build --release)")
+    rows = []
+    for s in seeds(a.seeds):
+        d = pathlib.Path(a.out) / f"seed{s}"
+        corpus, model = d / "corpus.json", d / "model.json"
+        if not corpus.exists():
+            run([hg, "corpus", "synth", "--out", d, "--no-video", "--seed", str(s)])
+        if not model.exists():
+            an = json.loads(run([hg, "analyze", "--corpus", corpus, "--out", model, "--json"]))
+            (d / "analyze.json").write_text(json.dumps(an))
+        an = json.loads((d / "analyze.json").read_text())
+        ev = json.loads(run([hg, "evaluate", "--model", model, "--corpus", corpus, "--json"] + a.evaluate_args))
+        ceiling = json.loads(run([sys.executable, HERE / "planted_bayes.py", d]))
+        rows.append((s, an, ev, ceiling))
+
+    print("| seed | chosen M [g, p, j] (planted) | ARI g / p / j | analyze s |")
+    print("|---|---|---|---|")
+    for s, an, _, _ in rows:
+        r = an["recovery"]
+        print(f"| {s} | {an['chosen']} ({r['planted']}) | {r['gesture_ari']:.2f} / {r['prosody_ari']:.2f} / "
+              f"{r['joint_ari']:.2f} | {an['elapsed_s']:.1f} |")
+    print()
+    print("| seed | Γgp | IOHMM | random segments | mean pose | oracle labels | agreement Γgp / IOHMM / majority | planted ceiling |")
+    print("|---|---|---|---|---|---|---|---|")
+    for s, _, ev, c in rows:
+        la = ev["label_agreement"]
+        print(f"| {s} | {fmt(ev['gamma_gp'])} | {fmt(ev['iohmm'])} | {fmt(ev['random_segments'])} | "
+              f"{fmt(ev['mean_pose'])} | {fmt(ev['oracle_labels'])} | {la['gamma_gp']:.2f} / {la['iohmm']:.2f} / "
+              f"{la['majority']:.2f} | {c['argmax_p_g_given_p']:.2f} |")
+    if any(ev.get("oracle_degraded") for _, _, ev, _ in rows):
+        print()
+        print("| seed | degraded oracle: agreement → ε_n / ε_m / ε_e |")
+        print("|---|---|")
+        for s, _, ev, _ in rows:
+            cells = "; ".join(f"{o['agreement'][0]:.2f} → {fmt(o['scores'])}" for o in ev.get("oracle_degraded", []))
+            print(f"| {s} | {cells} |")
+
+
+if __name__ == "__main__":
+    main()
