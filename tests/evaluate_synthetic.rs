@@ -59,6 +59,26 @@ fn hundred_trials_are_reproducible_with_a_seed() {
     let worst = a.oracle_degraded.last().unwrap();
     assert!(worst.keep < 0.5);
     assert!(worst.scores.eps_e[0] > o.eps_e[0] && worst.scores.eps_n[0] > o.eps_n[0]);
+    // Label shares: one per Λg pattern, each summing to 1; the test motion's are Λg's own decoding of
+    // the test angles, counted here independently.
+    let mg = f.model.pattern_counts()[0];
+    let l = &a.label_shares;
+    for v in [&l.gamma_gp, &l.iohmm, &l.oracle, &l.training] {
+        assert_eq!(v.len(), mg);
+        assert!((v.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{v:?}");
+    }
+    let mut counts = vec![0usize; mg];
+    for s in &stories {
+        for g in f.model.lambda_g().decode(&s.gesture).unwrap().labels {
+            counts[g] += 1;
+        }
+    }
+    for (k, &c) in counts.iter().enumerate() {
+        assert!(
+            (l.oracle[k] - c as f64 / 900.0).abs() < 1e-12,
+            "pattern {k}"
+        );
+    }
     // JSON layout of the CLI: [mean, std] pairs under the method names.
     let v = serde_json::to_value(&a).unwrap();
     assert_eq!(v["gamma_gp"]["eps_n"].as_array().unwrap().len(), 2);

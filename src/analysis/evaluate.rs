@@ -126,6 +126,23 @@ pub struct Evaluation {
     /// Fraction of frames where the predicted ℓ^g of Γgp and of the IOHMM agree with the Stage I labels
     /// of the original motion (Λg Viterbi on the test angles).
     pub label_agreement: LabelAgreement,
+    /// How often each gesture pattern is predicted, against the test motion's own labels and the
+    /// training labels: a mapping that agrees poorly often over-predicts one pattern.
+    #[serde(default)]
+    pub label_shares: LabelShares,
+}
+
+/// Share of frames per gesture label (index = Λg pattern), each summing to 1 over the patterns.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct LabelShares {
+    /// Γgp's predicted ℓ^g on the test split (for a sampled label rule: the base seed's draw).
+    pub gamma_gp: Vec<f64>,
+    /// The IOHMM's predicted ℓ^g on the test split.
+    pub iohmm: Vec<f64>,
+    /// Λg's Viterbi labels of the test motion (what `label_agreement` compares with).
+    pub oracle: Vec<f64>,
+    /// The Stage I labels of the training stories.
+    pub training: Vec<f64>,
 }
 
 /// One degraded-oracle row (module docs).
@@ -374,6 +391,12 @@ pub fn evaluate(
         - 30.0;
 
     let (mut agree_g, mut agree_i, mut total) = (0usize, 0usize, 0usize);
+    let n_labels = model.pattern_counts()[0];
+    let mut counts = [
+        vec![0usize; n_labels],
+        vec![0usize; n_labels],
+        vec![0usize; n_labels],
+    ];
     let mut prepared = Vec::with_capacity(stories.len());
     // Under a sampled label rule every story draws from its own seed (the trial's, moved by the story's
     // index), so that the stories of one trial are not driven by the same numbers.
@@ -402,6 +425,16 @@ pub fn evaluate(
             .filter(|(a, b)| a == b)
             .count();
         total += t;
+        for (c, labels) in counts
+            .iter_mut()
+            .zip([&gamma_labels, &iohmm_labels, &truth])
+        {
+            for &l in labels.iter() {
+                if let Some(x) = c.get_mut(l) {
+                    *x += 1;
+                }
+            }
+        }
         let db: Vec<f64> = story
             .prosody
             .intensity_db
@@ -575,6 +608,17 @@ pub fn evaluate(
             },
             iohmm: agree_i as f64 / total.max(1) as f64,
             majority,
+        },
+        label_shares: {
+            let frac = |c: &[usize]| -> Vec<f64> {
+                c.iter().map(|&x| x as f64 / total.max(1) as f64).collect()
+            };
+            LabelShares {
+                gamma_gp: frac(&counts[0]),
+                iohmm: frac(&counts[1]),
+                oracle: frac(&counts[2]),
+                training: share,
+            }
         },
     })
 }

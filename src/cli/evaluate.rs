@@ -136,6 +136,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "label agreement with the oracle: gamma_gp {:.3}, iohmm {:.3}, majority {:.3}",
             e.label_agreement.gamma_gp, e.label_agreement.iohmm, e.label_agreement.majority
         );
+        let shares = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{:.2}", x))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        let l = &e.label_shares;
+        eprintln!(
+            "label shares per pattern: gamma_gp [{}], iohmm [{}], test motion [{}], training [{}]",
+            shares(&l.gamma_gp),
+            shares(&l.iohmm),
+            shares(&l.oracle),
+            shares(&l.training)
+        );
         Ok(())
     }
 }
