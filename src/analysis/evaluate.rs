@@ -240,6 +240,20 @@ fn random_segments<R: Rng>(
     out
 }
 
+/// Frames on which two label streams agree.
+fn agreeing(a: &[usize], b: &[usize]) -> usize {
+    a.iter().zip(b).filter(|(x, y)| x == y).count()
+}
+
+/// Adds one to `counts[l]` for every label `l` (labels outside the counts are skipped).
+fn tally(counts: &mut [usize], labels: impl IntoIterator<Item = usize>) {
+    for l in labels {
+        if let Some(c) = counts.get_mut(l) {
+            *c += 1;
+        }
+    }
+}
+
 /// The oracle labels with each segment kept with probability `keep`, otherwise relabelled with another
 /// pattern drawn in proportion to `share` (the training frame shares) over the other patterns. A pattern
 /// with no share is never drawn; when no other pattern has any, the segment keeps its label.
@@ -414,26 +428,14 @@ pub fn evaluate(
         )?;
         let iohmm_labels = iohmm.predict(&pv)?;
         let truth = model.lambda_g().decode(&story.gesture)?.labels;
-        agree_g += truth
-            .iter()
-            .zip(&gamma_labels)
-            .filter(|(a, b)| a == b)
-            .count();
-        agree_i += truth
-            .iter()
-            .zip(&iohmm_labels)
-            .filter(|(a, b)| a == b)
-            .count();
+        agree_g += agreeing(&truth, &gamma_labels);
+        agree_i += agreeing(&truth, &iohmm_labels);
         total += t;
         for (c, labels) in counts
             .iter_mut()
             .zip([&gamma_labels, &iohmm_labels, &truth])
         {
-            for &l in labels.iter() {
-                if let Some(x) = c.get_mut(l) {
-                    *x += 1;
-                }
-            }
+            tally(c, labels.iter().copied());
         }
         let db: Vec<f64> = story
             .prosody
@@ -453,14 +455,12 @@ pub fn evaluate(
     // Training frame shares of the gesture patterns (the majority baseline and the degraded oracle's
     // replacement draws).
     let share: Vec<f64> = {
-        let mut counts = vec![0usize; model.pattern_counts()[0]];
-        let mut n = 0usize;
-        for l in &model.labels {
-            for &g in &l.gesture {
-                counts[g] += 1;
-                n += 1;
-            }
-        }
+        let mut counts = vec![0usize; n_labels];
+        tally(
+            &mut counts,
+            model.labels.iter().flat_map(|l| l.gesture.iter().copied()),
+        );
+        let n: usize = counts.iter().sum();
         counts.iter().map(|&c| c as f64 / n.max(1) as f64).collect()
     };
     let majority = share.iter().copied().fold(0.0, f64::max);
@@ -505,11 +505,7 @@ pub fn evaluate(
                                 decoding,
                                 story_seed(seed, i),
                             )?;
-                            same += l
-                                .iter()
-                                .zip(&p.oracle_labels)
-                                .filter(|(a, b)| a == b)
-                                .count();
+                            same += agreeing(&l, &p.oracle_labels);
                             l
                         }
                         0 => p.gamma_labels.clone(),
@@ -525,11 +521,7 @@ pub fn evaluate(
                                 &share,
                                 &mut rng,
                             );
-                            same += l
-                                .iter()
-                                .zip(&p.oracle_labels)
-                                .filter(|(a, b)| a == b)
-                                .count();
+                            same += agreeing(&l, &p.oracle_labels);
                             l
                         }
                     };
