@@ -453,6 +453,22 @@ fn analysed_workspace() -> (tempfile::TempDir, std::path::PathBuf, Vec<String>) 
     (dir, ws, labels)
 }
 
+/// Opens the workspace again, lets it settle and checks that the saved model was not reused: no job
+/// failed and Stage I ran once more. Returns the harness and the Patterns panel's note on the model.
+fn reopened_and_rerun(ws: std::path::PathBuf) -> (Bench<'static>, String) {
+    let mut h = analysing(Start::File(ws));
+    settle(&mut h);
+    let w = wb(&mut h);
+    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    assert_eq!(
+        w.state.analysis.engine.stage1_starts(),
+        1,
+        "the analysis re-ran"
+    );
+    let note = w.state.analysis.model_note.clone().unwrap_or_default();
+    (h, note)
+}
+
 #[test]
 fn reopening_a_workspace_reloads_its_trained_model_without_stage_one() {
     if gpu_or_skip().is_none() {
@@ -532,15 +548,7 @@ fn reopening_a_workspace_reloads_its_trained_model_without_stage_one() {
     let mut file = headgesture::app::workspace::WorkspaceFile::load(&ws).unwrap();
     file.params.stage1.seed += 1;
     file.save(&ws).unwrap();
-    let mut h = analysing(Start::File(ws));
-    settle(&mut h);
-    assert_eq!(wb(&mut h).state.analysis.engine.stage1_starts(), 1);
-    let note = wb(&mut h)
-        .state
-        .analysis
-        .model_note
-        .clone()
-        .unwrap_or_default();
+    let (_h, note) = reopened_and_rerun(ws);
     assert!(note.contains("other inputs"), "{note:?}");
 }
 
@@ -552,18 +560,8 @@ fn a_corrupt_saved_model_is_named_in_the_panel_and_the_analysis_reruns() {
     let (_dir, ws, labels) = analysed_workspace();
     let model_path = ws.parent().unwrap().join(engine::MODEL_FILE);
     std::fs::write(&model_path, "{ \"kind\": \"headgesture-analysis\", trunc").unwrap();
-    let mut h = analysing(Start::File(ws.clone()));
-    settle(&mut h);
-    {
-        let w = wb(&mut h);
-        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
-        assert_eq!(
-            w.state.analysis.engine.stage1_starts(),
-            1,
-            "the analysis re-ran"
-        );
-        assert!(w.state.analysis.joint.is_some());
-    }
+    let (mut h, _) = reopened_and_rerun(ws.clone());
+    assert!(wb(&mut h).state.analysis.joint.is_some());
     assert!(!stage_jobs(&mut h).is_empty());
     assert_eq!(chosen_m_labels(&mut h), labels, "same inputs, same result");
     nav(&mut h, Panel::Patterns);
@@ -590,15 +588,6 @@ fn a_saved_model_trained_with_other_parameters_is_not_reused() {
     let mut model = AnalysisModel::load(&model_path).unwrap();
     model.params.restarts += 1;
     model.save(&model_path).unwrap();
-    let mut h = analysing(Start::File(ws));
-    settle(&mut h);
-    let w = wb(&mut h);
-    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
-    assert_eq!(
-        w.state.analysis.engine.stage1_starts(),
-        1,
-        "the analysis re-ran"
-    );
-    let note = w.state.analysis.model_note.clone().unwrap_or_default();
+    let (_h, note) = reopened_and_rerun(ws);
     assert!(note.contains("other parameters"), "{note:?}");
 }

@@ -62,8 +62,7 @@ pub fn stage1(ui: &mut egui::Ui, draft: &mut Draft<Stage1Params>, current: &mut 
     egui::CollapsingHeader::new(RichText::new("Stage I settings").strong())
         .id_salt("stage1 settings")
         .show(ui, |ui| {
-            draft.sync(current);
-            let d = draft.value.get_or_insert_with(|| current.clone());
+            let d = draft.edit(current);
             let mut p_min = d.prosody_m_min.unwrap_or(d.m_min);
             let mut p_max = d.prosody_m_max.unwrap_or(d.m_max);
             egui::Grid::new("stage1 settings grid")
@@ -105,8 +104,7 @@ pub fn stage2(ui: &mut egui::Ui, draft: &mut Draft<Stage2Params>, current: &mut 
     egui::CollapsingHeader::new(RichText::new("Stage II settings").strong())
         .id_salt("stage2 settings")
         .show(ui, |ui| {
-            draft.sync(current);
-            let d = draft.value.get_or_insert_with(|| current.clone());
+            let d = draft.edit(current);
             egui::Grid::new("stage2 settings grid")
                 .num_columns(3)
                 .spacing([10.0, 4.0])
@@ -141,6 +139,12 @@ pub fn stage2(ui: &mut egui::Ui, draft: &mut Draft<Stage2Params>, current: &mut 
 }
 
 impl<T: Clone + PartialEq> Draft<T> {
+    /// The draft to edit this frame: the workspace's value until the user changes something.
+    fn edit(&mut self, current: &T) -> &mut T {
+        self.sync(current);
+        self.value.get_or_insert_with(|| current.clone())
+    }
+
     /// Forgets the draft when the workspace's value changed under it (undo, a click on a sweep plot,
     /// another panel), so the draft always starts from what the workspace holds.
     fn sync(&mut self, current: &T) {
