@@ -540,11 +540,62 @@ fn bad_parameters_are_named() {
             },
             "story seconds",
         ),
+        (
+            SynthParams {
+                coupling: 0.45,
+                ..params(1, 8.0, false)
+            },
+            "coupling",
+        ),
+        (
+            SynthParams {
+                coupling: f64::NAN,
+                ..params(1, 8.0, false)
+            },
+            "coupling",
+        ),
     ] {
         let e = synthetic::synthesize(dir.path(), &p, Control::none())
             .unwrap_err()
             .to_string();
         assert!(e.contains(word), "{e}");
+    }
+}
+
+/// The coupling is the probability of a joint pattern's primary prosody pattern: the first prosody
+/// segment of every event is its primary at coupling 1, and in about that share of the events otherwise,
+/// counted over the planned events of many stories. (A second segment is drawn again once when it
+/// repeats the first, so only first segments follow the distribution exactly.)
+#[test]
+fn coupling_sets_how_often_events_use_the_primary_prosody() {
+    for (coupling, lo, hi) in [(1.0, 1.0, 1.0), (0.7, 0.65, 0.75), (0.9, 0.86, 0.94)] {
+        let p = SynthParams {
+            coupling,
+            ..params(30, 90.0, false)
+        };
+        let planted = synthetic::planted_process(&p);
+        let primary: Vec<usize> = planted
+            .joint_patterns
+            .iter()
+            .map(|j| {
+                let d = &j.prosody_distribution;
+                (0..d.len()).max_by(|&a, &b| d[a].total_cmp(&d[b])).unwrap()
+            })
+            .collect();
+        let (mut on, mut events) = (0usize, 0usize);
+        for story in 0..p.stories {
+            let plan = synthetic::story_plan(&p, &planted, story);
+            for e in &plan.events {
+                on += usize::from(e.prosody_patterns[0] == primary[e.joint]);
+                events += 1;
+            }
+        }
+        let share = on as f64 / events as f64;
+        assert!(events > 1000, "{events} events");
+        assert!(
+            (lo..=hi).contains(&share),
+            "coupling {coupling}: primary share {share:.3}"
+        );
     }
 }
 

@@ -6,9 +6,11 @@ between runs: an existing corpus or model is reused), `analyze`, `evaluate` (100
 per seed the chosen M's against the planted counts with the adjusted Rand indices, and ε_n / ε_m / ε_e
 of every method with Γgp's label agreement and the degraded-oracle rows, plus the planted per-frame
 ceiling of tools/planted_bayes.py. Extra arguments after `--` go to `evaluate` (for example
-`-- --label-decoding sampled`).
+`-- --label-decoding sampled`). `--coupling C` generates speakers whose joint patterns put C on their
+primary prosody pattern instead of the default 0.7 (`corpus synth --coupling`), in OUT/cCseedS.
 
-    python3 tools/seed_table.py [--bin target/release/headgesture] [--out /tmp/seeds] [--seeds 1-6] [-- ARGS]
+    python3 tools/seed_table.py [--bin target/release/headgesture] [--out /tmp/seeds] [--seeds 1-6]
+        [--coupling C] [-- ARGS]
 
 Standard library only; needs the release binary (`cargo build --release`, or `scripts/run` once).
 """
@@ -48,6 +50,7 @@ def main():
     ap.add_argument("--bin", default=str(HERE.parent / "target/release/headgesture"))
     ap.add_argument("--out", default="/tmp/seeds")
     ap.add_argument("--seeds", default="1-6")
+    ap.add_argument("--coupling", type=float, default=None)
     ap.add_argument("evaluate_args", nargs="*")
     a = ap.parse_args()
     hg = a.bin
@@ -55,10 +58,14 @@ def main():
         sys.exit(f"{hg}: no such binary (cargo build --release)")
     rows = []
     for s in seeds(a.seeds):
-        d = pathlib.Path(a.out) / f"seed{s}"
+        tag = "" if a.coupling is None else f"c{a.coupling:g}"
+        d = pathlib.Path(a.out) / f"{tag}seed{s}"
         corpus, model = d / "corpus.json", d / "model.json"
         if not corpus.exists():
-            run([hg, "corpus", "synth", "--out", d, "--no-video", "--seed", str(s)])
+            synth = [hg, "corpus", "synth", "--out", d, "--no-video", "--seed", str(s)]
+            if a.coupling is not None:
+                synth += ["--coupling", str(a.coupling)]
+            run(synth)
         if not model.exists():
             an = json.loads(run([hg, "analyze", "--corpus", corpus, "--out", model, "--json"]))
             (d / "analyze.json").write_text(json.dumps(an))

@@ -114,6 +114,10 @@ pub struct SynthArgs {
     /// Number of joint patterns J (G to G·(P−1)).
     #[arg(long, default_value_t = 6)]
     pub joint_patterns: usize,
+    /// Probability of each joint pattern's primary prosody pattern, 0.5–1 (the rest goes to one
+    /// secondary pattern): how strongly the speech predicts the gesture.
+    #[arg(long, default_value_t = 0.7)]
+    pub coupling: f64,
     /// Stereo baseline in metres.
     #[arg(long, default_value_t = 0.09)]
     pub baseline_m: f64,
@@ -241,6 +245,7 @@ fn synth(a: SynthArgs) -> anyhow::Result<()> {
         gesture_patterns: a.gesture_patterns,
         prosody_patterns: a.prosody_patterns,
         joint_patterns: a.joint_patterns,
+        coupling: a.coupling,
         baseline_m: a.baseline_m,
     };
     let bar = TermProgress::new();

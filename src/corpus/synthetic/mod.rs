@@ -61,6 +61,9 @@ pub struct SynthParams {
     pub gesture_patterns: usize,
     pub prosody_patterns: usize,
     pub joint_patterns: usize,
+    /// Probability of each joint pattern's primary prosody pattern (0.5–1; the rest goes to one
+    /// secondary pattern). How much the speech says about the gesture.
+    pub coupling: f64,
     pub baseline_m: f64,
 }
 
@@ -77,6 +80,7 @@ impl Default for SynthParams {
             gesture_patterns: 5,
             prosody_patterns: 5,
             joint_patterns: 6,
+            coupling: 0.7,
             baseline_m: 0.09,
         }
     }
@@ -142,6 +146,16 @@ impl SynthParams {
                     "{} (from the number of gesture patterns, {}, to {jmax}, so that every gesture is \
                      tied to a prosody distribution and no two joint patterns coincide)",
                     self.joint_patterns, self.gesture_patterns
+                ),
+            );
+        }
+        if !(self.coupling.is_finite() && (0.5..=1.0).contains(&self.coupling)) {
+            return bad(
+                "coupling",
+                format!(
+                    "{} (the primary prosody pattern's probability, 0.5 to 1, so that it stays the \
+                     most likely one)",
+                    self.coupling
                 ),
             );
         }
@@ -292,6 +306,7 @@ pub fn planted_process(p: &SynthParams) -> Planted {
         p.gesture_patterns,
         p.prosody_patterns,
         p.joint_patterns,
+        p.coupling,
         p.voice,
         &mut rng(p.seed, 1),
     )

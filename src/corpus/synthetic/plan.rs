@@ -8,7 +8,8 @@
 //!   high–flat — distinct F0 shapes (in semitones about the voice's base F0) and intensity contours over
 //!   0.3–1.5 s, spoken as syllables at about 5 per second.
 //! - J joint patterns (default 6, after Fig. 11): each ties one gesture pattern to a distribution over
-//!   prosody patterns (0.7 on a primary pattern, 0.3 on a secondary one); with J > G a gesture is tied to
+//!   prosody patterns (the coupling c, default 0.7, on a primary pattern, 1 − c on a secondary one);
+//!   with J > G a gesture is tied to
 //!   two different prosody distributions (distinct primaries), as Stage II found in the paper.
 //!
 //! A story is a sequence of events separated by short idle gaps (0.1–0.45 s of idle head motion and a
@@ -213,8 +214,16 @@ const PRIMARY_FOR_GESTURE: [usize; 5] = [1, 2, 3, 4, 0];
 
 impl Planted {
     /// The planted process for `g` gesture, `p` prosody and `j` joint patterns (validated by the caller:
-    /// 1 ≤ g ≤ 5, 2 ≤ p ≤ 5, g ≤ j ≤ g·(p−1)); secondary prosody choices come from `rng`.
-    pub fn new(g: usize, p: usize, j: usize, voice: VoiceKind, rng: &mut ChaCha8Rng) -> Self {
+    /// 1 ≤ g ≤ 5, 2 ≤ p ≤ 5, g ≤ j ≤ g·(p−1), 0.5 ≤ coupling ≤ 1); each joint pattern puts `coupling`
+    /// on its primary prosody pattern and the rest on a secondary one that `rng` chooses.
+    pub fn new(
+        g: usize,
+        p: usize,
+        j: usize,
+        coupling: f64,
+        voice: VoiceKind,
+        rng: &mut ChaCha8Rng,
+    ) -> Self {
         let gestures: Vec<GesturePattern> = all_gestures().into_iter().take(g).collect();
         let prosody: Vec<ProsodyPattern> = all_prosody().into_iter().take(p).collect();
         let mut pairs: Vec<(usize, usize)> = Vec::new();
@@ -242,8 +251,9 @@ impl Planted {
                 }
                 options.shuffle(rng);
                 let mut dist = vec![0.0; p];
-                dist[primary] = 0.7;
-                dist[options[0]] += 0.3;
+                dist[primary] = coupling;
+                // Rounded so that 1 − 0.7 is written as 0.3 (the default speaker is unchanged).
+                dist[options[0]] += ((1.0 - coupling) * 1e12).round() / 1e12;
                 JointPattern {
                     id,
                     gesture,
@@ -907,7 +917,7 @@ mod tests {
     #[test]
     fn default_mapping_ties_each_gesture_and_keeps_pairs_distinct() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let p = Planted::new(5, 5, 6, VoiceKind::Male, &mut rng);
+        let p = Planted::new(5, 5, 6, 0.7, VoiceKind::Male, &mut rng);
         assert_eq!(p.joint_patterns.len(), 6);
         let mut gestures: Vec<usize> = p.joint_patterns.iter().map(|j| j.gesture).collect();
         gestures.sort();
