@@ -226,6 +226,8 @@ pub struct SynthReport {
     pub gesture_patterns: usize,
     pub prosody_patterns: usize,
     pub joint_patterns: usize,
+    /// The primary prosody pattern's probability ([`SynthParams::coupling`]).
+    pub coupling: f64,
     pub stories: Vec<StoryReport>,
     pub head_model_s: f64,
     pub total_s: f64,
@@ -532,6 +534,7 @@ pub fn synthesize(
         gesture_patterns: p.gesture_patterns,
         prosody_patterns: p.prosody_patterns,
         joint_patterns: p.joint_patterns,
+        coupling: p.coupling,
         stories: stories.into_iter().map(|(_, r)| r).collect(),
         head_model_s,
         total_s: t0.elapsed().as_secs_f64(),
