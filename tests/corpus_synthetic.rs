@@ -554,6 +554,20 @@ fn bad_parameters_are_named() {
             },
             "coupling",
         ),
+        (
+            SynthParams {
+                coupling: 0.5,
+                ..params(1, 8.0, false)
+            },
+            "coupling",
+        ),
+        (
+            SynthParams {
+                coupling: 1.01,
+                ..params(1, 8.0, false)
+            },
+            "coupling",
+        ),
     ] {
         let e = synthetic::synthesize(dir.path(), &p, Control::none())
             .unwrap_err()

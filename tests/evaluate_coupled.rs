@@ -1,15 +1,20 @@
-//! Table 1 against the truth when the speech does say what the head does: synthetic speakers whose
-//! joint patterns are always spoken with their primary prosody pattern (`coupling = 1`), analysed at
-//! the planted counts. On such a speaker the whole chain of §3–§4 (Λp labels → Γp Viterbi → eq. 19 →
-//! Λg generation → smoothing) must come closer to the original motion than every baseline of the
-//! evaluation: the IOHMM, random segments and a still head. On the default speaker (coupling 0.7) no
-//! labeller can: the planted process itself caps the agreement of any per-frame prosody → gesture map
-//! at 38–53 % (`tools/planted_bayes.py`), below what it takes to beat a still head on ε_m and ε_e.
+//! Table 1 against the truth on speakers whose speech says more about the head: synthetic speakers
+//! whose joint patterns are always spoken with their primary prosody pattern (`coupling = 1`; two of
+//! the six joint patterns still share a primary, so the prosody does not name the gesture), analysed
+//! at the planted counts. On such a speaker the whole chain of §3–§4 (Λp labels → Γp Viterbi →
+//! eq. 19 → Λg generation → smoothing) must come closer to the original motion than every baseline of
+//! the evaluation: the IOHMM, random segments and a still head. On the default speaker (coupling 0.7)
+//! no labeller can: the planted process itself caps the agreement of any per-frame prosody → gesture
+//! map at 38–53 % (`tools/planted_bayes.py`), below what it takes to beat a still head on ε_m and ε_e,
+//! and this test fails there (mean ε_m: Γgp 1.637 against the IOHMM's 1.613).
 //!
-//! Three seeds (the first three, 4 × 60 s each, no video), 20 trials each. ε_n is checked per seed (its
-//! margin is wide); ε_m, ε_e and the label agreement as means over the seeds, since a single seed's EM
-//! optimum can land close to a baseline (over seeds 1–6, release build: Γgp beats the mean pose on ε_e
-//! on 5 of 6 and the IOHMM on 5 of 6, and on their means by 7 % and 15 %).
+//! Three seeds (the first three, 4 × 60 s each, no video), 20 trials each. ε_n is checked per seed;
+//! ε_m, ε_e and the label agreement as means over the seeds, since a single seed's EM optimum can land
+//! close to a baseline. Measured with these settings over seeds 1–6 (release build, `corpus synth
+//! --coupling 1 --story-seconds 60`, `analyze --gesture-range 5..5 --prosody-range 5..5 --joint-range
+//! 6..6`, `evaluate --trials 20`): Γgp's ε_n is below every baseline's on every seed by at least 0.12;
+//! it beats the mean pose on ε_e on 5 of 6 seeds and the IOHMM on 5 of 6, and their means over the
+//! six seeds by 7 % and 15 %.
 
 use headgesture::analysis::evaluate::{EvaluateParams, Evaluation, evaluate};
 use headgesture::analysis::{AnalysisParams, Choices, MRange, analyze_data, load_corpus_data};
@@ -50,7 +55,7 @@ fn coupled_table(seed: u64) -> Evaluation {
 }
 
 #[test]
-fn gamma_gp_beats_every_baseline_when_the_speech_names_the_gesture() {
+fn gamma_gp_beats_every_baseline_on_a_fully_coupled_speaker() {
     let tables: Vec<Evaluation> = (1..=3).map(coupled_table).collect();
     for (seed, t) in (1..).zip(&tables) {
         let g = t.gamma_gp.eps_n[0];
@@ -66,7 +71,8 @@ fn gamma_gp_beats_every_baseline_when_the_speech_names_the_gesture() {
             );
         }
     }
-    let mean = |f: &dyn Fn(&Evaluation) -> f64| tables.iter().map(f).sum::<f64>() / 3.0;
+    let mean =
+        |f: &dyn Fn(&Evaluation) -> f64| tables.iter().map(f).sum::<f64>() / tables.len() as f64;
     let gm = mean(&|t| t.gamma_gp.eps_m[0]);
     let ge = mean(&|t| t.gamma_gp.eps_e[0]);
     for (name, m, e) in [

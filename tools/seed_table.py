@@ -58,7 +58,7 @@ def main():
         sys.exit(f"{hg}: no such binary (cargo build --release)")
     rows = []
     for s in seeds(a.seeds):
-        tag = "" if a.coupling is None else f"c{a.coupling:g}"
+        tag = "" if a.coupling is None else f"c{a.coupling!r}"
         d = pathlib.Path(a.out) / f"{tag}seed{s}"
         corpus, model = d / "corpus.json", d / "model.json"
         if not corpus.exists():

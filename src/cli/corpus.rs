@@ -114,8 +114,8 @@ pub struct SynthArgs {
     /// Number of joint patterns J (G to G·(P−1)).
     #[arg(long, default_value_t = 6)]
     pub joint_patterns: usize,
-    /// Probability of each joint pattern's primary prosody pattern, 0.5–1 (the rest goes to one
-    /// secondary pattern): how strongly the speech predicts the gesture.
+    /// Probability of each joint pattern's primary prosody pattern, above 0.5 and at most 1 (the rest
+    /// goes to one secondary pattern): how strongly the speech predicts the gesture.
     #[arg(long, default_value_t = 0.7)]
     pub coupling: f64,
     /// Stereo baseline in metres.

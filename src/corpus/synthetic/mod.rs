@@ -61,8 +61,8 @@ pub struct SynthParams {
     pub gesture_patterns: usize,
     pub prosody_patterns: usize,
     pub joint_patterns: usize,
-    /// Probability of each joint pattern's primary prosody pattern (0.5–1; the rest goes to one
-    /// secondary pattern). How much the speech says about the gesture.
+    /// Probability of each joint pattern's primary prosody pattern (above 0.5, at most 1; the rest goes
+    /// to one secondary pattern). How much the speech says about the gesture.
     pub coupling: f64,
     pub baseline_m: f64,
 }
@@ -149,12 +149,12 @@ impl SynthParams {
                 ),
             );
         }
-        if !(self.coupling.is_finite() && (0.5..=1.0).contains(&self.coupling)) {
+        if !(self.coupling.is_finite() && self.coupling > 0.5 && self.coupling <= 1.0) {
             return bad(
                 "coupling",
                 format!(
-                    "{} (the primary prosody pattern's probability, 0.5 to 1, so that it stays the \
-                     most likely one)",
+                    "{} (the primary prosody pattern's probability: above 0.5, so that it stays the \
+                     most likely one, and at most 1)",
                     self.coupling
                 ),
             );

@@ -214,7 +214,7 @@ const PRIMARY_FOR_GESTURE: [usize; 5] = [1, 2, 3, 4, 0];
 
 impl Planted {
     /// The planted process for `g` gesture, `p` prosody and `j` joint patterns (validated by the caller:
-    /// 1 ≤ g ≤ 5, 2 ≤ p ≤ 5, g ≤ j ≤ g·(p−1), 0.5 ≤ coupling ≤ 1); each joint pattern puts `coupling`
+    /// 1 ≤ g ≤ 5, 2 ≤ p ≤ 5, g ≤ j ≤ g·(p−1), 0.5 < coupling ≤ 1); each joint pattern puts `coupling`
     /// on its primary prosody pattern and the rest on a secondary one that `rng` chooses.
     pub fn new(
         g: usize,
