@@ -177,6 +177,70 @@ fn the_model_round_trips_and_rejects_other_files() {
     assert!(e.to_string().contains("corpus.json"), "{e}");
 }
 
+/// A saved model is user data: a damaged one is refused on load with the field named, before
+/// synthesis or evaluation could index or clamp with it.
+#[test]
+fn a_damaged_model_is_refused_with_the_field_named() {
+    let f = fixture();
+    let [mg, _, _] = f.model.pattern_counts();
+    type Damage = Box<dyn Fn(&mut AnalysisModel)>;
+    let cases: Vec<(Damage, &str)> = vec![
+        (
+            Box::new(|m| m.angle_range_deg[1] = [5.0, -5.0]),
+            "angle_range_deg of phi",
+        ),
+        (
+            Box::new(move |m| m.labels[0].gesture_segments[0].branch = mg),
+            "gesture segment 0",
+        ),
+        (
+            Box::new(|m| {
+                let s = &mut m.labels[0].gesture_segments[1];
+                s.end = s.start;
+            }),
+            "gesture segment 1",
+        ),
+        (
+            Box::new(|m| m.labels[1].prosody_segments[0].end = usize::MAX),
+            "prosody segment 0",
+        ),
+        (
+            Box::new(move |m| m.labels[0].gesture[5] = mg),
+            "gesture frame 5",
+        ),
+        (
+            Box::new(|m| {
+                m.labels[0].prosody.pop();
+            }),
+            "differ in length",
+        ),
+        (
+            Box::new(|m| {
+                m.joint.prosody_emissions[2].pop();
+            }),
+            "prosody_emissions row 2",
+        ),
+        (
+            Box::new(move |m| m.joint.gesture_of_state[0] = mg),
+            "gesture_of_state",
+        ),
+        (Box::new(|m| m.gesture_rate_hz = 1e12), "gesture rate"),
+    ];
+    for (damage, words) in cases {
+        let mut m = f.model.clone();
+        damage(&mut m);
+        let text = m.to_json().unwrap();
+        let e = AnalysisModel::from_json(&text, "damaged.json").unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("damaged.json") && msg.contains(words),
+            "{words}: {msg}"
+        );
+    }
+    // The undamaged model still loads.
+    assert!(AnalysisModel::from_json(&f.model.to_json().unwrap(), "model.json").is_ok());
+}
+
 #[test]
 fn textgrid_export_reads_back_with_the_pattern_names() {
     let f = fixture();

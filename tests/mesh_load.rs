@@ -203,3 +203,30 @@ fn gltf_with_node_transform_and_no_normals() {
         assert!((n[1] - 1.0).abs() < 1e-6, "{n:?}");
     }
 }
+
+#[test]
+fn gltf_with_a_stride_shorter_than_its_elements_is_refused() {
+    // Valid glTF JSON (byteStride 4 is within the schema's 4..=252) whose positions would overlap:
+    // the gltf reader would assert on it, the loader must say what is wrong instead.
+    let dir = tempfile::tempdir().unwrap();
+    let bytes: Vec<u8> = (0..18).flat_map(|i| (i as f32).to_le_bytes()).collect();
+    std::fs::write(dir.path().join("s.bin"), &bytes).unwrap();
+    let json = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"name": "strided", "primitives": [{"attributes": {"POSITION": 0}}]}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                       "min": [0.0, 0.0, 0.0], "max": [17.0, 17.0, 17.0]}],
+        "bufferViews": [{"buffer": 0, "byteLength": bytes.len(), "byteStride": 4}],
+        "buffers": [{"byteLength": bytes.len(), "uri": "s.bin"}]
+    });
+    let p = dir.path().join("strided.gltf");
+    std::fs::write(&p, serde_json::to_vec(&json).unwrap()).unwrap();
+    let e = mesh::gltf_load::read(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("strided.gltf") && e.contains("byte stride of 4"),
+        "{e}"
+    );
+}

@@ -482,8 +482,53 @@ impl AnalysisModel {
                 "Lambda_g must model 6 gesture features and Lambda_p 3 prosody features".into(),
             );
         }
-        if !(self.gesture_rate_hz.is_finite() && self.gesture_rate_hz > 0.0) {
-            return Err(format!("gesture rate {} Hz", self.gesture_rate_hz));
+        // Rates within what a recording can have (a huge rate would size the synthesis from it).
+        for (name, rate, max) in [
+            ("gesture rate", self.gesture_rate_hz, 1000.0),
+            ("prosody rate", self.prosody_rate_hz, 10_000.0),
+        ] {
+            if !(rate.is_finite() && rate > 0.0 && rate <= max) {
+                return Err(format!("{name} {rate} Hz (above 0, at most {max})"));
+            }
+        }
+        const AXES: [&str; 3] = ["theta", "phi", "psi"];
+        for (a, [lo, hi]) in self.angle_range_deg.iter().enumerate() {
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                return Err(format!(
+                    "angle_range_deg of {}: [{lo}, {hi}] (two finite values, min <= max)",
+                    AXES[a]
+                ));
+            }
+        }
+        let states = mgp * self.gamma_gp().n_states();
+        for (name, rows, width) in [
+            ("gesture_emissions", &self.joint.gesture_emissions, mg),
+            ("prosody_emissions", &self.joint.prosody_emissions, mp),
+        ] {
+            if rows.len() != states {
+                return Err(format!(
+                    "joint.{name} has {} rows, expected one per Gamma_gp state ({states})",
+                    rows.len()
+                ));
+            }
+            if let Some(r) = rows.iter().position(|row| row.len() != width) {
+                return Err(format!(
+                    "joint.{name} row {r} has {} values, expected {width}",
+                    rows[r].len()
+                ));
+            }
+        }
+        if self.joint.gesture_of_state.len() != states
+            || self.joint.gesture_of_state.iter().any(|&g| g >= mg)
+        {
+            return Err(format!(
+                "joint.gesture_of_state must give one gesture pattern below {mg} for each of the \
+                 {states} Gamma_gp states"
+            ));
+        }
+        for l in &self.labels {
+            l.validate(mg, mp, mgp)
+                .map_err(|e| format!("labels of story `{}`: {e}", l.id))?;
         }
         Ok(())
     }

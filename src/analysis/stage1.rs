@@ -103,7 +103,62 @@ pub struct StoryLabels {
     pub joint_segments: Vec<Segment>,
 }
 
+/// Checks one label stream: every label below `m`.
+fn check_labels(name: &str, labels: &[usize], m: usize) -> Result<(), String> {
+    match labels.iter().position(|&l| l >= m) {
+        Some(k) => Err(format!(
+            "{name} frame {k} has label {}, but there are {m} patterns",
+            labels[k]
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Checks segments against the stream they cut: each non-empty, inside `frames`, branch below `m`.
+fn check_segments(name: &str, segs: &[Segment], frames: usize, m: usize) -> Result<(), String> {
+    match segs
+        .iter()
+        .position(|s| s.start >= s.end || s.end > frames || s.branch >= m)
+    {
+        Some(k) => {
+            let s = &segs[k];
+            Err(format!(
+                "{name} segment {k} is frames {}..{} of pattern {} ({frames} frames, {m} patterns)",
+                s.start, s.end, s.branch
+            ))
+        }
+        None => Ok(()),
+    }
+}
+
 impl StoryLabels {
+    /// Checks a loaded story's labels against the pattern counts [M_Λg, M_Λp, M_Γgp] (a saved model is
+    /// user data): labels and segment branches in range, segments inside their streams, the video-rate
+    /// streams of one length.
+    pub(crate) fn validate(&self, mg: usize, mp: usize, mgp: usize) -> Result<(), String> {
+        let t = self.gesture.len();
+        if self.prosody.len() != t || !(self.joint.is_empty() || self.joint.len() == t) {
+            return Err(format!(
+                "the video-rate streams differ in length (gesture {t}, prosody {}, joint {})",
+                self.prosody.len(),
+                self.joint.len()
+            ));
+        }
+        check_labels("gesture", &self.gesture, mg)?;
+        check_labels("prosody", &self.prosody, mp)?;
+        check_labels("prosody_100hz", &self.prosody_100hz, mp)?;
+        check_labels("joint", &self.joint, mgp)?;
+        check_segments("gesture", &self.gesture_segments, t, mg)?;
+        check_segments(
+            "prosody",
+            &self.prosody_segments,
+            self.prosody_100hz.len(),
+            mp,
+        )?;
+        check_segments("joint", &self.joint_segments, t, mgp)?;
+        Ok(())
+    }
+
     /// The joint label stream ℓ^gp_k = [ℓ^g_k, ℓ^p_k] (§3.2).
     pub fn joint_stream(&self) -> Vec<[usize; 2]> {
         self.gesture

@@ -231,9 +231,13 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let Some((w, h)) = args
         .size
         .split_once('x')
-        .and_then(|(w, h)| Some((w.parse::<f32>().ok()?, h.parse::<f32>().ok()?)))
+        .and_then(|(w, h)| Some((w.trim().parse::<f32>().ok()?, h.trim().parse::<f32>().ok()?)))
+        .filter(|(w, h)| (320.0..=8192.0).contains(w) && (240.0..=8192.0).contains(h))
     else {
-        bail!("--size {}: expected WIDTHxHEIGHT", args.size);
+        bail!(
+            "--size {}: expected WIDTHxHEIGHT, from 320x240 to 8192x8192",
+            args.size
+        );
     };
     if !args.story_seconds.is_finite() || args.story_seconds < 5.0 {
         bail!("--story-seconds must be at least 5");

@@ -75,6 +75,24 @@ pub fn read(path: &Path) -> Result<RawMesh, MeshError> {
             if prim.mode() != gltf::mesh::Mode::Triangles {
                 continue;
             }
+            // The gltf reader asserts (panics) on a buffer view whose byte stride is shorter than
+            // one element of its accessor; such a file is refused here instead.
+            for acc in prim.attributes().map(|(_, a)| a).chain(prim.indices()) {
+                if let Some(stride) = acc.view().and_then(|v| v.stride())
+                    && stride < acc.size()
+                {
+                    return Err(MeshError::Invalid {
+                        path: path.to_path_buf(),
+                        reason: format!(
+                            "mesh `{}`: accessor {} has a byte stride of {stride}, shorter than its \
+                             {}-byte elements",
+                            mesh.name().unwrap_or("?"),
+                            acc.index(),
+                            acc.size()
+                        ),
+                    });
+                }
+            }
             let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
             let Some(pos) = reader.read_positions() else {
                 continue;

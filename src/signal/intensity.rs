@@ -10,6 +10,7 @@
 //! Frames are placed as Praat places them ([`super::short_term_frames`] with the physical window).
 
 use crate::audio::Audio;
+use crate::signal::pitch::{MIN_FLOOR_HZ, MIN_TIME_STEP_S};
 
 /// Parameters of "To Intensity".
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -39,9 +40,9 @@ pub const HEARING_THRESHOLD_PA: f64 = 2.0e-5;
 
 #[derive(Debug, thiserror::Error)]
 pub enum IntensityError {
-    #[error("minimum pitch must be a positive number of Hz, got {0}")]
+    #[error("minimum pitch must be at least {MIN_FLOOR_HZ} Hz, got {0}")]
     InvalidMinimumPitch(f64),
-    #[error("time step must be positive (or 0 for automatic), got {0} s")]
+    #[error("time step must be 0 (automatic) or at least {MIN_TIME_STEP_S} s, got {0} s")]
     InvalidTimeStep(f64),
     #[error(
         "the sound lasts {duration_s:.4} s, shorter than one intensity window ({window_s:.4} s = 6.4 / minimum pitch)"
@@ -89,10 +90,12 @@ pub fn to_intensity(
     audio: &Audio,
     params: &IntensityParams,
 ) -> Result<IntensityTrack, IntensityError> {
-    if !(params.minimum_pitch_hz.is_finite() && params.minimum_pitch_hz > 0.0) {
+    if !(params.minimum_pitch_hz.is_finite() && params.minimum_pitch_hz >= MIN_FLOOR_HZ) {
         return Err(IntensityError::InvalidMinimumPitch(params.minimum_pitch_hz));
     }
-    if !(params.time_step_s.is_finite() && params.time_step_s >= 0.0) {
+    if !(params.time_step_s.is_finite()
+        && (params.time_step_s == 0.0 || params.time_step_s >= MIN_TIME_STEP_S))
+    {
         return Err(IntensityError::InvalidTimeStep(params.time_step_s));
     }
     let fs = audio.sample_rate_hz as f64;
@@ -158,6 +161,33 @@ pub fn to_intensity(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_minimum_pitch_or_time_step_without_bound_is_refused() {
+        let audio = Audio {
+            sample_rate_hz: 16_000,
+            samples: vec![0.0; 16_000],
+        };
+        for (p, w) in [
+            (
+                IntensityParams {
+                    minimum_pitch_hz: 1e-9,
+                    ..IntensityParams::default()
+                },
+                "minimum pitch",
+            ),
+            (
+                IntensityParams {
+                    time_step_s: 1e-12,
+                    ..IntensityParams::default()
+                },
+                "time step",
+            ),
+        ] {
+            let e = to_intensity(&audio, &p).unwrap_err().to_string();
+            assert!(e.contains(w), "{e}");
+        }
+    }
 
     #[test]
     fn bessel_matches_tabulated_values() {

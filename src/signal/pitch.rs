@@ -91,16 +91,21 @@ impl PitchParams {
     }
 
     pub fn validate(&self) -> Result<(), PitchError> {
-        if !(self.pitch_floor_hz.is_finite() && self.pitch_floor_hz > 0.0) {
+        if !(self.pitch_floor_hz.is_finite() && self.pitch_floor_hz >= MIN_FLOOR_HZ) {
             return Err(PitchError::InvalidFloor(self.pitch_floor_hz));
         }
-        if !(self.pitch_ceiling_hz.is_finite() && self.pitch_ceiling_hz > self.pitch_floor_hz) {
+        if !(self.pitch_ceiling_hz.is_finite()
+            && self.pitch_ceiling_hz > self.pitch_floor_hz
+            && self.pitch_ceiling_hz <= MAX_CEILING_OVER_FLOOR * self.pitch_floor_hz)
+        {
             return Err(PitchError::InvalidCeiling {
                 floor_hz: self.pitch_floor_hz,
                 ceiling_hz: self.pitch_ceiling_hz,
             });
         }
-        if !(self.time_step_s.is_finite() && self.time_step_s >= 0.0) {
+        if !(self.time_step_s.is_finite()
+            && (self.time_step_s == 0.0 || self.time_step_s >= MIN_TIME_STEP_S))
+        {
             return Err(PitchError::InvalidTimeStep(self.time_step_s));
         }
         if self.max_candidates < 2 {
@@ -135,13 +140,25 @@ impl PitchParams {
     }
 }
 
+/// Lowest pitch floor accepted (Hz): the analysis window is 3 (or 6) periods of the floor, so a
+/// lower floor asks for windows of many seconds (and allocations to match).
+pub const MIN_FLOOR_HZ: f64 = 1.0;
+/// Largest ceiling / floor ratio accepted: the candidate count per frame grows with it (Praat raises
+/// `max_candidates` to ceiling / floor), 1000 is far above any voice (600 / 75 = 8 by default).
+pub const MAX_CEILING_OVER_FLOOR: f64 = 1000.0;
+/// Shortest explicit time step accepted (s); 0 still means automatic.
+pub const MIN_TIME_STEP_S: f64 = 1e-4;
+
 #[derive(Debug, thiserror::Error)]
 pub enum PitchError {
-    #[error("pitch floor must be a positive number of Hz, got {0}")]
+    #[error("pitch floor must be at least {MIN_FLOOR_HZ} Hz, got {0}")]
     InvalidFloor(f64),
-    #[error("pitch ceiling ({ceiling_hz} Hz) must be above the pitch floor ({floor_hz} Hz)")]
+    #[error(
+        "pitch ceiling ({ceiling_hz} Hz) must be above the pitch floor ({floor_hz} Hz) and at most \
+         {MAX_CEILING_OVER_FLOOR} times it"
+    )]
     InvalidCeiling { floor_hz: f64, ceiling_hz: f64 },
-    #[error("time step must be positive (or 0 for automatic), got {0} s")]
+    #[error("time step must be 0 (automatic) or at least {MIN_TIME_STEP_S} s, got {0} s")]
     InvalidTimeStep(f64),
     #[error("max_candidates must be at least 2 (the unvoiced one and one voiced), got {0}")]
     InvalidMaxCandidates(usize),
@@ -857,6 +874,39 @@ fn brent_minimize(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, x0: f64, tol: 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn parameters_that_would_size_the_analysis_without_bound_are_refused() {
+        let ok = PitchParams::default();
+        assert!(ok.validate().is_ok());
+        let bad = [
+            PitchParams {
+                pitch_floor_hz: 1e-9,
+                ..ok.clone()
+            },
+            PitchParams {
+                pitch_ceiling_hz: 1e20,
+                ..ok.clone()
+            },
+            PitchParams {
+                time_step_s: 1e-12,
+                ..ok.clone()
+            },
+        ];
+        let words = ["pitch floor", "pitch ceiling", "time step"];
+        for (p, w) in bad.iter().zip(words) {
+            let e = p.validate().unwrap_err().to_string();
+            assert!(e.contains(w), "{e}");
+        }
+        // The limits themselves are accepted.
+        let edge = PitchParams {
+            pitch_floor_hz: MIN_FLOOR_HZ,
+            pitch_ceiling_hz: MAX_CEILING_OVER_FLOOR * MIN_FLOOR_HZ,
+            time_step_s: MIN_TIME_STEP_S,
+            ..ok
+        };
+        assert!(edge.validate().is_ok());
+    }
 
     #[test]
     fn sinc_interpolation_reproduces_band_limited_signal() {

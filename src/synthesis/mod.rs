@@ -435,15 +435,32 @@ fn check_params(p: &SynthesisParams) -> Result<(), AnalysisError> {
         ("median width", p.median_width),
         ("Gaussian width", p.gaussian_width),
     ] {
-        if w == 0 || w.is_multiple_of(2) {
+        if w == 0 || w.is_multiple_of(2) || w > MAX_FILTER_FRAMES {
             return Err(AnalysisError::InvalidParameter {
                 name,
-                reason: format!("{w} frames: the width must be odd and at least 1"),
+                reason: format!(
+                    "{w} frames: the width must be odd, at least 1 and at most {MAX_FILTER_FRAMES}"
+                ),
             });
         }
     }
+    if p.overlap_frames > MAX_OVERLAP_FRAMES {
+        return Err(AnalysisError::InvalidParameter {
+            name: "overlap",
+            reason: format!(
+                "{} frames: at most {MAX_OVERLAP_FRAMES} (Δ frames are added at both ends of every \
+                 segment)",
+                p.overlap_frames
+            ),
+        });
+    }
     Ok(())
 }
+
+/// Largest median or Gaussian filter width accepted (frames; the paper's are 11 and 15).
+pub const MAX_FILTER_FRAMES: usize = 999;
+/// Largest Δ accepted (frames; the default is 3).
+pub const MAX_OVERLAP_FRAMES: usize = 300;
 
 /// §4.1.4–4.1.5: Euler angles for a gesture label stream (one label per video frame) from Λg, truncated to
 /// `bounds_deg` per axis when given, then smoothed.
@@ -671,6 +688,44 @@ mod tests {
             DiscreteEmissions::new(probs, vec![1.0, 1.0]).unwrap(),
         )
         .unwrap()
+    }
+
+    #[test]
+    fn filter_widths_and_overlap_are_bounded() {
+        let ok = SynthesisParams::default();
+        assert!(check_params(&ok).is_ok());
+        for (p, w) in [
+            (
+                SynthesisParams {
+                    median_width: 10,
+                    ..ok.clone()
+                },
+                "median width",
+            ),
+            (
+                SynthesisParams {
+                    gaussian_width: MAX_FILTER_FRAMES + 2,
+                    ..ok.clone()
+                },
+                "Gaussian width",
+            ),
+            (
+                SynthesisParams {
+                    overlap_frames: MAX_OVERLAP_FRAMES + 1,
+                    ..ok.clone()
+                },
+                "overlap",
+            ),
+        ] {
+            let e = check_params(&p).unwrap_err().to_string();
+            assert!(e.contains(w), "{e}");
+        }
+        let edge = SynthesisParams {
+            median_width: MAX_FILTER_FRAMES,
+            overlap_frames: MAX_OVERLAP_FRAMES,
+            ..ok
+        };
+        assert!(check_params(&edge).is_ok());
     }
 
     #[test]
