@@ -583,7 +583,7 @@ pub fn detect_utterances(
     let mut out: Vec<Utterance> = Vec::with_capacity(kept.len());
     for u in kept {
         let start = u.start.saturating_sub(hang);
-        let end = (u.end + hang).min(n);
+        let end = u.end.saturating_add(hang).min(n);
         match out.last_mut() {
             Some(last) if start <= last.end => last.end = end,
             _ => out.push(Utterance { start, end }),
