@@ -493,6 +493,39 @@ fn tracking_a_story_from_the_panel_writes_the_corpus_file_and_reloads() {
     .unwrap();
     let got = headgesture::gesture::angles::HeadAngles::read_csv(&tracked).unwrap();
     assert_eq!(got.len(), truth.len());
+
+    // The tracker settings reach the tracker: with the Kalman smoothing switched off in the panel, the
+    // next run writes other angles; the edit is one undo step.
+    let smoothed = std::fs::read_to_string(&tracked).unwrap();
+    h.get_by_label("Tracker settings").click();
+    h.run_steps(3);
+    h.get_by_label("Kalman smoothing (eqs. 6–7)").click();
+    h.run_steps(3);
+    assert!(
+        wb(&mut h).state.ws.file.params.tracking.smooth,
+        "a draft edit is not applied yet"
+    );
+    h.get_by_label("Apply tracker settings").click();
+    h.run_steps(3);
+    assert!(!wb(&mut h).state.ws.file.params.tracking.smooth);
+    h.get_by_label("▶ Track again").click();
+    h.run_steps(3);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    }
+    let raw = std::fs::read_to_string(&tracked).unwrap();
+    assert_ne!(
+        raw, smoothed,
+        "unsmoothed angles differ from the smoothed ones"
+    );
+    let w = wb(&mut h);
+    assert!(w.state.ws.undo());
+    assert!(
+        w.state.ws.file.params.tracking.smooth,
+        "undo restores the smoothing"
+    );
 }
 
 /// A copy of the shared workspace in which story1 (a video story) has no angles of the workspace's own.

@@ -426,6 +426,7 @@ impl Workbench {
                 return;
             };
             let name = format!("Tracking {id}");
+            let params = self.state.ws.file.params.tracking.tracker();
             self.jobs.spawn("tracking", name, move |ctl| {
                 let corpus = crate::corpus::Corpus::load(&corpus_path)?;
                 let story = corpus
@@ -434,13 +435,8 @@ impl Workbench {
                     .iter()
                     .find(|s| s.id == id)
                     .ok_or_else(|| anyhow::anyhow!("{}: no story `{id}`", corpus_path.display()))?;
-                let out = crate::vision::corpus::track_story(
-                    &corpus,
-                    story,
-                    crate::vision::TrackerParams::default(),
-                    ctl,
-                )?
-                .ok_or_else(|| anyhow::anyhow!("story `{id}` has no video to track"))?;
+                let out = crate::vision::corpus::track_story(&corpus, story, params, ctl)?
+                    .ok_or_else(|| anyhow::anyhow!("story `{id}` has no video to track"))?;
                 let summary = format!(
                     "tracked {id}: {} frames, {} lost, {:.0} frames/s",
                     out.summary.frames, out.summary.lost_frames, out.summary.fps

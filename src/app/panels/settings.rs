@@ -5,7 +5,8 @@
 
 use egui::{DragValue, RichText};
 
-use super::super::workspace::{Stage1Params, Stage2Params};
+use super::super::workspace::{Stage1Params, Stage2Params, TrackingParams};
+use crate::gesture::rigid::RigidSolver;
 
 /// What the user is editing, kept across frames.
 #[derive(Default)]
@@ -134,6 +135,103 @@ pub fn stage2(ui: &mut egui::Ui, draft: &mut Draft<Stage2Params>, current: &mut 
                 let keep = (d.joint_m, d.seed);
                 *d = Stage2Params::default();
                 (d.joint_m, d.seed) = keep;
+            });
+        });
+}
+
+/// A rectangle `[x, y, w, h]` that can be switched off, edited in one row.
+fn rect_row(ui: &mut egui::Ui, label: &str, hover: &str, rect: &mut Option<[i32; 4]>) {
+    let mut on = rect.is_some();
+    ui.checkbox(&mut on, label).on_hover_text(hover);
+    let r = rect.get_or_insert([0, 0, 64, 64]);
+    ui.horizontal(|ui| {
+        for (v, p) in r.iter_mut().zip(["x ", "y ", "w ", "h "]) {
+            ui.add_enabled(on, DragValue::new(v).range(0..=8192).prefix(p));
+        }
+    });
+    ui.end_row();
+    if !on {
+        *rect = None;
+    }
+}
+
+/// Tracker settings (the Tracking panel); edits `current` only on "Apply". Nothing is re-tracked until
+/// the user asks for it.
+pub fn tracking(
+    ui: &mut egui::Ui,
+    draft: &mut Draft<TrackingParams>,
+    current: &mut TrackingParams,
+) {
+    egui::CollapsingHeader::new(RichText::new("Tracker settings").strong())
+        .id_salt("tracker settings")
+        .show(ui, |ui| {
+            let d = draft.edit(current);
+            egui::Grid::new("tracker settings grid")
+                .num_columns(2)
+                .spacing([10.0, 4.0])
+                .show(ui, |ui| {
+                    ui.label("Rigid-motion solver");
+                    ui.horizontal(|ui| {
+                        ui.radio_value(&mut d.solver, RigidSolver::Kabsch, "SVD (Kabsch)");
+                        ui.radio_value(
+                            &mut d.solver,
+                            RigidSolver::StiefelNewton,
+                            "Newton on the Stiefel manifold (Appendix)",
+                        );
+                    });
+                    ui.end_row();
+                    ui.label("Interpolate gaps up to");
+                    ui.add(DragValue::new(&mut d.max_gap_frames).range(0..=300).suffix(" frames"));
+                    ui.end_row();
+                    ui.checkbox(&mut d.smooth, "Kalman smoothing (eqs. 6–7)");
+                    ui.horizontal(|ui| {
+                        for (v, p) in [
+                            (&mut d.kalman_angle_noise_deg, "σe "),
+                            (&mut d.kalman_rate_noise_deg, "σΔ "),
+                            (&mut d.kalman_measurement_noise_deg, "σz "),
+                        ] {
+                            ui.add_enabled(
+                                d.smooth,
+                                DragValue::new(v)
+                                    .range(0.001..=20.0)
+                                    .speed(0.01)
+                                    .prefix(p)
+                                    .suffix("°"),
+                            );
+                        }
+                    });
+                    ui.end_row();
+                    ui.label("Monocular head depth / half width");
+                    ui.add(DragValue::new(&mut d.head_depth_ratio).range(0.3..=3.0).speed(0.01));
+                    ui.end_row();
+                    rect_row(
+                        ui,
+                        "Initial face rectangle",
+                        "Used when the Haar cascade finds no face in the first frame (pixels)",
+                        &mut d.face_rect,
+                    );
+                    rect_row(
+                        ui,
+                        "Skin sample rectangle",
+                        "The first-frame rectangle the skin colour is learned from (else the face's centre)",
+                        &mut d.skin_rect,
+                    );
+                });
+            let changed = d != current;
+            ui.horizontal(|ui| {
+                if ui
+                    .add_enabled(changed, egui::Button::new("Apply tracker settings"))
+                    .on_hover_text("Used by the next \"Track\"; undo restores the previous ones")
+                    .clicked()
+                {
+                    *current = d.clone();
+                }
+                if ui.button("Tracker defaults").clicked() {
+                    *d = TrackingParams::default();
+                }
+                if !changed {
+                    ui.weak("no changes");
+                }
             });
         });
 }

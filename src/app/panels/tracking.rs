@@ -17,6 +17,8 @@ pub struct TrackingPanel {
     open: Option<String>,
     left: Option<FrameTexture>,
     right: Option<FrameTexture>,
+    /// The tracker settings being edited.
+    pub settings: super::settings::Draft<crate::app::workspace::TrackingParams>,
 }
 
 impl TrackingPanel {
@@ -121,6 +123,13 @@ impl TrackingPanel {
                 _ => {}
             }
         });
+        if cx.state.session.stories[idx].video.is_some() {
+            super::settings::tracking(
+                ui,
+                &mut self.settings,
+                &mut cx.state.ws.file.params.tracking,
+            );
+        }
         ui.add_space(4.0);
 
         let story = &cx.state.session.stories[idx];
