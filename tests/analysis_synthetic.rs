@@ -225,6 +225,20 @@ fn a_damaged_model_is_refused_with_the_field_named() {
             "gesture_of_state",
         ),
         (Box::new(|m| m.gesture_rate_hz = 1e12), "gesture rate"),
+        (
+            Box::new(|m| {
+                let other = m.prosody.swept[0].1.clone();
+                m.gesture.swept[0].1 = other;
+            }),
+            "gesture.swept",
+        ),
+        (
+            Box::new(|m| {
+                let k = m.joint.swept[0].0;
+                m.joint.swept[0].0 = k + 1;
+            }),
+            "joint.swept",
+        ),
     ];
     for (damage, words) in cases {
         let mut m = f.model.clone();

@@ -484,8 +484,8 @@ impl AnalysisModel {
         }
         // Rates within what a recording can have (a huge rate would size the synthesis from it).
         for (name, rate, max) in [
-            ("gesture rate", self.gesture_rate_hz, 1000.0),
-            ("prosody rate", self.prosody_rate_hz, 10_000.0),
+            ("gesture rate", self.gesture_rate_hz, 100_000.0),
+            ("prosody rate", self.prosody_rate_hz, 100_000.0),
         ] {
             if !(rate.is_finite() && rate > 0.0 && rate <= max) {
                 return Err(format!("{name} {rate} Hz (above 0, at most {max})"));
@@ -529,6 +529,33 @@ impl AnalysisModel {
         for l in &self.labels {
             l.validate(mg, mp, mgp)
                 .map_err(|e| format!("labels of story `{}`: {e}", l.id))?;
+        }
+        // The swept fits are reused when M is chosen again after loading.
+        for (name, swept, dim) in [
+            ("gesture", &self.gesture.swept, 6),
+            ("prosody", &self.prosody.swept, 3),
+        ] {
+            if let Some((m, _)) = swept
+                .iter()
+                .find(|(m, h)| h.n_branches() != *m || h.emissions().dim() != dim)
+            {
+                return Err(format!(
+                    "{name}.swept: the fit stored for M = {m} does not have {m} branches over {dim} \
+                     features"
+                ));
+            }
+        }
+        if let Some((m, _)) = self.joint.swept.iter().find(|(m, h)| {
+            let e = h.emissions();
+            h.n_branches() != *m
+                || e.n_streams() != 2
+                || e.alphabet_size(0) != mg
+                || e.alphabet_size(1) != mp
+        }) {
+            return Err(format!(
+                "joint.swept: the fit stored for M = {m} does not have {m} branches over {mg} gesture \
+                 and {mp} prosody labels"
+            ));
         }
         Ok(())
     }

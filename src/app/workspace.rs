@@ -702,7 +702,26 @@ impl History {
 #[cfg(test)]
 mod tests {
     use super::*;
+
     use std::time::{Duration, Instant};
+
+    /// The workspace's tracker defaults are the tracker's own (the CLI's), field by field.
+    #[cfg(feature = "vision")]
+    #[test]
+    fn default_tracking_settings_are_the_trackers_defaults() {
+        let ours = serde_json::to_value(TrackingParams::default().tracker()).unwrap();
+        let theirs = serde_json::to_value(crate::vision::TrackerParams::default()).unwrap();
+        assert_eq!(ours, theirs);
+        // And a changed setting does reach the tracker.
+        let off = TrackingParams {
+            smooth: false,
+            max_gap_frames: 4,
+            ..TrackingParams::default()
+        }
+        .tracker();
+        assert!(off.kalman.is_none());
+        assert_eq!(off.max_gap_frames, 4);
+    }
 
     #[test]
     fn round_trips_and_rejects_other_versions() {

@@ -145,8 +145,16 @@ fn rect_row(ui: &mut egui::Ui, label: &str, hover: &str, rect: &mut Option<[i32;
     ui.checkbox(&mut on, label).on_hover_text(hover);
     let r = rect.get_or_insert([0, 0, 64, 64]);
     ui.horizontal(|ui| {
-        for (v, p) in r.iter_mut().zip(["x ", "y ", "w ", "h "]) {
-            ui.add_enabled(on, DragValue::new(v).range(0..=8192).prefix(p));
+        for (k, (v, p)) in r.iter_mut().zip(["x ", "y ", "w ", "h "]).enumerate() {
+            // Width and height of at least one pixel (the tracker refuses an empty rectangle).
+            let lo = if k < 2 { 0 } else { 1 };
+            ui.add_enabled(
+                on,
+                DragValue::new(v)
+                    .range(lo..=8192)
+                    .clamp_existing_to_range(false)
+                    .prefix(p),
+            );
         }
     });
     ui.end_row();
@@ -181,7 +189,12 @@ pub fn tracking(
                     });
                     ui.end_row();
                     ui.label("Interpolate gaps up to");
-                    ui.add(DragValue::new(&mut d.max_gap_frames).range(0..=300).suffix(" frames"));
+                    ui.add(
+                        DragValue::new(&mut d.max_gap_frames)
+                            .range(0..=300)
+                            .clamp_existing_to_range(false)
+                            .suffix(" frames"),
+                    );
                     ui.end_row();
                     ui.checkbox(&mut d.smooth, "Kalman smoothing (eqs. 6–7)");
                     ui.horizontal(|ui| {
@@ -194,6 +207,7 @@ pub fn tracking(
                                 d.smooth,
                                 DragValue::new(v)
                                     .range(0.001..=20.0)
+                                    .clamp_existing_to_range(false)
                                     .speed(0.01)
                                     .prefix(p)
                                     .suffix("°"),
@@ -202,7 +216,12 @@ pub fn tracking(
                     });
                     ui.end_row();
                     ui.label("Monocular head depth / half width");
-                    ui.add(DragValue::new(&mut d.head_depth_ratio).range(0.3..=3.0).speed(0.01));
+                    ui.add(
+                        DragValue::new(&mut d.head_depth_ratio)
+                            .range(0.3..=3.0)
+                            .clamp_existing_to_range(false)
+                            .speed(0.01),
+                    );
                     ui.end_row();
                     rect_row(
                         ui,
