@@ -426,7 +426,8 @@ impl Workbench {
                 return;
             };
             let name = format!("Tracking {id}");
-            let params = self.state.ws.file.params.tracking.tracker();
+            let params =
+                crate::vision::TrackerParams::with_settings(&self.state.ws.file.params.tracking);
             self.jobs.spawn("tracking", name, move |ctl| {
                 let corpus = crate::corpus::Corpus::load(&corpus_path)?;
                 let story = corpus

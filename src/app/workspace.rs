@@ -135,73 +135,6 @@ impl Default for SynthesisParams {
     }
 }
 
-/// The head tracker (§2.1) as the Tracking panel runs it: the settings `headgesture track` takes on
-/// its command line (the rest of the tracker keeps its defaults).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TrackingParams {
-    /// Rigid-motion solver: closed-form SVD, or the Appendix's Newton method on the Stiefel manifold.
-    pub solver: crate::gesture::rigid::RigidSolver,
-    /// Gaps up to this many frames are interpolated.
-    pub max_gap_frames: usize,
-    /// Kalman smoothing of the angles (eqs. 6–7), with its three noise levels (degrees).
-    pub smooth: bool,
-    pub kalman_angle_noise_deg: f64,
-    pub kalman_rate_noise_deg: f64,
-    pub kalman_measurement_noise_deg: f64,
-    /// Monocular head ellipsoid: depth semi-axis over the half width.
-    pub head_depth_ratio: f64,
-    /// Initial face rectangle `[x, y, w, h]` (pixels) for when the cascade finds no face.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub face_rect: Option<[i32; 4]>,
-    /// A rectangle of the first frame to learn the skin colour from (else the detected face's centre).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub skin_rect: Option<[i32; 4]>,
-}
-
-impl Default for TrackingParams {
-    fn default() -> Self {
-        let k = crate::gesture::kalman::KalmanParams::default();
-        Self {
-            solver: Default::default(),
-            max_gap_frames: 15,
-            smooth: true,
-            kalman_angle_noise_deg: k.process_angle_deg,
-            kalman_rate_noise_deg: k.process_rate_deg,
-            kalman_measurement_noise_deg: k.measurement_deg,
-            head_depth_ratio: 1.0,
-            face_rect: None,
-            skin_rect: None,
-        }
-    }
-}
-
-#[cfg(feature = "vision")]
-impl TrackingParams {
-    /// The tracker's parameters: these settings over [`crate::vision::TrackerParams`]'s defaults, as
-    /// `headgesture track` builds them from its options.
-    pub fn tracker(&self) -> crate::vision::TrackerParams {
-        let base = crate::vision::TrackerParams::default();
-        crate::vision::TrackerParams {
-            solver: self.solver,
-            max_gap_frames: self.max_gap_frames,
-            kalman: self.smooth.then_some(crate::gesture::kalman::KalmanParams {
-                process_angle_deg: self.kalman_angle_noise_deg,
-                process_rate_deg: self.kalman_rate_noise_deg,
-                measurement_deg: self.kalman_measurement_noise_deg,
-                ..Default::default()
-            }),
-            face_rect: self.face_rect,
-            skin_rect: self.skin_rect,
-            head_shape: crate::vision::mono::HeadShapeParams {
-                depth_ratio: self.head_depth_ratio,
-                ..base.head_shape
-            },
-            ..base
-        }
-    }
-}
-
 /// Every parameter the analyst can change (the undo history covers exactly this).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
@@ -210,7 +143,8 @@ pub struct Params {
     pub stage1: Stage1Params,
     pub stage2: Stage2Params,
     pub synthesis: SynthesisParams,
-    pub tracking: TrackingParams,
+    /// The tracker settings of the Tracking panel (those `headgesture track` takes).
+    pub tracking: crate::gesture::tracker_settings::TrackerSettings,
     /// Per-story train/test split chosen here (overrides the manifest's split).
     pub splits: BTreeMap<String, Split>,
 }
@@ -704,24 +638,6 @@ mod tests {
     use super::*;
 
     use std::time::{Duration, Instant};
-
-    /// The workspace's tracker defaults are the tracker's own (the CLI's), field by field.
-    #[cfg(feature = "vision")]
-    #[test]
-    fn default_tracking_settings_are_the_trackers_defaults() {
-        let ours = serde_json::to_value(TrackingParams::default().tracker()).unwrap();
-        let theirs = serde_json::to_value(crate::vision::TrackerParams::default()).unwrap();
-        assert_eq!(ours, theirs);
-        // And a changed setting does reach the tracker.
-        let off = TrackingParams {
-            smooth: false,
-            max_gap_frames: 4,
-            ..TrackingParams::default()
-        }
-        .tracker();
-        assert!(off.kalman.is_none());
-        assert_eq!(off.max_gap_frames, 4);
-    }
 
     #[test]
     fn round_trips_and_rejects_other_versions() {

@@ -14,11 +14,10 @@ use anyhow::Context;
 use clap::{Args as ClapArgs, ValueEnum};
 use headgesture::gesture::angles::HeadAngles;
 use headgesture::gesture::camera::{CameraIntrinsics, StereoCalibration};
-use headgesture::gesture::kalman::KalmanParams;
 use headgesture::gesture::rigid::RigidSolver;
+use headgesture::gesture::tracker_settings::TrackerSettings;
 use headgesture::progress::{Control, Progress};
 use headgesture::vision::evaluate::{AxisScores, score};
-use headgesture::vision::mono::HeadShapeParams;
 use headgesture::vision::{TrackInput, TrackOptions, TrackSummary, TrackerParams};
 
 use super::{TermProgress, cancel_flag, print_json};
@@ -84,25 +83,25 @@ pub struct Args {
     #[arg(long)]
     pub focal_px: Option<f64>,
     /// Monocular head ellipsoid: depth semi-axis over the half width.
-    #[arg(long, default_value_t = HeadShapeParams::default().depth_ratio)]
+    #[arg(long, default_value_t = TrackerSettings::default().head_depth_ratio)]
     pub head_depth_ratio: f64,
     /// Rigid-motion solver.
     #[arg(long, value_enum, default_value = "kabsch")]
     pub solver: Solver,
     /// Gaps up to this many frames are interpolated.
-    #[arg(long, default_value_t = 15)]
+    #[arg(long, default_value_t = TrackerSettings::default().max_gap_frames)]
     pub max_gap: usize,
     /// Skip the Kalman smoothing.
     #[arg(long)]
     pub no_smooth: bool,
     /// Kalman model noise on the angles (deg/frame).
-    #[arg(long, default_value_t = KalmanParams::default().process_angle_deg)]
+    #[arg(long, default_value_t = TrackerSettings::default().kalman_angle_noise_deg)]
     pub kalman_angle_noise: f64,
     /// Kalman model noise on the first differences (deg/frame).
-    #[arg(long, default_value_t = KalmanParams::default().process_rate_deg)]
+    #[arg(long, default_value_t = TrackerSettings::default().kalman_rate_noise_deg)]
     pub kalman_rate_noise: f64,
     /// Kalman measurement noise (deg).
-    #[arg(long, default_value_t = KalmanParams::default().measurement_deg)]
+    #[arg(long, default_value_t = TrackerSettings::default().kalman_measurement_noise_deg)]
     pub kalman_measurement_noise: f64,
     /// Print a JSON summary on stdout.
     #[arg(long)]
@@ -338,26 +337,21 @@ fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
 
 /// The tracker parameters from the command line.
 fn tracker_params(args: &Args) -> anyhow::Result<TrackerParams> {
-    let mut params = TrackerParams {
+    let settings = TrackerSettings {
         solver: match args.solver {
             Solver::Kabsch => RigidSolver::Kabsch,
             Solver::StiefelNewton => RigidSolver::StiefelNewton,
         },
         max_gap_frames: args.max_gap,
-        kalman: (!args.no_smooth).then_some(KalmanParams {
-            process_angle_deg: args.kalman_angle_noise,
-            process_rate_deg: args.kalman_rate_noise,
-            measurement_deg: args.kalman_measurement_noise,
-            ..KalmanParams::default()
-        }),
+        smooth: !args.no_smooth,
+        kalman_angle_noise_deg: args.kalman_angle_noise,
+        kalman_rate_noise_deg: args.kalman_rate_noise,
+        kalman_measurement_noise_deg: args.kalman_measurement_noise,
+        head_depth_ratio: args.head_depth_ratio,
         face_rect: rect_arg("--face-rect", &args.face_rect)?,
         skin_rect: rect_arg("--skin-rect", &args.skin_rect)?,
-        head_shape: HeadShapeParams {
-            depth_ratio: args.head_depth_ratio,
-            ..HeadShapeParams::default()
-        },
-        ..TrackerParams::default()
     };
+    let mut params = TrackerParams::with_settings(&settings);
     if let Some(c) = &args.cascade {
         params.cascade = c.clone();
     }

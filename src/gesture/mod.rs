@@ -10,6 +10,7 @@ pub mod camera;
 pub mod euler;
 pub mod kalman;
 pub mod rigid;
+pub mod tracker_settings;
 
 pub use angles::{AngleError, HeadAngles};
 pub use euler::{euler_from_rotation, rotation_from_euler};

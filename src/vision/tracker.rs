@@ -130,6 +130,31 @@ pub struct TrackerParams {
     pub intrinsics: Option<CameraIntrinsics>,
 }
 
+impl TrackerParams {
+    /// The defaults with the user's settings applied (the CLI's options, the workbench's Tracking
+    /// panel).
+    pub fn with_settings(s: &crate::gesture::tracker_settings::TrackerSettings) -> Self {
+        let base = Self::default();
+        Self {
+            solver: s.solver,
+            max_gap_frames: s.max_gap_frames,
+            kalman: s.smooth.then_some(KalmanParams {
+                process_angle_deg: s.kalman_angle_noise_deg,
+                process_rate_deg: s.kalman_rate_noise_deg,
+                measurement_deg: s.kalman_measurement_noise_deg,
+                ..KalmanParams::default()
+            }),
+            face_rect: s.face_rect,
+            skin_rect: s.skin_rect,
+            head_shape: HeadShapeParams {
+                depth_ratio: s.head_depth_ratio,
+                ..base.head_shape
+            },
+            ..base
+        }
+    }
+}
+
 impl Default for TrackerParams {
     fn default() -> Self {
         Self {
@@ -1191,6 +1216,25 @@ pub fn angles_deg(pose: &RigidMotion) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The default settings (the CLI's and the workbench's) are the tracker's own defaults, field by
+    /// field, and a changed setting reaches the tracker.
+    #[test]
+    fn default_settings_are_the_trackers_defaults() {
+        use crate::gesture::tracker_settings::TrackerSettings;
+        let ours = serde_json::to_value(TrackerParams::with_settings(&TrackerSettings::default()));
+        let theirs = serde_json::to_value(TrackerParams::default());
+        assert_eq!(ours.unwrap(), theirs.unwrap());
+        let off = TrackerParams::with_settings(&TrackerSettings {
+            smooth: false,
+            max_gap_frames: 4,
+            head_depth_ratio: 1.5,
+            ..TrackerSettings::default()
+        });
+        assert!(off.kalman.is_none());
+        assert_eq!(off.max_gap_frames, 4);
+        assert_eq!(off.head_shape.depth_ratio, 1.5);
+    }
     use crate::gesture::euler::rotation_from_euler;
 
     #[test]

@@ -5,8 +5,9 @@
 
 use egui::{DragValue, RichText};
 
-use super::super::workspace::{Stage1Params, Stage2Params, TrackingParams};
+use super::super::workspace::{Stage1Params, Stage2Params};
 use crate::gesture::rigid::RigidSolver;
+use crate::gesture::tracker_settings::TrackerSettings;
 
 /// What the user is editing, kept across frames.
 #[derive(Default)]
@@ -167,8 +168,8 @@ fn rect_row(ui: &mut egui::Ui, label: &str, hover: &str, rect: &mut Option<[i32;
 /// the user asks for it.
 pub fn tracking(
     ui: &mut egui::Ui,
-    draft: &mut Draft<TrackingParams>,
-    current: &mut TrackingParams,
+    draft: &mut Draft<TrackerSettings>,
+    current: &mut TrackerSettings,
 ) {
     egui::CollapsingHeader::new(RichText::new("Tracker settings").strong())
         .id_salt("tracker settings")
@@ -246,7 +247,7 @@ pub fn tracking(
                     *current = d.clone();
                 }
                 if ui.button("Tracker defaults").clicked() {
-                    *d = TrackingParams::default();
+                    *d = TrackerSettings::default();
                 }
                 if !changed {
                     ui.weak("no changes");

@@ -18,7 +18,7 @@ pub struct TrackingPanel {
     left: Option<FrameTexture>,
     right: Option<FrameTexture>,
     /// The tracker settings being edited.
-    pub settings: super::settings::Draft<crate::app::workspace::TrackingParams>,
+    pub settings: super::settings::Draft<crate::gesture::tracker_settings::TrackerSettings>,
 }
 
 impl TrackingPanel {
