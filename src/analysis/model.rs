@@ -31,6 +31,10 @@ use crate::hmm::{MultistreamDiscreteHmm, ParallelGaussianHmm};
 use crate::prosody::{ProsodyParams, ProsodyStats};
 use crate::time::PROSODY_RATE_HZ;
 
+/// Dimensions of f^g (eq. 1) and f^p (§2.2), which Λg and Λp model.
+const GESTURE_DIM: usize = 6;
+const PROSODY_DIM: usize = 3;
+
 /// Version of the analysis model file layout.
 pub const MODEL_FORMAT_VERSION: u32 = 1;
 
@@ -465,19 +469,25 @@ impl AnalysisModel {
     /// Consistency between the parts (sizes of the label alphabets and the HMMs).
     fn validate(&self) -> Result<(), String> {
         let [mg, mp, mgp] = self.pattern_counts();
+        // What every Gamma_gp (chosen or swept) must read: the two label streams of the chosen Stage I.
+        let joint_streams_fit = |h: &MultistreamDiscreteHmm| {
+            let e = h.emissions();
+            e.n_streams() == 2 && e.alphabet_size(0) == mg && e.alphabet_size(1) == mp
+        };
         if self.lambda_g().n_branches() != mg || self.lambda_p().n_branches() != mp {
             return Err("Stage I models do not have the stored numbers of patterns".into());
         }
         if self.gamma_gp().n_branches() != mgp {
             return Err("Gamma_gp does not have the stored number of patterns".into());
         }
-        let e = self.gamma_gp().emissions();
-        if e.n_streams() != 2 || e.alphabet_size(0) != mg || e.alphabet_size(1) != mp {
+        if !joint_streams_fit(self.gamma_gp()) {
             return Err(format!(
                 "Gamma_gp must have two streams with {mg} gesture and {mp} prosody labels"
             ));
         }
-        if self.lambda_g().emissions().dim() != 6 || self.lambda_p().emissions().dim() != 3 {
+        if self.lambda_g().emissions().dim() != GESTURE_DIM
+            || self.lambda_p().emissions().dim() != PROSODY_DIM
+        {
             return Err(
                 "Lambda_g must model 6 gesture features and Lambda_p 3 prosody features".into(),
             );
@@ -532,8 +542,8 @@ impl AnalysisModel {
         }
         // The swept fits are reused when M is chosen again after loading.
         for (name, swept, dim) in [
-            ("gesture", &self.gesture.swept, 6),
-            ("prosody", &self.prosody.swept, 3),
+            ("gesture", &self.gesture.swept, GESTURE_DIM),
+            ("prosody", &self.prosody.swept, PROSODY_DIM),
         ] {
             if let Some((m, _)) = swept
                 .iter()
@@ -545,13 +555,12 @@ impl AnalysisModel {
                 ));
             }
         }
-        if let Some((m, _)) = self.joint.swept.iter().find(|(m, h)| {
-            let e = h.emissions();
-            h.n_branches() != *m
-                || e.n_streams() != 2
-                || e.alphabet_size(0) != mg
-                || e.alphabet_size(1) != mp
-        }) {
+        if let Some((m, _)) = self
+            .joint
+            .swept
+            .iter()
+            .find(|(m, h)| h.n_branches() != *m || !joint_streams_fit(h))
+        {
             return Err(format!(
                 "joint.swept: the fit stored for M = {m} does not have {m} branches over {mg} gesture \
                  and {mp} prosody labels"

@@ -118,7 +118,7 @@ fn check_labels(name: &str, labels: &[usize], m: usize) -> Result<(), String> {
 fn check_segments(name: &str, segs: &[Segment], frames: usize, m: usize) -> Result<(), String> {
     match segs
         .iter()
-        .position(|s| s.start >= s.end || s.end > frames || s.branch >= m)
+        .position(|s| !s.lies_within(frames) || s.branch >= m)
     {
         Some(k) => {
             let s = &segs[k];

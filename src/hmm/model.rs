@@ -652,7 +652,7 @@ impl<E: Emissions> ParallelHmm<E> {
     ) -> Result<Vec<Vec<f64>>, HmmError> {
         let p = self.prepare_one(0, seq)?;
         let t = E::frames(&p);
-        if let Some(bad) = segments.iter().find(|g| g.start >= g.end || g.end > t) {
+        if let Some(bad) = segments.iter().find(|g| !g.lies_within(t)) {
             return Err(HmmError::InvalidSegment {
                 start: bad.start,
                 end: bad.end,

@@ -57,6 +57,11 @@ impl Segment {
     pub fn is_empty(&self) -> bool {
         self.end <= self.start
     }
+
+    /// True when the segment is non-empty and ends within a sequence of `frames` frames.
+    pub fn lies_within(&self, frames: usize) -> bool {
+        !self.is_empty() && self.end <= frames
+    }
 }
 
 /// Transition structure of a parallel left-to-right HMM: self-loop probabilities of every state and

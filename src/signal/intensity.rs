@@ -10,7 +10,7 @@
 //! Frames are placed as Praat places them ([`super::short_term_frames`] with the physical window).
 
 use crate::audio::Audio;
-use crate::signal::pitch::{MIN_FLOOR_HZ, MIN_TIME_STEP_S};
+use crate::signal::pitch::{MIN_FLOOR_HZ, MIN_TIME_STEP_S, floor_is_valid, time_step_is_valid};
 
 /// Parameters of "To Intensity".
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -90,12 +90,10 @@ pub fn to_intensity(
     audio: &Audio,
     params: &IntensityParams,
 ) -> Result<IntensityTrack, IntensityError> {
-    if !(params.minimum_pitch_hz.is_finite() && params.minimum_pitch_hz >= MIN_FLOOR_HZ) {
+    if !floor_is_valid(params.minimum_pitch_hz) {
         return Err(IntensityError::InvalidMinimumPitch(params.minimum_pitch_hz));
     }
-    if !(params.time_step_s.is_finite()
-        && (params.time_step_s == 0.0 || params.time_step_s >= MIN_TIME_STEP_S))
-    {
+    if !time_step_is_valid(params.time_step_s) {
         return Err(IntensityError::InvalidTimeStep(params.time_step_s));
     }
     let fs = audio.sample_rate_hz as f64;

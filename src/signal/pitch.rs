@@ -91,7 +91,7 @@ impl PitchParams {
     }
 
     pub fn validate(&self) -> Result<(), PitchError> {
-        if !(self.pitch_floor_hz.is_finite() && self.pitch_floor_hz >= MIN_FLOOR_HZ) {
+        if !floor_is_valid(self.pitch_floor_hz) {
             return Err(PitchError::InvalidFloor(self.pitch_floor_hz));
         }
         if !(self.pitch_ceiling_hz.is_finite()
@@ -103,9 +103,7 @@ impl PitchParams {
                 ceiling_hz: self.pitch_ceiling_hz,
             });
         }
-        if !(self.time_step_s.is_finite()
-            && (self.time_step_s == 0.0 || self.time_step_s >= MIN_TIME_STEP_S))
-        {
+        if !time_step_is_valid(self.time_step_s) {
             return Err(PitchError::InvalidTimeStep(self.time_step_s));
         }
         if self.max_candidates < 2 {
@@ -148,6 +146,16 @@ pub const MIN_FLOOR_HZ: f64 = 1.0;
 pub const MAX_CEILING_OVER_FLOOR: f64 = 1000.0;
 /// Shortest explicit time step accepted (s); 0 still means automatic.
 pub const MIN_TIME_STEP_S: f64 = 1e-4;
+
+/// A pitch floor (or intensity's minimum pitch) within [`MIN_FLOOR_HZ`], finite.
+pub(crate) fn floor_is_valid(hz: f64) -> bool {
+    hz.is_finite() && hz >= MIN_FLOOR_HZ
+}
+
+/// A time step of 0 (automatic) or at least [`MIN_TIME_STEP_S`], finite.
+pub(crate) fn time_step_is_valid(s: f64) -> bool {
+    s.is_finite() && (s == 0.0 || s >= MIN_TIME_STEP_S)
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum PitchError {

@@ -27,28 +27,45 @@ fn range_row(ui: &mut egui::Ui, label: &str, min: &mut usize, max: &mut usize) {
     ui.end_row();
 }
 
-/// The buttons under a draft: "Apply and retrain" writes the draft into `current`; "Paper defaults"
-/// resets the draft with `reset`.
+/// The labels of the buttons under a draft.
+struct ButtonLabels {
+    apply: &'static str,
+    apply_hover: Option<&'static str>,
+    reset: &'static str,
+    reset_hover: &'static str,
+}
+
+/// The analysis drafts' buttons.
+const RETRAIN: ButtonLabels = ButtonLabels {
+    apply: "Apply and retrain",
+    apply_hover: None,
+    reset: "Paper defaults",
+    reset_hover: "The paper's N = 10 (Λg), 5 (Λp), 4 (Γgp) and κ = 1, with the workspace's default M \
+                  ranges and restarts; the chosen M's and the seed are kept",
+};
+
+/// The buttons under a draft: "apply" writes the draft into `current`; "reset" resets the draft with
+/// `reset`.
 fn buttons<T: Clone + PartialEq>(
     ui: &mut egui::Ui,
+    labels: &ButtonLabels,
     draft: &mut T,
     current: &mut T,
     reset: impl FnOnce(&mut T),
 ) {
     let changed = draft != current;
     ui.horizontal(|ui| {
-        if ui
-            .add_enabled(changed, egui::Button::new("Apply and retrain"))
-            .clicked()
-        {
+        let apply = ui.add_enabled(changed, egui::Button::new(labels.apply));
+        let apply = match labels.apply_hover {
+            Some(hover) => apply.on_hover_text(hover),
+            None => apply,
+        };
+        if apply.clicked() {
             *current = draft.clone();
         }
         if ui
-            .button("Paper defaults")
-            .on_hover_text(
-                "The paper's N = 10 (Λg), 5 (Λp), 4 (Γgp) and κ = 1, with the workspace's default M \
-                 ranges and restarts; the chosen M's and the seed are kept",
-            )
+            .button(labels.reset)
+            .on_hover_text(labels.reset_hover)
             .clicked()
         {
             reset(draft);
@@ -93,7 +110,7 @@ pub fn stage1(ui: &mut egui::Ui, draft: &mut Draft<Stage1Params>, current: &mut 
             let same = p_min == d.m_min && p_max == d.m_max;
             d.prosody_m_min = (!same).then_some(p_min);
             d.prosody_m_max = (!same).then_some(p_max);
-            buttons(ui, d, current, |d| {
+            buttons(ui, &RETRAIN, d, current, |d| {
                 let keep = (d.gesture_m, d.prosody_m, d.seed);
                 *d = Stage1Params::default();
                 (d.gesture_m, d.prosody_m, d.seed) = keep;
@@ -132,7 +149,7 @@ pub fn stage2(ui: &mut egui::Ui, draft: &mut Draft<Stage2Params>, current: &mut 
                     );
                     ui.end_row();
                 });
-            buttons(ui, d, current, |d| {
+            buttons(ui, &RETRAIN, d, current, |d| {
                 let keep = (d.joint_m, d.seed);
                 *d = Stage2Params::default();
                 (d.joint_m, d.seed) = keep;
@@ -237,22 +254,13 @@ pub fn tracking(
                         &mut d.skin_rect,
                     );
                 });
-            let changed = d != current;
-            ui.horizontal(|ui| {
-                if ui
-                    .add_enabled(changed, egui::Button::new("Apply tracker settings"))
-                    .on_hover_text("Used by the next \"Track\"; undo restores the previous ones")
-                    .clicked()
-                {
-                    *current = d.clone();
-                }
-                if ui.button("Tracker defaults").clicked() {
-                    *d = TrackerSettings::default();
-                }
-                if !changed {
-                    ui.weak("no changes");
-                }
-            });
+            let labels = ButtonLabels {
+                apply: "Apply tracker settings",
+                apply_hover: Some("Used by the next \"Track\"; undo restores the previous ones"),
+                reset: "Tracker defaults",
+                reset_hover: "The tracker's own defaults (those of `headgesture track`)",
+            };
+            buttons(ui, &labels, d, current, |d| *d = TrackerSettings::default());
         });
 }
 
