@@ -520,11 +520,48 @@ fn tracking_a_story_from_the_panel_writes_the_corpus_file_and_reloads() {
         raw, smoothed,
         "unsmoothed angles differ from the smoothed ones"
     );
-    let w = wb(&mut h);
-    assert!(w.state.ws.undo());
+    {
+        let w = wb(&mut h);
+        assert!(w.state.ws.undo());
+        assert!(
+            w.state.ws.file.params.tracking.smooth,
+            "undo restores the smoothing"
+        );
+    }
+
+    // The cascade file typed into the panel reaches the tracker: a missing one is an error naming it,
+    // and the angles already tracked are kept.
+    h.run_steps(3);
+    let field = h.get_by_label("Haar cascade file");
+    field.focus();
+    h.run_steps(1);
+    h.get_by_label("Haar cascade file")
+        .type_text("no/such/cascade.xml");
+    h.run_steps(3);
     assert!(
-        w.state.ws.file.params.tracking.smooth,
-        "undo restores the smoothing"
+        wb(&mut h).state.ws.file.params.tracking.cascade.is_none(),
+        "a draft edit is not applied yet"
+    );
+    h.get_by_label("Apply tracker settings").click();
+    h.run_steps(3);
+    assert_eq!(
+        wb(&mut h).state.ws.file.params.tracking.cascade.as_deref(),
+        Some(std::path::Path::new("no/such/cascade.xml"))
+    );
+    h.get_by_label("▶ Track again").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let w = wb(&mut h);
+    let errors = format!("{:?}", w.jobs.errors());
+    let expected = dir.path().join("no/such/cascade.xml");
+    assert!(
+        errors.contains(&expected.display().to_string()),
+        "the error names the cascade, resolved against the workspace: {errors}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&tracked).unwrap(),
+        raw,
+        "a failed run keeps the tracked file"
     );
 }
 

@@ -27,6 +27,7 @@ use super::stage1::{ChosenStream, Stage1, Stage1Sweep, StoryLabels};
 use super::stage2::{Stage2, Stage2Sweep};
 use super::{AnalysisError, AnalysisParams, MRange, Stream};
 use crate::fsutil;
+use crate::gesture::angles::{MAX_RATE_HZ, rate_is_valid};
 use crate::hmm::{MultistreamDiscreteHmm, ParallelGaussianHmm};
 use crate::prosody::{ProsodyParams, ProsodyStats};
 use crate::time::PROSODY_RATE_HZ;
@@ -493,12 +494,12 @@ impl AnalysisModel {
             );
         }
         // Rates within what a recording can have (a huge rate would size the synthesis from it).
-        for (name, rate, max) in [
-            ("gesture rate", self.gesture_rate_hz, 100_000.0),
-            ("prosody rate", self.prosody_rate_hz, 100_000.0),
+        for (name, rate) in [
+            ("gesture rate", self.gesture_rate_hz),
+            ("prosody rate", self.prosody_rate_hz),
         ] {
-            if !(rate.is_finite() && rate > 0.0 && rate <= max) {
-                return Err(format!("{name} {rate} Hz (above 0, at most {max})"));
+            if !rate_is_valid(rate) {
+                return Err(format!("{name} {rate} Hz (above 0, at most {MAX_RATE_HZ})"));
             }
         }
         const AXES: [&str; 3] = ["theta", "phi", "psi"];

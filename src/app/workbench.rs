@@ -426,8 +426,12 @@ impl Workbench {
                 return;
             };
             let name = format!("Tracking {id}");
-            let params =
-                crate::vision::TrackerParams::with_settings(&self.state.ws.file.params.tracking);
+            // A workspace's cascade path is relative to the workspace's folder.
+            let mut settings = self.state.ws.file.params.tracking.clone();
+            if let Some(c) = &settings.cascade {
+                settings.cascade = Some(self.state.ws.resolve(&c.to_string_lossy()));
+            }
+            let params = crate::vision::TrackerParams::with_settings(&settings);
             self.jobs.spawn("tracking", name, move |ctl| {
                 let corpus = crate::corpus::Corpus::load(&corpus_path)?;
                 let story = corpus

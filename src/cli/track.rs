@@ -350,12 +350,9 @@ fn tracker_params(args: &Args) -> anyhow::Result<TrackerParams> {
         head_depth_ratio: args.head_depth_ratio,
         face_rect: rect_arg("--face-rect", &args.face_rect)?,
         skin_rect: rect_arg("--skin-rect", &args.skin_rect)?,
+        cascade: args.cascade.clone(),
     };
-    let mut params = TrackerParams::with_settings(&settings);
-    if let Some(c) = &args.cascade {
-        params.cascade = c.clone();
-    }
-    Ok(params)
+    Ok(TrackerParams::with_settings(&settings))
 }
 
 /// Runs `work` with a progress bar on stderr (when it is a terminal) and Ctrl-C as the cancel flag.

@@ -35,7 +35,7 @@ use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
 use crate::fsutil::{self, FileError};
-use crate::gesture::angles::{AngleError, HeadAngles};
+use crate::gesture::angles::{AngleError, HeadAngles, MAX_RATE_HZ, rate_is_valid};
 use crate::gesture::euler::{euler_from_rotation, rot_x, rot_y, rot_z, rotation_from_euler};
 
 /// The layout of an angles CSV named in a corpus manifest.
@@ -287,6 +287,11 @@ pub fn rate_from_times(times: &[f64]) -> Result<f64, String> {
     } else {
         raw
     };
+    if !rate_is_valid(rate) {
+        return Err(format!(
+            "the times give {rate} Hz, above the highest rate accepted ({MAX_RATE_HZ} Hz)"
+        ));
+    }
     let step = 1.0 / rate;
     for (k, t) in times.iter().enumerate() {
         let expected = times[0] + k as f64 * step;
@@ -477,6 +482,9 @@ mod tests {
         assert!((rate_from_times(&t).unwrap() - 29.97).abs() < 1e-9);
         assert!(rate_from_times(&[0.0, 0.1, 0.1]).is_err());
         assert!(rate_from_times(&[0.0, 0.1, 0.2, 0.9]).is_err());
+        // Microsecond steps: a regular series, but 1 MHz is not a frame rate.
+        let e = rate_from_times(&[0.0, 1e-6, 2e-6]).unwrap_err();
+        assert!(e.contains("highest rate"), "{e}");
     }
 
     #[test]

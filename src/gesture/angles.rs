@@ -39,6 +39,17 @@ pub enum AngleError {
 
 pub const CSV_HEADER: &str = "time_s,theta_deg,phi_deg,psi_deg";
 
+/// The highest frame or sample rate any stream may have (Hz): far above any camera, tracker or
+/// prosody frame rate, and low enough that durations and synthesis lengths computed from a rate stay
+/// sane. Angle files, imported tables and saved models are all held to it, so a corpus that loads can
+/// be analysed and its model loaded again.
+pub const MAX_RATE_HZ: f64 = 100_000.0;
+
+/// Whether `rate` is a usable frame rate: finite, above 0 and at most [`MAX_RATE_HZ`].
+pub fn rate_is_valid(rate: f64) -> bool {
+    rate.is_finite() && rate > 0.0 && rate <= MAX_RATE_HZ
+}
+
 impl HeadAngles {
     pub fn new(rate_hz: f64, deg: Vec<[f64; 3]>) -> Self {
         Self { rate_hz, deg }
@@ -113,8 +124,11 @@ impl HeadAngles {
                             .trim()
                             .parse()
                             .map_err(|_| perr(line_no, format!("rate_hz={v} is not a number")))?;
-                        if !(r.is_finite() && r > 0.0) {
-                            return Err(perr(line_no, format!("rate_hz={v} must be positive")));
+                        if !rate_is_valid(r) {
+                            return Err(perr(
+                                line_no,
+                                format!("rate_hz={v} must be above 0 and at most {MAX_RATE_HZ}"),
+                            ));
                         }
                         rate_hz = Some(r);
                     }
@@ -174,7 +188,16 @@ impl HeadAngles {
                         reason: "time_s does not increase".into(),
                     });
                 }
-                (times.len() - 1) as f64 / span
+                let r = (times.len() - 1) as f64 / span;
+                if !rate_is_valid(r) {
+                    return Err(AngleError::Rate {
+                        path: path.to_path_buf(),
+                        reason: format!(
+                            "time_s gives {r} Hz, above the highest rate accepted ({MAX_RATE_HZ} Hz)"
+                        ),
+                    });
+                }
+                r
             }
         };
         Ok(Self { rate_hz, deg })
@@ -205,6 +228,27 @@ mod tests {
         let a = HeadAngles::parse_csv(text, Path::new("x.csv")).unwrap();
         assert!((a.rate_hz - 25.0).abs() < 1e-9);
         assert_eq!(a.len(), 3);
+    }
+
+    #[test]
+    fn absurd_rates_are_refused_with_the_file_named() {
+        // Stated in the comment: 1 MHz is above the bound, 100 kHz is the bound itself.
+        let text = "# rate_hz=1e6\ntime_s,theta_deg,phi_deg,psi_deg\n0,1,2,3\n";
+        let e = HeadAngles::parse_csv(text, Path::new("fast.csv"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("fast.csv") && e.contains("line 1") && e.contains("rate_hz"),
+            "{e}"
+        );
+        let text = "# rate_hz=100000\ntime_s,theta_deg,phi_deg,psi_deg\n0,1,2,3\n";
+        assert!(HeadAngles::parse_csv(text, Path::new("ok.csv")).is_ok());
+        // Inferred from microsecond frame times.
+        let text = "time_s,theta_deg,phi_deg,psi_deg\n0,1,2,3\n0.000001,1,2,3\n";
+        let e = HeadAngles::parse_csv(text, Path::new("us.csv"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("us.csv") && e.contains("Hz"), "{e}");
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! The user-facing settings of the head tracker, shared by the CLI and the workbench.
 
+use std::path::PathBuf;
+
 use serde::{Deserialize, Serialize};
 
 use super::kalman::KalmanParams;
@@ -29,6 +31,22 @@ pub struct TrackerSettings {
     /// A rectangle of the first frame to learn the skin colour from (else the detected face's centre).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub skin_rect: Option<[i32; 4]>,
+    /// The Haar cascade file of the face detector; `None` is [`default_cascade_path`]. In a workspace a
+    /// relative path is relative to the workspace's folder, on the command line to the working directory.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cascade: Option<PathBuf>,
+}
+
+/// Where Debian's `opencv-data` puts the frontal-face cascade.
+pub const DEFAULT_CASCADE: &str =
+    "/usr/share/opencv4/haarcascades/haarcascade_frontalface_default.xml";
+
+/// The cascade to use when none is chosen: `HEADGESTURE_HAAR_CASCADE` when set, else
+/// [`DEFAULT_CASCADE`].
+pub fn default_cascade_path() -> PathBuf {
+    std::env::var_os("HEADGESTURE_HAAR_CASCADE")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_CASCADE))
 }
 
 impl Default for TrackerSettings {
@@ -44,6 +62,7 @@ impl Default for TrackerSettings {
             head_depth_ratio: 1.0,
             face_rect: None,
             skin_rect: None,
+            cascade: None,
         }
     }
 }

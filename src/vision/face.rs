@@ -6,7 +6,7 @@
 //! is downscaled so that the expected face is about `work_face_px` pixels wide, and the detector's scale
 //! range is limited around that size when a previous face is known.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use opencv::core::{Mat, Rect, Size, Vector};
 use opencv::imgproc;
@@ -15,16 +15,7 @@ use opencv::prelude::*;
 
 use super::{Result, VisionError};
 
-/// Where Debian's `opencv-data` puts the frontal-face cascade.
-pub const DEFAULT_CASCADE: &str =
-    "/usr/share/opencv4/haarcascades/haarcascade_frontalface_default.xml";
-
-/// The cascade to use: `HEADGESTURE_HAAR_CASCADE` when set, else [`DEFAULT_CASCADE`].
-pub fn default_cascade_path() -> PathBuf {
-    std::env::var_os("HEADGESTURE_HAAR_CASCADE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(DEFAULT_CASCADE))
-}
+pub use crate::gesture::tracker_settings::{DEFAULT_CASCADE, default_cascade_path};
 
 /// A loaded Haar cascade with its downscaling policy.
 pub struct FaceDetector {
@@ -45,7 +36,9 @@ impl FaceDetector {
         };
         if !path.is_file() {
             return Err(err(
-                "no such file (Debian: `apt-get install opencv-data`, or pass --cascade)".into(),
+                "no such file (Debian: `apt-get install opencv-data`; or choose another cascade \
+                 with `track --cascade` or in the Tracking panel's tracker settings)"
+                    .into(),
             ));
         }
         let cascade = CascadeClassifier::new(path).map_err(|e| err(e.message.clone()))?;

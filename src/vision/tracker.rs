@@ -146,6 +146,7 @@ impl TrackerParams {
             }),
             face_rect: s.face_rect,
             skin_rect: s.skin_rect,
+            cascade: s.cascade.clone().unwrap_or(base.cascade.clone()),
             head_shape: HeadShapeParams {
                 depth_ratio: s.head_depth_ratio,
                 ..base.head_shape
@@ -1234,6 +1235,11 @@ mod tests {
         assert!(off.kalman.is_none());
         assert_eq!(off.max_gap_frames, 4);
         assert_eq!(off.head_shape.depth_ratio, 1.5);
+        let own = TrackerParams::with_settings(&TrackerSettings {
+            cascade: Some("my/cascade.xml".into()),
+            ..TrackerSettings::default()
+        });
+        assert_eq!(own.cascade, std::path::Path::new("my/cascade.xml"));
     }
     use crate::gesture::euler::rotation_from_euler;
 

@@ -48,6 +48,7 @@ pub enum Pick {
     ImportAngles,
     SynthesisWav,
     SecondMesh,
+    Cascade,
 }
 
 /// Shows a file-open dialog on a worker thread; the choice arrives as [`Action::Picked`].
@@ -102,6 +103,7 @@ pub fn picked(panels: &mut Panels, cx: &mut AppCtx<'_>, purpose: Pick, path: Pat
         | Pick::ImportAngles => panels.import.picked(cx, purpose, path),
         Pick::SynthesisWav => panels.synthesis.picked(cx, path),
         Pick::SecondMesh => panels.transplant.picked(cx, path),
+        Pick::Cascade => panels.tracking.picked(cx, path),
     }
 }
 

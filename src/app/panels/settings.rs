@@ -182,12 +182,14 @@ fn rect_row(ui: &mut egui::Ui, label: &str, hover: &str, rect: &mut Option<[i32;
 }
 
 /// Tracker settings (the Tracking panel); edits `current` only on "Apply". Nothing is re-tracked until
-/// the user asks for it.
+/// the user asks for it. Returns true when the user asked to browse for a cascade file (the caller opens
+/// the dialog; the choice goes into the draft).
 pub fn tracking(
     ui: &mut egui::Ui,
     draft: &mut Draft<TrackerSettings>,
     current: &mut TrackerSettings,
-) {
+) -> bool {
+    let mut browse = false;
     egui::CollapsingHeader::new(RichText::new("Tracker settings").strong())
         .id_salt("tracker settings")
         .show(ui, |ui| {
@@ -253,6 +255,7 @@ pub fn tracking(
                         "The first-frame rectangle the skin colour is learned from (else the face's centre)",
                         &mut d.skin_rect,
                     );
+                    browse = cascade_row(ui, &mut d.cascade);
                 });
             let labels = ButtonLabels {
                 apply: "Apply tracker settings",
@@ -262,11 +265,48 @@ pub fn tracking(
             };
             buttons(ui, &labels, d, current, |d| *d = TrackerSettings::default());
         });
+    browse
+}
+
+/// The face detector's cascade file: a path (empty = the default), "Browse…" and "Default". Returns
+/// true when "Browse…" was clicked.
+fn cascade_row(ui: &mut egui::Ui, cascade: &mut Option<std::path::PathBuf>) -> bool {
+    let default = crate::gesture::tracker_settings::default_cascade_path();
+    let label = ui.label("Haar cascade file").on_hover_text(
+        "The face detector's cascade XML; a relative path is relative to the workspace",
+    );
+    let mut browse = false;
+    ui.horizontal(|ui| {
+        let mut text = cascade
+            .as_ref()
+            .map(|p| p.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let edit = ui
+            .add(
+                egui::TextEdit::singleline(&mut text)
+                    .hint_text(format!("default: {}", default.display()))
+                    .desired_width(260.0),
+            )
+            .labelled_by(label.id);
+        if edit.changed() {
+            *cascade = (!text.is_empty()).then(|| text.into());
+        }
+        browse = ui.button("Browse…").clicked();
+        if ui
+            .add_enabled(cascade.is_some(), egui::Button::new("Default"))
+            .on_hover_text(format!("{}", default.display()))
+            .clicked()
+        {
+            *cascade = None;
+        }
+    });
+    ui.end_row();
+    browse
 }
 
 impl<T: Clone + PartialEq> Draft<T> {
     /// The draft to edit this frame: the workspace's value until the user changes something.
-    fn edit(&mut self, current: &T) -> &mut T {
+    pub(super) fn edit(&mut self, current: &T) -> &mut T {
         self.sync(current);
         self.value.get_or_insert_with(|| current.clone())
     }

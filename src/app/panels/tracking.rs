@@ -9,7 +9,7 @@ use super::super::plots;
 use super::super::theme;
 use super::super::workbench::{Action, AppCtx};
 use super::prosody::clicked_time;
-use super::{empty, header, load_story_clip, no_corpus, story_picker};
+use super::{Pick, empty, header, load_story_clip, no_corpus, story_picker};
 
 #[derive(Default)]
 pub struct TrackingPanel {
@@ -22,6 +22,14 @@ pub struct TrackingPanel {
 }
 
 impl TrackingPanel {
+    /// A cascade file chosen with "Browse…": into the draft, relative to the workspace when it can be.
+    pub fn picked(&mut self, cx: &mut AppCtx<'_>, path: std::path::PathBuf) {
+        let stored = cx.state.ws.store_path(&path);
+        self.settings
+            .edit(&cx.state.ws.file.params.tracking)
+            .cascade = Some(stored.into());
+    }
+
     pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) {
         header(
             ui,
@@ -123,12 +131,14 @@ impl TrackingPanel {
                 _ => {}
             }
         });
-        if cx.state.session.stories[idx].video.is_some() {
-            super::settings::tracking(
+        if cx.state.session.stories[idx].video.is_some()
+            && super::settings::tracking(
                 ui,
                 &mut self.settings,
                 &mut cx.state.ws.file.params.tracking,
-            );
+            )
+        {
+            super::pick_file(cx.jobs, Pick::Cascade, &[("Haar cascade", &["xml"])]);
         }
         ui.add_space(4.0);
 
