@@ -36,6 +36,12 @@ pub enum AudioError {
     },
     #[error("{}: the WAV file holds no samples", path.display())]
     Empty { path: PathBuf },
+    #[error(
+        "{}: sample rate {rate_hz} Hz in the WAV header is outside {MIN_SAMPLE_RATE_HZ} Hz to \
+         {MAX_SAMPLE_RATE_HZ} Hz (a damaged header, or not speech)",
+        path.display()
+    )]
+    SampleRate { path: PathBuf, rate_hz: u32 },
     #[error("{}: unsupported WAV sample format ({bits} bits, {format})", path.display())]
     Unsupported {
         path: PathBuf,
@@ -52,6 +58,12 @@ pub enum AudioError {
     File(#[from] FileError),
 }
 
+/// Lowest WAV sample rate accepted (Hz): below it no voice's pitch can be represented.
+pub const MIN_SAMPLE_RATE_HZ: u32 = 1_000;
+/// Highest accepted (Hz): above every audio interface (768 kHz); the analysis windows are sized from the
+/// rate, so a damaged header's gigahertz would ask for gigabytes.
+pub const MAX_SAMPLE_RATE_HZ: u32 = 1_000_000;
+
 /// Reads a WAV file and downmixes it to mono.
 pub fn load_wav(path: &Path) -> Result<Audio, AudioError> {
     let reader = hound::WavReader::open(path).map_err(|e| match e {
@@ -64,6 +76,12 @@ pub fn load_wav(path: &Path) -> Result<Audio, AudioError> {
         },
     })?;
     let spec = reader.spec();
+    if !(MIN_SAMPLE_RATE_HZ..=MAX_SAMPLE_RATE_HZ).contains(&spec.sample_rate) {
+        return Err(AudioError::SampleRate {
+            path: path.to_path_buf(),
+            rate_hz: spec.sample_rate,
+        });
+    }
     let channels = spec.channels.max(1) as usize;
     let interleaved: Vec<f32> = match (spec.sample_format, spec.bits_per_sample) {
         (hound::SampleFormat::Float, 32) => collect(path, reader.into_samples::<f32>(), |s| s)?,
@@ -307,6 +325,22 @@ mod tests {
         std::fs::write(&trunc, &bytes[..bytes.len() - 1001]).unwrap();
         let e = load_wav(&trunc).unwrap_err();
         assert!(e.to_string().contains("trunc.wav"), "{e}");
+
+        // A header claiming 2 GHz (32 KB of samples): refused before any window is sized from it.
+        for (rate, name) in [(2_000_000_000, "fast.wav"), (1, "slow.wav")] {
+            let p = dir.path().join(name);
+            write_spec(
+                &p,
+                hound::WavSpec {
+                    sample_rate: rate,
+                    ..spec
+                },
+                16_000,
+                |_, _| 0.0,
+            );
+            let e = load_wav(&p).unwrap_err().to_string();
+            assert!(e.contains(name) && e.contains("sample rate"), "{e}");
+        }
     }
 
     fn sine(rate_hz: u32, freq_hz: f64, n: usize) -> Audio {

@@ -4,6 +4,12 @@
 //! the bytes go to a temporary file in the same directory, are flushed and synced, and the temporary file is
 //! renamed over the target, so a crash or a full disk never leaves a half-written model or workspace and
 //! never destroys what was saved before.
+//!
+//! What sits at the target is respected: a symbolic link is followed (the file it points to is replaced,
+//! the link stays), an existing file keeps its permissions, and a target that is not a regular file (a
+//! device such as `/dev/null` or `/dev/stdout`, a named pipe) is written into directly, since renaming
+//! over it would replace the device node itself. A hard link to the old file keeps the old content (the
+//! rename gives the target a new inode).
 
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
@@ -39,6 +45,29 @@ pub fn atomic_write_with(
     path: &Path,
     fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
 ) -> Result<(), FileError> {
+    // Follow a symbolic link to the file it names (a dangling link names a file still to be made).
+    let target = resolve_links(path).map_err(|e| FileError::new("resolving", path, e))?;
+    let path = target.as_path();
+    let existing = fs::metadata(path).ok();
+    if let Some(m) = &existing
+        && !m.is_file()
+    {
+        if m.is_dir() {
+            return Err(FileError::new(
+                "writing",
+                path,
+                io::Error::other("it is a folder, not a file"),
+            ));
+        }
+        // A device or a pipe: write into it (no temp file, no rename).
+        let result = (|| -> io::Result<()> {
+            let file = fs::OpenOptions::new().write(true).open(path)?;
+            let mut w = BufWriter::new(file);
+            fill(&mut w)?;
+            w.flush()
+        })();
+        return result.map_err(|e| FileError::new("writing", path, e));
+    }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -57,6 +86,9 @@ pub fn atomic_write_with(
         fill(&mut w)?;
         w.flush()?;
         let file = w.into_inner().map_err(|e| e.into_error())?;
+        if let Some(m) = &existing {
+            file.set_permissions(m.permissions())?;
+        }
         file.sync_all()?;
         Ok(())
     })();
@@ -68,6 +100,25 @@ pub fn atomic_write_with(
         let _ = fs::remove_file(&tmp);
         FileError::new("replacing", path, e)
     })
+}
+
+/// `path` with symbolic links at its end followed (at most 40, as the kernel does); a link's relative
+/// target is relative to the link's folder.
+fn resolve_links(path: &Path) -> io::Result<PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let to = fs::read_link(&p)?;
+                p = match p.parent() {
+                    Some(dir) if to.is_relative() => dir.join(to),
+                    _ => to,
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(io::Error::other("too many levels of symbolic links"))
 }
 
 /// Reads a whole file to a string, naming the file in the error.
@@ -91,5 +142,69 @@ mod tests {
         assert_eq!(fs::read_to_string(&p).unwrap(), "two", "old content kept");
         let leftovers: Vec<_> = fs::read_dir(dir.path()).unwrap().collect();
         assert_eq!(leftovers.len(), 1, "no temp file left behind");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn links_are_followed_and_permissions_kept() {
+        use std::os::unix::fs::{PermissionsExt, symlink};
+        let dir = tempfile::tempdir().unwrap();
+        fs::create_dir(dir.path().join("real")).unwrap();
+        let real = dir.path().join("real/t.csv");
+        atomic_write(&real, b"old").unwrap();
+        fs::set_permissions(&real, fs::Permissions::from_mode(0o600)).unwrap();
+        let link = dir.path().join("link.csv");
+        symlink("real/t.csv", &link).unwrap();
+        atomic_write(&link, b"new").unwrap();
+        assert!(
+            fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink(),
+            "the link stays"
+        );
+        assert_eq!(
+            fs::read_to_string(&real).unwrap(),
+            "new",
+            "its file is replaced"
+        );
+        let mode = fs::metadata(&real).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600, "a private file stays private");
+        // A dangling link makes the file it names.
+        let dangling = dir.path().join("d.csv");
+        symlink("real/made.csv", &dangling).unwrap();
+        atomic_write(&dangling, b"made").unwrap();
+        assert_eq!(
+            fs::read_to_string(dir.path().join("real/made.csv")).unwrap(),
+            "made"
+        );
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn devices_are_written_into_not_replaced() {
+        use std::os::unix::fs::FileTypeExt;
+        let null = Path::new("/dev/null");
+        if !fs::metadata(null).is_ok_and(|m| m.file_type().is_char_device()) {
+            eprintln!("skipping: no /dev/null character device");
+            return;
+        }
+        atomic_write(null, b"discarded").unwrap();
+        assert!(
+            fs::metadata(null).unwrap().file_type().is_char_device(),
+            "still a device"
+        );
+        let full = Path::new("/dev/full");
+        if fs::metadata(full).is_ok_and(|m| m.file_type().is_char_device()) {
+            let e = atomic_write(full, &[0u8; 1 << 16]).unwrap_err();
+            assert!(
+                e.to_string().contains("/dev/full"),
+                "a full device is an error: {e}"
+            );
+            assert!(fs::metadata(full).unwrap().file_type().is_char_device());
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let e = atomic_write(dir.path(), b"x").unwrap_err();
+        assert!(e.to_string().contains("folder"), "{e}");
     }
 }

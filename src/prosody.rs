@@ -138,6 +138,15 @@ pub enum ProsodyError {
     Filter(#[from] FilterError),
     #[error("{name} must be a finite non-negative number, got {value}")]
     InvalidParameter { name: &'static str, value: f64 },
+    #[error(
+        "{name} must be finite and below 10^6 in size{}, got {value}",
+        if *positive { ", and above 0" } else { "" }
+    )]
+    InvalidStatistic {
+        name: &'static str,
+        value: f64,
+        positive: bool,
+    },
     #[error(transparent)]
     File(#[from] FileError),
 }
@@ -336,6 +345,46 @@ pub fn prosody_features(
 }
 
 fn validate(p: &ProsodyParams) -> Result<(), ProsodyError> {
+    p.validate()
+}
+
+impl ProsodyParams {
+    /// Every parameter within what the §2.2 stream accepts: the pitch tracker's and intensity's own
+    /// checks, the low-pass (designed once at the prosody rate), the utterance thresholds, and the fixed
+    /// statistics (finite means, positive deviations). A saved model's parameters are checked with it.
+    pub fn validate(&self) -> Result<(), ProsodyError> {
+        self.pitch.validate()?;
+        self.intensity.validate()?;
+        crate::signal::filters::butterworth_lowpass(
+            self.pitch_lowpass_order,
+            self.pitch_lowpass_cutoff_hz,
+            PROSODY_RATE_HZ,
+        )?;
+        check_utterance(self)?;
+        if let Some(s) = &self.fixed_stats {
+            for (name, value, deviation) in [
+                ("fixed_stats.pitch_mean_hz", s.pitch_mean_hz, false),
+                ("fixed_stats.pitch_std_hz", s.pitch_std_hz, true),
+                ("fixed_stats.intensity_mean_db", s.intensity_mean_db, false),
+                ("fixed_stats.intensity_std_db", s.intensity_std_db, true),
+                ("fixed_stats.pitch_delta_std_hz", s.pitch_delta_std_hz, true),
+            ] {
+                if let Some(v) = value
+                    && !(v.is_finite() && v.abs() < 1e6 && (!deviation || v > 0.0))
+                {
+                    return Err(ProsodyError::InvalidStatistic {
+                        name,
+                        value: v,
+                        positive: deviation,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+fn check_utterance(p: &ProsodyParams) -> Result<(), ProsodyError> {
     let u = &p.utterance;
     for (name, value) in [
         ("speech_db_below_peak", u.speech_db_below_peak),

@@ -225,6 +225,37 @@ fn a_damaged_model_is_refused_with_the_field_named() {
             "gesture_of_state",
         ),
         (Box::new(|m| m.gesture_rate_hz = 1e12), "gesture rate"),
+        (Box::new(|m| m.gesture_rate_hz = 1e-300), "gesture rate"),
+        (Box::new(|m| m.labels[0].rate_hz = 0.0), "rate_hz"),
+        // The speech of a synthesis is analysed with the model's prosody parameters.
+        (
+            Box::new(|m| m.prosody_params.pitch.max_candidates = 1 << 62),
+            "max_candidates",
+        ),
+        (
+            Box::new(|m| m.prosody_params.pitch.pitch_floor_hz = 0.0),
+            "pitch floor",
+        ),
+        (
+            Box::new(|m| m.prosody_params.pitch_lowpass_cutoff_hz = 60.0),
+            "cut-off",
+        ),
+        (
+            Box::new(|m| m.prosody_params.pitch_lowpass_order = 0),
+            "order",
+        ),
+        (
+            Box::new(|m| {
+                if let Some(s) = m.prosody_params.fixed_stats.as_mut() {
+                    s.pitch_std_hz = Some(-1.0);
+                }
+            }),
+            "fixed_stats.pitch_std_hz",
+        ),
+        (
+            Box::new(|m| m.prosody_params.utterance.min_pause_s = -1.0),
+            "min_pause_s",
+        ),
         (
             Box::new(|m| {
                 let other = m.prosody.swept[0].1.clone();

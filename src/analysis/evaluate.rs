@@ -189,6 +189,9 @@ struct Prepared<'a> {
     intensity: Vec<f64>,
 }
 
+/// Most IOHMM states accepted.
+pub const MAX_IOHMM_STATES: usize = 1000;
+
 fn trained_iohmm(model: &AnalysisModel, states: usize, seed: u64) -> Result<Iohmm, AnalysisError> {
     let [mg, mp, _] = model.pattern_counts();
     let mut p = IohmmParams::new(states, mp, mg);
@@ -366,6 +369,17 @@ pub fn evaluate(
         return Err(AnalysisError::InvalidParameter {
             name: "trials",
             reason: "at least one trial".into(),
+        });
+    }
+    if let Some(n) = params.iohmm_states
+        && !(1..=MAX_IOHMM_STATES).contains(&n)
+    {
+        return Err(AnalysisError::InvalidParameter {
+            name: "IOHMM states",
+            reason: format!(
+                "{n}: 1 to {MAX_IOHMM_STATES} (the paper's is 24; its transition tables grow with the \
+                 square of it for every input label)"
+            ),
         });
     }
     if let Some(k) = params

@@ -27,7 +27,7 @@ use super::stage1::{ChosenStream, Stage1, Stage1Sweep, StoryLabels};
 use super::stage2::{Stage2, Stage2Sweep};
 use super::{AnalysisError, AnalysisParams, MRange, Stream};
 use crate::fsutil;
-use crate::gesture::angles::{MAX_RATE_HZ, rate_is_valid};
+use crate::gesture::angles::{MAX_RATE_HZ, MIN_RATE_HZ, rate_is_valid};
 use crate::hmm::{MultistreamDiscreteHmm, ParallelGaussianHmm};
 use crate::prosody::{ProsodyParams, ProsodyStats};
 use crate::time::PROSODY_RATE_HZ;
@@ -499,7 +499,9 @@ impl AnalysisModel {
             ("prosody rate", self.prosody_rate_hz),
         ] {
             if !rate_is_valid(rate) {
-                return Err(format!("{name} {rate} Hz (above 0, at most {MAX_RATE_HZ})"));
+                return Err(format!(
+                    "{name} {rate} Hz (at least {MIN_RATE_HZ}, at most {MAX_RATE_HZ})"
+                ));
             }
         }
         const AXES: [&str; 3] = ["theta", "phi", "psi"];
@@ -511,6 +513,13 @@ impl AnalysisModel {
                 ));
             }
         }
+        if let Some(a) = self.mean_pose_deg.iter().position(|v| !v.is_finite()) {
+            return Err(format!("mean_pose_deg of {} is not finite", AXES[a]));
+        }
+        // The speech of a synthesis is analysed with these (§4.1.1).
+        self.prosody_params
+            .validate()
+            .map_err(|e| format!("prosody_params: {e}"))?;
         let states = mgp * self.gamma_gp().n_states();
         for (name, rows, width) in [
             ("gesture_emissions", &self.joint.gesture_emissions, mg),

@@ -136,6 +136,14 @@ impl StoryLabels {
     /// user data): labels and segment branches in range, segments inside their streams, the video-rate
     /// streams of one length.
     pub(crate) fn validate(&self, mg: usize, mp: usize, mgp: usize) -> Result<(), String> {
+        if !crate::gesture::angles::rate_is_valid(self.rate_hz) {
+            return Err(format!(
+                "rate_hz {} (above {} Hz, at most {} Hz)",
+                self.rate_hz,
+                crate::gesture::angles::MIN_RATE_HZ,
+                crate::gesture::angles::MAX_RATE_HZ
+            ));
+        }
         let t = self.gesture.len();
         if self.prosody.len() != t || !(self.joint.is_empty() || self.joint.len() == t) {
             return Err(format!(
@@ -202,6 +210,9 @@ fn check_range(name: &'static str, r: MRange) -> Result<(), AnalysisError> {
     Ok(())
 }
 
+/// Most seeded restarts per fit accepted (the default is 4; every restart is a full Baum–Welch run).
+pub const MAX_RESTARTS: usize = 1000;
+
 pub(crate) fn check_params(p: &AnalysisParams) -> Result<(), AnalysisError> {
     check_range("gesture range", p.gesture_range)?;
     check_range("prosody range", p.prosody_range)?;
@@ -218,10 +229,10 @@ pub(crate) fn check_params(p: &AnalysisParams) -> Result<(), AnalysisError> {
             });
         }
     }
-    if p.restarts == 0 {
+    if !(1..=MAX_RESTARTS).contains(&p.restarts) {
         return Err(AnalysisError::InvalidParameter {
             name: "restarts",
-            reason: "at least one restart".into(),
+            reason: format!("{}: 1 to {MAX_RESTARTS}", p.restarts),
         });
     }
     Ok(())

@@ -30,7 +30,7 @@ pub struct CheckArgs {
     /// The manifest (corpus.json).
     pub manifest: PathBuf,
     /// Largest allowed disagreement between audio, video and angle lengths, in motion frames.
-    #[arg(long, default_value_t = DEFAULT_TOLERANCE_FRAMES)]
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE_FRAMES, value_parser = parse_tolerance)]
     pub tolerance_frames: f64,
     /// Do not probe video files with ffprobe.
     #[arg(long)]
@@ -123,6 +123,13 @@ pub struct SynthArgs {
     pub baseline_m: f64,
     #[arg(long)]
     pub json: bool,
+}
+
+fn parse_tolerance(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("`{s}`: a number of frames, 0 or more")),
+    }
 }
 
 fn parse_size(s: &str) -> Result<[u32; 2], String> {

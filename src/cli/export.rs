@@ -33,9 +33,13 @@ fn parse_triple(s: &str) -> Result<[f64; 3], String> {
     }
     let mut out = [0.0; 3];
     for (o, p) in out.iter_mut().zip(&parts) {
-        *o = p
+        let v: f64 = p
             .parse()
             .map_err(|_| format!("`{p}` is not a number of degrees"))?;
+        if !(v.is_finite() && v.abs() <= 360.0) {
+            return Err(format!("`{p}`: a neutral angle is finite and within ±360°"));
+        }
+        *o = v;
     }
     Ok(out)
 }

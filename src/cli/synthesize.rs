@@ -95,7 +95,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let ctl = Control::new(&sink, cancel_flag());
     let s = synthesize(&model, &audio, &params, &ctl);
     bar.finish();
-    let s = s?;
+    let s = s.with_context(|| {
+        format!(
+            "synthesizing from {} with the model {}",
+            args.wav.display(),
+            args.model.display()
+        )
+    })?;
     s.angles.write_csv(&args.out)?;
     let [mg, mp, _] = model.pattern_counts();
     let count = |labels: &[usize], m: usize| {

@@ -35,7 +35,7 @@ use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
 use crate::fsutil::{self, FileError};
-use crate::gesture::angles::{AngleError, HeadAngles, MAX_RATE_HZ, rate_is_valid};
+use crate::gesture::angles::{AngleError, HeadAngles};
 use crate::gesture::euler::{euler_from_rotation, rot_x, rot_y, rot_z, rotation_from_euler};
 
 /// The layout of an angles CSV named in a corpus manifest.
@@ -268,41 +268,7 @@ impl Table {
     }
 }
 
-/// Frame rate from frame times: (n − 1) / span, snapped to an integer rate within 0.01 %; the times must
-/// increase and be regular (every step within half a frame of 1 / rate).
-pub fn rate_from_times(times: &[f64]) -> Result<f64, String> {
-    if times.len() < 2 {
-        return Err("fewer than two rows".into());
-    }
-    for w in times.windows(2) {
-        if w[1] <= w[0] {
-            return Err(format!("time does not increase ({} then {})", w[0], w[1]));
-        }
-    }
-    let span = times[times.len() - 1] - times[0];
-    let raw = (times.len() - 1) as f64 / span;
-    let snapped = raw.round();
-    let rate = if snapped > 0.0 && ((raw - snapped) / snapped).abs() < 1e-4 {
-        snapped
-    } else {
-        raw
-    };
-    if !rate_is_valid(rate) {
-        return Err(format!(
-            "the times give {rate} Hz, above the highest rate accepted ({MAX_RATE_HZ} Hz)"
-        ));
-    }
-    let step = 1.0 / rate;
-    for (k, t) in times.iter().enumerate() {
-        let expected = times[0] + k as f64 * step;
-        if (t - expected).abs() > 0.5 * step {
-            return Err(format!(
-                "irregular frame times: frame {k} at {t} s, expected {expected:.4} s at {rate:.4} Hz"
-            ));
-        }
-    }
-    Ok(rate)
-}
+pub use crate::gesture::angles::rate_from_times;
 
 /// The columns one importer reads.
 struct Columns {
@@ -484,7 +450,7 @@ mod tests {
         assert!(rate_from_times(&[0.0, 0.1, 0.2, 0.9]).is_err());
         // Microsecond steps: a regular series, but 1 MHz is not a frame rate.
         let e = rate_from_times(&[0.0, 1e-6, 2e-6]).unwrap_err();
-        assert!(e.contains("highest rate"), "{e}");
+        assert!(e.contains("outside the rates accepted"), "{e}");
     }
 
     #[test]

@@ -39,15 +39,71 @@ pub enum AngleError {
 
 pub const CSV_HEADER: &str = "time_s,theta_deg,phi_deg,psi_deg";
 
+/// The largest angle magnitude accepted (degrees). A head turns, nods and tilts well within ±180°;
+/// 360° leaves room for unwrapped series, and anything beyond is a unit or parsing error that would
+/// otherwise poison every statistic of the analysis (one 10^10° frame sets the model's angle range).
+pub const MAX_ABS_ANGLE_DEG: f64 = 360.0;
+
 /// The highest frame or sample rate any stream may have (Hz): far above any camera, tracker or
 /// prosody frame rate, and low enough that durations and synthesis lengths computed from a rate stay
 /// sane. Angle files, imported tables and saved models are all held to it, so a corpus that loads can
 /// be analysed and its model loaded again.
 pub const MAX_RATE_HZ: f64 = 100_000.0;
+/// The lowest: one frame a second. Head motion sampled more sparsely is not motion any more, and a
+/// `time_s` column in milliseconds read as seconds lands far below it.
+pub const MIN_RATE_HZ: f64 = 1.0;
 
-/// Whether `rate` is a usable frame rate: finite, above 0 and at most [`MAX_RATE_HZ`].
+/// Frame rate from frame times: (n − 1) / span, snapped to an integer rate within 0.01 %; the times must
+/// increase and be regular (every step within half a frame of 1 / rate).
+/// Shared by the headgesture layout (without a `rate_hz=` comment) and the importers.
+pub fn rate_from_times(times: &[f64]) -> Result<f64, String> {
+    if times.len() < 2 {
+        return Err("fewer than two rows".into());
+    }
+    for w in times.windows(2) {
+        if w[1] <= w[0] {
+            return Err(format!("time does not increase ({} then {})", w[0], w[1]));
+        }
+    }
+    let span = times[times.len() - 1] - times[0];
+    let raw = (times.len() - 1) as f64 / span;
+    let snapped = raw.round();
+    let rate = if snapped > 0.0 && ((raw - snapped) / snapped).abs() < 1e-4 {
+        snapped
+    } else {
+        raw
+    };
+    if !rate_is_valid(rate) {
+        return Err(format!(
+            "the times give {} Hz, outside the rates accepted ({MIN_RATE_HZ} to {MAX_RATE_HZ} Hz; \
+             is time in seconds?)",
+            short_number(rate)
+        ));
+    }
+    let step = 1.0 / rate;
+    for (k, t) in times.iter().enumerate() {
+        let expected = times[0] + k as f64 * step;
+        if (t - expected).abs() > 0.5 * step {
+            return Err(format!(
+                "irregular frame times: frame {k} at {t} s, expected {expected:.4} s at {rate:.4} Hz"
+            ));
+        }
+    }
+    Ok(rate)
+}
+
+/// A number for a message: plain when of ordinary size, in scientific notation otherwise.
+pub fn short_number(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e7).contains(&x.abs()) {
+        format!("{}", (x * 1e6).round() / 1e6)
+    } else {
+        format!("{x:.4e}")
+    }
+}
+
+/// Whether `rate` is a usable frame rate: finite, within [`MIN_RATE_HZ`] and [`MAX_RATE_HZ`].
 pub fn rate_is_valid(rate: f64) -> bool {
-    rate.is_finite() && rate > 0.0 && rate <= MAX_RATE_HZ
+    rate.is_finite() && (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&rate)
 }
 
 impl HeadAngles {
@@ -111,6 +167,8 @@ impl HeadAngles {
         let mut times = Vec::new();
         let mut deg = Vec::new();
         let mut header_seen = false;
+        // A UTF-8 byte-order mark (spreadsheet exports) is not part of the header.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         for (i, raw) in text.lines().enumerate() {
             let line_no = i + 1;
             let line = raw.trim();
@@ -127,7 +185,10 @@ impl HeadAngles {
                         if !rate_is_valid(r) {
                             return Err(perr(
                                 line_no,
-                                format!("rate_hz={v} must be above 0 and at most {MAX_RATE_HZ}"),
+                                format!(
+                                    "rate_hz={} must be within {MIN_RATE_HZ} and {MAX_RATE_HZ}",
+                                    v.trim()
+                                ),
                             ));
                         }
                         rate_hz = Some(r);
@@ -162,7 +223,28 @@ impl HeadAngles {
                 if !v.is_finite() {
                     return Err(perr(line_no, format!("{name} is not finite")));
                 }
+                if c > 0 && v.abs() > MAX_ABS_ANGLE_DEG {
+                    return Err(perr(
+                        line_no,
+                        format!(
+                            "{name} = {} is not a head angle in degrees (at most \
+                             {MAX_ABS_ANGLE_DEG}° either way)",
+                            short_number(v)
+                        ),
+                    ));
+                }
                 vals[c] = v;
+            }
+            if let Some(&last) = times.last()
+                && vals[0] <= last
+            {
+                return Err(perr(
+                    line_no,
+                    format!(
+                        "time_s {} does not increase (the row before is at {last} s)",
+                        vals[0]
+                    ),
+                ));
             }
             times.push(vals[0]);
             deg.push([vals[1], vals[2], vals[3]]);
@@ -181,23 +263,10 @@ impl HeadAngles {
                         reason: "one row and no `# rate_hz=` comment".into(),
                     });
                 }
-                let span = times[times.len() - 1] - times[0];
-                if span <= 0.0 {
-                    return Err(AngleError::Rate {
-                        path: path.to_path_buf(),
-                        reason: "time_s does not increase".into(),
-                    });
-                }
-                let r = (times.len() - 1) as f64 / span;
-                if !rate_is_valid(r) {
-                    return Err(AngleError::Rate {
-                        path: path.to_path_buf(),
-                        reason: format!(
-                            "time_s gives {r} Hz, above the highest rate accepted ({MAX_RATE_HZ} Hz)"
-                        ),
-                    });
-                }
-                r
+                rate_from_times(&times).map_err(|reason| AngleError::Rate {
+                    path: path.to_path_buf(),
+                    reason,
+                })?
             }
         };
         Ok(Self { rate_hz, deg })
@@ -249,6 +318,43 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("us.csv") && e.contains("Hz"), "{e}");
+    }
+
+    #[test]
+    fn implausible_values_and_times_are_refused_with_the_line_named() {
+        let parse = |t: &str| {
+            HeadAngles::parse_csv(t, Path::new("h.csv"))
+                .map_err(|e| e.to_string())
+                .map(|a| a.len())
+        };
+        let h = "# rate_hz=30\ntime_s,theta_deg,phi_deg,psi_deg\n";
+        // One absurd angle (a unit error) on line 4.
+        let e = parse(&format!("{h}0,1,2,3\n0.0333,1e10,2,3\n")).unwrap_err();
+        assert!(
+            e.contains("h.csv") && e.contains("line 4") && e.contains("theta_deg"),
+            "{e}"
+        );
+        assert_eq!(
+            parse(&format!("{h}0,-360,359.5,3\n")),
+            Ok(1),
+            "within ±360° is kept"
+        );
+        // Swapped rows, with the rate stated.
+        let e = parse(&format!("{h}0,1,2,3\n0.0667,1,2,3\n0.0333,1,2,3\n")).unwrap_err();
+        assert!(
+            e.contains("line 5") && e.contains("does not increase"),
+            "{e}"
+        );
+        // Milliseconds read as seconds: 0.03 Hz.
+        let e = parse("time_s,theta_deg,phi_deg,psi_deg\n0,1,2,3\n33.3,1,2,3\n66.7,1,2,3\n")
+            .unwrap_err();
+        assert!(e.contains("h.csv") && e.contains("seconds"), "{e}");
+        // Irregular times without a stated rate.
+        let e = parse("time_s,theta_deg,phi_deg,psi_deg\n0,1,2,3\n0.04,1,2,3\n0.2,1,2,3\n")
+            .unwrap_err();
+        assert!(e.contains("irregular"), "{e}");
+        // A spreadsheet's byte-order mark before the header is accepted.
+        assert_eq!(parse(&format!("\u{feff}{h}0,1,2,3\n")), Ok(1));
     }
 
     #[test]

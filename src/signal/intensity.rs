@@ -85,17 +85,25 @@ pub fn bessel_i0(x: f64) -> f64 {
     sum
 }
 
+impl IntensityParams {
+    /// The minimum pitch and time step within what [`to_intensity`] accepts.
+    pub fn validate(&self) -> Result<(), IntensityError> {
+        if !floor_is_valid(self.minimum_pitch_hz) {
+            return Err(IntensityError::InvalidMinimumPitch(self.minimum_pitch_hz));
+        }
+        if !time_step_is_valid(self.time_step_s) {
+            return Err(IntensityError::InvalidTimeStep(self.time_step_s));
+        }
+        Ok(())
+    }
+}
+
 /// The intensity contour of `audio`.
 pub fn to_intensity(
     audio: &Audio,
     params: &IntensityParams,
 ) -> Result<IntensityTrack, IntensityError> {
-    if !floor_is_valid(params.minimum_pitch_hz) {
-        return Err(IntensityError::InvalidMinimumPitch(params.minimum_pitch_hz));
-    }
-    if !time_step_is_valid(params.time_step_s) {
-        return Err(IntensityError::InvalidTimeStep(params.time_step_s));
-    }
+    params.validate()?;
     let fs = audio.sample_rate_hz as f64;
     let logical_window_s = 3.2 / params.minimum_pitch_hz;
     let step_s = if params.time_step_s > 0.0 {

@@ -106,7 +106,7 @@ impl PitchParams {
         if !time_step_is_valid(self.time_step_s) {
             return Err(PitchError::InvalidTimeStep(self.time_step_s));
         }
-        if self.max_candidates < 2 {
+        if !(2..=MAX_CANDIDATES).contains(&self.max_candidates) {
             return Err(PitchError::InvalidMaxCandidates(self.max_candidates));
         }
         for (name, value) in [
@@ -144,6 +144,8 @@ pub const MIN_FLOOR_HZ: f64 = 1.0;
 /// Largest ceiling / floor ratio accepted: the candidate count per frame grows with it (Praat raises
 /// `max_candidates` to ceiling / floor), 1000 is far above any voice (600 / 75 = 8 by default).
 pub const MAX_CEILING_OVER_FLOOR: f64 = 1000.0;
+/// Most candidates per frame accepted (Praat's default is 15; memory and time grow with it).
+pub const MAX_CANDIDATES: usize = 1000;
 /// Shortest explicit time step accepted (s); 0 still means automatic.
 pub const MIN_TIME_STEP_S: f64 = 1e-4;
 
@@ -168,7 +170,10 @@ pub enum PitchError {
     InvalidCeiling { floor_hz: f64, ceiling_hz: f64 },
     #[error("time step must be 0 (automatic) or at least {MIN_TIME_STEP_S} s, got {0} s")]
     InvalidTimeStep(f64),
-    #[error("max_candidates must be at least 2 (the unvoiced one and one voiced), got {0}")]
+    #[error(
+        "max_candidates must be at least 2 (the unvoiced one and one voiced) and at most \
+         {MAX_CANDIDATES}, got {0}"
+    )]
     InvalidMaxCandidates(usize),
     #[error("{name} must be a finite non-negative number, got {value}")]
     InvalidParameter { name: &'static str, value: f64 },

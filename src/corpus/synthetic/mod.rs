@@ -104,20 +104,20 @@ impl SynthParams {
         if self.stories == 0 {
             return bad("stories", "need at least one story".into());
         }
-        if !(self.story_seconds.is_finite() && self.story_seconds >= 5.0) {
+        if !(self.story_seconds.is_finite() && (5.0..=3600.0).contains(&self.story_seconds)) {
             return bad(
                 "story seconds",
                 format!(
-                    "{} s is too short (at least 5 s, so that a story holds a few events)",
+                    "{} s: at least 5 s, so that a story holds a few events, and at most an hour",
                     self.story_seconds
                 ),
             );
         }
         let [w, h] = self.size;
-        if w < 64 || h < 48 || w % 2 == 1 || h % 2 == 1 {
+        if !(64..=4096).contains(&w) || !(48..=4096).contains(&h) || w % 2 == 1 || h % 2 == 1 {
             return bad(
                 "size",
-                format!("{w}x{h}: width ≥ 64 and height ≥ 48, both even"),
+                format!("{w}x{h}: width 64 to 4096 and height 48 to 4096, both even"),
             );
         }
         if !(1..=5).contains(&self.gesture_patterns) {
