@@ -14,7 +14,7 @@ use headgesture::analysis::{
 use headgesture::corpus::Corpus;
 use headgesture::progress::Control;
 
-use super::{TermProgress, cancel_flag, print_json};
+use super::{TermProgress, cancel_flag, outguard, print_json};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -150,8 +150,14 @@ fn run_steps(
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let start = Instant::now();
+    outguard::refuse_overwriting(&args.out, "--out", &[("--corpus", &args.corpus)])?;
     let corpus =
         Corpus::load(&args.corpus).with_context(|| format!("loading {}", args.corpus.display()))?;
+    outguard::refuse_overwriting_any(
+        &args.out,
+        "--out",
+        &outguard::corpus_inputs(&corpus, "--corpus", true),
+    )?;
     let params = AnalysisParams {
         gesture_range: args.gesture_range,
         prosody_range: args.prosody_range,

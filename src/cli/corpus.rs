@@ -1,11 +1,13 @@
 //! `headgesture corpus check | from-talking-heads | synth`: the corpus manifest, importing folders of real
 //! clips, and the synthetic speaker with planted truth (see `headgesture::corpus`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand, ValueEnum};
-use headgesture::corpus::manifest::{CheckOptions, DEFAULT_TOLERANCE_FRAMES, check_manifest};
+use headgesture::corpus::manifest::{
+    CheckOptions, DEFAULT_TOLERANCE_FRAMES, Manifest, check_manifest,
+};
 use headgesture::corpus::synthetic::{self, SynthParams, VoiceKind};
 use headgesture::corpus::talking_heads::{
     ClipSource, TalkingHeadsOptions, manifest_from_talking_heads,
@@ -13,7 +15,7 @@ use headgesture::corpus::talking_heads::{
 use headgesture::progress::Control;
 use headgesture::video::Codec;
 
-use super::{TermProgress, cancel_flag, print_json};
+use super::{TermProgress, cancel_flag, outguard, print_json};
 
 #[derive(Subcommand)]
 pub enum CorpusCommand {
@@ -200,7 +202,9 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
             SourceArg::Video => ClipSource::Video,
         },
     };
+    // Only scans the folder; nothing is written before the guard.
     let manifest = manifest_from_talking_heads(&a.dir, &a.out, &opts)?;
+    outguard::refuse_overwriting_any(&a.out, "--out", &clip_inputs(&a.dir, &a.out, &manifest))?;
     manifest
         .save(&a.out)
         .with_context(|| format!("saving {}", a.out.display()))?;
@@ -224,6 +228,29 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Every file of the clips a from-talking-heads manifest names (its paths are relative to the folder of
+/// `out`): each clip's audio.wav, head_pose.csv and video.mp4, whichever the manifest uses.
+fn clip_inputs(dir: &Path, out: &Path, manifest: &Manifest) -> Vec<(String, PathBuf)> {
+    let out_dir = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut v = Vec::new();
+    for story in &manifest.stories {
+        let audio = out_dir.join(&story.audio);
+        let Some(clip) = audio.parent() else {
+            continue;
+        };
+        for f in ["audio.wav", "head_pose.csv", "video.mp4"] {
+            v.push((
+                format!("clip `{}` {f} of {}", story.id, dir.display()),
+                clip.join(f),
+            ));
+        }
+    }
+    v
 }
 
 fn synth(a: SynthArgs) -> anyhow::Result<()> {

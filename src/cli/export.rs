@@ -9,6 +9,8 @@ use headgesture::export::{bvh, gltf};
 use headgesture::gesture::angles::HeadAngles;
 use headgesture::mesh::{self, Axis, Mesh, Placement, builtin};
 
+use super::outguard::refuse_overwriting;
+
 /// Which mesh to use and how it is placed in the head frame.
 #[derive(clap::Args, Debug, Clone)]
 pub struct MeshArgs {
@@ -41,6 +43,16 @@ fn parse_triple(s: &str) -> Result<[f64; 3], String> {
 }
 
 impl MeshArgs {
+    /// The angle series `angles` and the mesh file (when one is given), labelled for
+    /// [`refuse_overwriting`].
+    pub fn inputs<'a>(&'a self, angles: &'a Path) -> Vec<(&'static str, &'a Path)> {
+        let mut v = vec![("--angles", angles)];
+        if let Some(m) = &self.mesh {
+            v.push(("--mesh", m.as_path()));
+        }
+        v
+    }
+
     /// Loads the mesh (or generates the built-in head) with these options.
     pub fn load(&self) -> anyhow::Result<Mesh> {
         let neutral_deg = self.neutral.unwrap_or([0.0; 3]);
@@ -138,6 +150,7 @@ struct Summary<'a> {
 pub fn run(target: ExportTarget) -> anyhow::Result<()> {
     match target {
         ExportTarget::Bvh(a) => {
+            refuse_overwriting(&a.out, "--out", &[("--angles", &a.angles)])?;
             let angles = read_angles(&a.angles)?;
             bvh::write(&angles, &a.out)?;
             report(
@@ -155,6 +168,7 @@ pub fn run(target: ExportTarget) -> anyhow::Result<()> {
             )
         }
         ExportTarget::Textgrid(a) => {
+            refuse_overwriting(&a.out, "--out", &[("--model", &a.model)])?;
             let model = headgesture::analysis::AnalysisModel::load(&a.model)?;
             let grid = model.story_textgrid(&a.story)?;
             grid.write(&a.out)?;
@@ -190,6 +204,7 @@ pub fn run(target: ExportTarget) -> anyhow::Result<()> {
             }
         }
         ExportTarget::Gltf(a) => {
+            refuse_overwriting(&a.out, "--out", &a.mesh.inputs(&a.angles))?;
             let angles = read_angles(&a.angles)?;
             let m = a.mesh.load()?;
             gltf::write(&angles, &m, &a.out)?;

@@ -76,6 +76,11 @@ pub struct SpeechIo {
 }
 
 impl SpeechIo {
+    /// Refuses an `--out` that is the input `--wav` (before any work).
+    pub fn refuse_overwriting_input(&self) -> anyhow::Result<()> {
+        super::outguard::refuse_overwriting(&self.out, "--out", &[("--wav", &self.wav)])
+    }
+
     /// Runs `analyse` on the decoded WAV with a terminal progress bar and Ctrl-C cancellation; errors
     /// name the file.
     pub fn analyse<T, E>(
@@ -137,6 +142,7 @@ struct Summary {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    args.io.refuse_overwriting_input()?;
     let start = Instant::now();
     let params = args.pitch.params();
     let (audio, track) = args

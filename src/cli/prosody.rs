@@ -45,6 +45,7 @@ struct Summary {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    args.io.refuse_overwriting_input()?;
     let start = Instant::now();
     let params = ProsodyParams {
         pitch: args.pitch.params(),

@@ -90,6 +90,14 @@ struct Summary {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut inputs = args.mesh.inputs(&args.angles);
+    if let Some(p) = &args.audio {
+        inputs.push(("--audio", p));
+    }
+    if let Some(p) = &args.side_by_side {
+        inputs.push(("--side-by-side", p));
+    }
+    super::outguard::refuse_overwriting(&args.out, "--out", &inputs)?;
     let first = read_angles(&args.angles)?;
     let second = args.side_by_side.as_deref().map(read_angles).transpose()?;
     let audio_duration_s = match &args.audio {

@@ -74,6 +74,11 @@ struct Summary {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    super::outguard::refuse_overwriting(
+        &args.out,
+        "--out",
+        &[("--model", &args.model), ("--wav", &args.wav)],
+    )?;
     let start = Instant::now();
     let model = AnalysisModel::load(&args.model)?;
     let audio = load_wav(&args.wav).with_context(|| format!("reading {}", args.wav.display()))?;

@@ -20,7 +20,7 @@ use headgesture::progress::{Control, Progress};
 use headgesture::vision::evaluate::{AxisScores, score};
 use headgesture::vision::{TrackInput, TrackOptions, TrackSummary, TrackerParams};
 
-use super::{TermProgress, cancel_flag, print_json};
+use super::{TermProgress, cancel_flag, outguard, print_json};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum Solver {
@@ -175,6 +175,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "give one input: --left L --right R, --side-by-side FILE, or --mono VIDEO"
         ),
     };
+    let frames_csv = args
+        .frames_csv
+        .clone()
+        .unwrap_or_else(|| headgesture::corpus::manifest::details_csv_path(&out_path));
+    let inputs: Vec<(&str, &Path)> = [
+        ("--left", &args.left),
+        ("--right", &args.right),
+        ("--side-by-side", &args.side_by_side),
+        ("--mono", &args.mono),
+        ("--calib", &args.calib),
+        ("--truth", &args.truth),
+        ("--cascade", &args.cascade),
+    ]
+    .into_iter()
+    .filter_map(|(label, p)| p.as_deref().map(|p| (label, p)))
+    .collect();
+    outguard::refuse_overwriting(&out_path, "--out", &inputs)?;
+    outguard::refuse_overwriting(&frames_csv, "--frames-csv", &inputs)?;
+    if let Some(overlay) = &args.overlay {
+        outguard::refuse_overwriting(overlay, "--overlay", &inputs)?;
+    }
     let calibration = match (&args.calib, input.is_stereo()) {
         (Some(c), _) => Some(StereoCalibration::load(c)?),
         (None, true) => anyhow::bail!("stereo tracking needs --calib calib.json"),
@@ -198,10 +219,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         calibration,
         ..TrackOptions::default()
     };
-    let frames_csv = args
-        .frames_csv
-        .clone()
-        .unwrap_or_else(|| headgesture::corpus::manifest::details_csv_path(&out_path));
     let out = track_to_files(
         &input,
         &opts,
@@ -262,6 +279,21 @@ fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
         if !corpus.manifest.stories.iter().any(|s| &s.id == id) {
             anyhow::bail!("{}: no story `{id}`", manifest.display());
         }
+    }
+    // The tracked files are outputs here; every other file of the corpus (and the cascade) is an input.
+    let mut inputs = outguard::corpus_inputs(&corpus, "--corpus", false);
+    if let Some(c) = &args.cascade {
+        inputs.push(("--cascade".to_owned(), c.clone()));
+    }
+    for story in &corpus.manifest.stories {
+        if (!args.story.is_empty() && !args.story.contains(&story.id))
+            || corpus.video_paths(story).is_empty()
+        {
+            continue;
+        }
+        let what = format!("story `{}`'s tracked file", story.id);
+        outguard::refuse_overwriting_any(&corpus.tracked_angles_path(story), &what, &inputs)?;
+        outguard::refuse_overwriting_any(&corpus.tracked_details_path(story), &what, &inputs)?;
     }
     let mut stories = Vec::new();
     for story in &corpus.manifest.stories {

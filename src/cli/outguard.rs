@@ -1,0 +1,200 @@
+//! The output guard: every subcommand that writes a file refuses, before any work, an output path that is
+//! one of its own inputs (the same file, however it is spelt: `./a` and `a`, absolute and relative, a
+//! symlink or a hard link to it), so that a slip such as `pitch --wav s.wav --out s.wav` cannot replace
+//! the speech by a CSV.
+
+use std::path::{Path, PathBuf};
+
+use headgesture::corpus::Corpus;
+use headgesture::corpus::manifest::Motion;
+
+/// Whether `a` and `b` name the same existing file. A path that does not exist is no file, so it is never
+/// the same as anything (an output that does not exist yet cannot be an input).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) else {
+        return false;
+    };
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        ma.dev() == mb.dev() && ma.ino() == mb.ino()
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (ma, mb);
+        match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+            (Ok(ca), Ok(cb)) => ca == cb,
+            _ => false,
+        }
+    }
+}
+
+/// Fails when `out` (given as the option `what`, e.g. `--out`) is the same file as one of `inputs`
+/// (each a label such as `--wav` and its path); the error names both and says that nothing was written.
+pub fn refuse_overwriting(out: &Path, what: &str, inputs: &[(&str, &Path)]) -> anyhow::Result<()> {
+    for (label, input) in inputs {
+        if same_file(out, input) {
+            anyhow::bail!(
+                "{what} {} is the input {label} {}: choose another output file (nothing was written)",
+                out.display(),
+                input.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// [`refuse_overwriting`] with owned labels and paths (as [`corpus_inputs`] gives them).
+pub fn refuse_overwriting_any(
+    out: &Path,
+    what: &str,
+    inputs: &[(String, PathBuf)],
+) -> anyhow::Result<()> {
+    let refs: Vec<(&str, &Path)> = inputs
+        .iter()
+        .map(|(l, p)| (l.as_str(), p.as_path()))
+        .collect();
+    refuse_overwriting(out, what, &refs)
+}
+
+/// Every file a loaded corpus reads, labelled for [`refuse_overwriting_any`]: the manifest (as
+/// `option`, e.g. `--corpus`), and per story the speech, the motion source (angles file or videos), the
+/// tracked angles and their details of a video story (with `tracked`) and the files of its truth folder.
+pub fn corpus_inputs(corpus: &Corpus, option: &str, tracked: bool) -> Vec<(String, PathBuf)> {
+    let manifest = corpus.path.display().to_string();
+    let mut v = vec![(option.to_owned(), corpus.path.clone())];
+    for story in &corpus.manifest.stories {
+        let label = |what: &str| format!("{option} {manifest} story `{}` {what}", story.id);
+        v.push((label("audio"), corpus.resolve(&story.audio)));
+        match &story.motion {
+            Motion::Angles { path, .. } => v.push((label("angles"), corpus.resolve(path))),
+            Motion::Stereo { .. } | Motion::Video { .. } => {
+                for p in corpus.video_paths(story) {
+                    v.push((label("video"), p));
+                }
+                if tracked {
+                    v.push((label("tracked angles"), corpus.tracked_angles_path(story)));
+                    v.push((
+                        label("tracking details"),
+                        corpus.tracked_details_path(story),
+                    ));
+                }
+            }
+        }
+        if let Some(dir) = corpus.truth_dir(story) {
+            let mut files = Vec::new();
+            collect_files(&dir, 3, &mut files);
+            v.extend(files.into_iter().map(|p| (label("truth"), p)));
+        }
+    }
+    v
+}
+
+/// The files under `dir`, `depth` folders deep at most.
+fn collect_files(dir: &Path, depth: usize, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            if depth > 0 {
+                collect_files(&p, depth - 1, out);
+            }
+        } else {
+            out.push(p);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file(dir: &Path, name: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, b"input").unwrap();
+        p
+    }
+
+    #[test]
+    fn the_same_path_is_refused_and_names_both() {
+        let d = tempfile::tempdir().unwrap();
+        let wav = file(d.path(), "s.wav");
+        let e = refuse_overwriting(&wav, "--out", &[("--wav", &wav)]).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("--out"), "{msg}");
+        assert!(msg.contains("--wav"), "{msg}");
+        assert_eq!(msg.matches("s.wav").count(), 2, "{msg}");
+        assert!(msg.contains("nothing was written"), "{msg}");
+    }
+
+    #[test]
+    fn a_dot_prefix_or_a_detour_is_the_same_file() {
+        let d = tempfile::tempdir().unwrap();
+        let wav = file(d.path(), "s.wav");
+        std::fs::create_dir(d.path().join("sub")).unwrap();
+        let dotted = d.path().join(".").join("s.wav");
+        let detour = d.path().join("sub").join("..").join("s.wav");
+        assert!(refuse_overwriting(&dotted, "--out", &[("--wav", &wav)]).is_err());
+        assert!(refuse_overwriting(&detour, "--out", &[("--wav", &wav)]).is_err());
+        assert!(refuse_overwriting(&wav, "--out", &[("--wav", &dotted)]).is_err());
+    }
+
+    #[test]
+    fn a_relative_path_is_the_same_as_the_absolute_one() {
+        // Relative to the working directory, which tests share: use a file made there and removed after.
+        let name = format!("outguard-test-{}.tmp", std::process::id());
+        let rel = PathBuf::from(&name);
+        std::fs::write(&rel, b"input").unwrap();
+        let abs = std::env::current_dir().unwrap().join(&name);
+        let dot = Path::new(".").join(&name);
+        let r1 = refuse_overwriting(&rel, "--out", &[("--wav", &abs)]);
+        let r2 = refuse_overwriting(&dot, "--out", &[("--wav", &rel)]);
+        std::fs::remove_file(&rel).unwrap();
+        assert!(r1.is_err());
+        assert!(r2.is_err());
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_symlink_to_the_input_is_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let wav = file(d.path(), "s.wav");
+        let link = d.path().join("link.wav");
+        std::os::unix::fs::symlink(&wav, &link).unwrap();
+        assert!(refuse_overwriting(&link, "--out", &[("--wav", &wav)]).is_err());
+        assert!(refuse_overwriting(&wav, "--out", &[("--wav", &link)]).is_err());
+    }
+
+    #[test]
+    fn a_hard_link_to_the_input_is_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let wav = file(d.path(), "s.wav");
+        let link = d.path().join("hard.wav");
+        std::fs::hard_link(&wav, &link).unwrap();
+        assert!(refuse_overwriting(&link, "--out", &[("--wav", &wav)]).is_err());
+    }
+
+    #[test]
+    fn another_file_or_a_new_one_is_allowed() {
+        let d = tempfile::tempdir().unwrap();
+        let wav = file(d.path(), "s.wav");
+        let other = file(d.path(), "other.csv");
+        let model = file(d.path(), "model.json");
+        let inputs: [(&str, &Path); 2] = [("--wav", &wav), ("--model", &model)];
+        assert!(refuse_overwriting(&other, "--out", &inputs).is_ok());
+        assert!(refuse_overwriting(&d.path().join("new.csv"), "--out", &inputs).is_ok());
+        // The second input is checked too.
+        let e = refuse_overwriting(&model, "--out", &inputs).unwrap_err();
+        assert!(e.to_string().contains("--model"), "{e}");
+    }
+
+    #[test]
+    fn a_missing_input_is_no_file() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("absent.wav");
+        assert!(!same_file(&p, &p));
+        assert!(refuse_overwriting(&p, "--out", &[("--wav", &p)]).is_ok());
+    }
+}

@@ -1,0 +1,236 @@
+//! Every subcommand that writes a file refuses an `--out` that is one of its inputs, before any work:
+//! exit status non-zero, the error names the file, and the input is left byte for byte as it was.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use headgesture::gesture::angles::HeadAngles;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_headgesture"))
+}
+
+/// 1 s of a 150 Hz tone, 16 kHz mono 16-bit.
+fn write_wav(path: &Path) {
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: 16_000,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
+    let mut w = hound::WavWriter::create(path, spec).unwrap();
+    for i in 0..16_000 {
+        let t = i as f64 / 16_000.0;
+        let v = 0.3 * (2.0 * std::f64::consts::PI * 150.0 * t).sin();
+        w.write_sample((v * i16::MAX as f64) as i16).unwrap();
+    }
+    w.finalize().unwrap();
+}
+
+/// 1 s of angles at 30 Hz.
+fn write_angles(path: &Path) {
+    HeadAngles::new(30.0, (0..30).map(|k| [k as f64 * 0.1, 0.0, -1.0]).collect())
+        .write_csv(path)
+        .unwrap();
+}
+
+/// Runs the binary with `args` and asserts the refusal: failure, the guard's message naming `input` (by
+/// file name), and `input` unchanged.
+fn assert_refused(args: &[&dyn AsRef<std::ffi::OsStr>], input: &Path) {
+    let before = std::fs::read(input).unwrap();
+    let out = bin().args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "exit 0; stderr: {stderr}; stdout: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let name = input.file_name().unwrap().to_string_lossy();
+    assert!(
+        stderr.contains(&*name),
+        "stderr does not name {name}: {stderr}"
+    );
+    assert!(
+        stderr.contains("choose another output file (nothing was written)"),
+        "not the guard's error: {stderr}"
+    );
+    assert_eq!(
+        std::fs::read(input).unwrap(),
+        before,
+        "{} was changed",
+        input.display()
+    );
+}
+
+fn p(path: &Path) -> PathBuf {
+    path.to_path_buf()
+}
+
+#[test]
+fn pitch_refuses_to_overwrite_its_wav() {
+    let d = tempfile::tempdir().unwrap();
+    let wav = d.path().join("s.wav");
+    write_wav(&wav);
+    assert_refused(&[&"pitch", &"--wav", &p(&wav), &"--out", &p(&wav)], &wav);
+    // Spelt differently: ./s.wav from the folder, and a symlink.
+    let out = bin()
+        .current_dir(d.path())
+        .args(["pitch", "--wav", "s.wav", "--out", "./s.wav"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--wav s.wav"));
+    #[cfg(unix)]
+    {
+        let link = d.path().join("link.csv");
+        std::os::unix::fs::symlink(&wav, &link).unwrap();
+        assert_refused(&[&"pitch", &"--wav", &p(&wav), &"--out", &p(&link)], &wav);
+    }
+    // Another output still works.
+    let csv = d.path().join("f0.csv");
+    let out = bin()
+        .args(["pitch", "--wav"])
+        .arg(&wav)
+        .arg("--out")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        std::fs::read_to_string(&csv)
+            .unwrap()
+            .starts_with("time_s,f0_hz")
+    );
+}
+
+#[test]
+fn prosody_refuses_to_overwrite_its_wav() {
+    let d = tempfile::tempdir().unwrap();
+    let wav = d.path().join("s.wav");
+    write_wav(&wav);
+    assert_refused(&[&"prosody", &"--wav", &p(&wav), &"--out", &p(&wav)], &wav);
+}
+
+#[test]
+fn synthesize_refuses_to_overwrite_its_model_or_wav() {
+    let d = tempfile::tempdir().unwrap();
+    let wav = d.path().join("s.wav");
+    write_wav(&wav);
+    // The guard comes before the model is read, so any file serves as the model here.
+    let model = d.path().join("model.json");
+    std::fs::write(&model, b"{ \"not\": \"a model\" }\n").unwrap();
+    let args = |out: &Path| -> Vec<PathBuf> {
+        ["synthesize", "--model"]
+            .iter()
+            .map(PathBuf::from)
+            .chain([p(&model), "--wav".into(), p(&wav), "--out".into(), p(out)])
+            .collect()
+    };
+    let a = args(&wav);
+    let refs: Vec<&dyn AsRef<std::ffi::OsStr>> = a.iter().map(|x| x as _).collect();
+    assert_refused(&refs, &wav);
+    let a = args(&model);
+    let refs: Vec<&dyn AsRef<std::ffi::OsStr>> = a.iter().map(|x| x as _).collect();
+    assert_refused(&refs, &model);
+}
+
+#[test]
+fn export_refuses_to_overwrite_its_angles_model_or_mesh() {
+    let d = tempfile::tempdir().unwrap();
+    let csv = d.path().join("a.csv");
+    write_angles(&csv);
+    assert_refused(
+        &[&"export", &"bvh", &"--angles", &p(&csv), &"--out", &p(&csv)],
+        &csv,
+    );
+    assert_refused(
+        &[
+            &"export",
+            &"gltf",
+            &"--angles",
+            &p(&csv),
+            &"--out",
+            &p(&csv),
+        ],
+        &csv,
+    );
+    // The mesh is checked before it is loaded: any file serves.
+    let mesh = d.path().join("m.glb");
+    std::fs::write(&mesh, b"glTF mesh bytes").unwrap();
+    assert_refused(
+        &[
+            &"export",
+            &"gltf",
+            &"--angles",
+            &p(&csv),
+            &"--mesh",
+            &p(&mesh),
+            &"--out",
+            &p(&mesh),
+        ],
+        &mesh,
+    );
+    let model = d.path().join("model.json");
+    std::fs::write(&model, b"{}\n").unwrap();
+    assert_refused(
+        &[
+            &"export",
+            &"textgrid",
+            &"--model",
+            &p(&model),
+            &"--story",
+            &"s1",
+            &"--out",
+            &p(&model),
+        ],
+        &model,
+    );
+}
+
+#[test]
+fn analyze_refuses_to_overwrite_the_manifest_or_a_story_file() {
+    let d = tempfile::tempdir().unwrap();
+    write_wav(&d.path().join("audio.wav"));
+    write_angles(&d.path().join("angles.csv"));
+    let manifest = d.path().join("corpus.json");
+    std::fs::write(
+        &manifest,
+        r#"{ "format_version": 1, "speaker": "test", "stories": [
+             { "id": "s1", "split": "train", "audio": "audio.wav",
+               "motion": { "kind": "angles", "path": "angles.csv", "format": "headgesture" } } ] }"#,
+    )
+    .unwrap();
+    let m = p(&manifest);
+    assert_refused(&[&"analyze", &"--corpus", &m, &"--out", &m], &manifest);
+    for f in ["audio.wav", "angles.csv"] {
+        let input = d.path().join(f);
+        assert_refused(&[&"analyze", &"--corpus", &m, &"--out", &p(&input)], &input);
+    }
+}
+
+#[test]
+fn from_talking_heads_refuses_to_overwrite_a_clip_file() {
+    let d = tempfile::tempdir().unwrap();
+    let clip = d.path().join("andrew_clip_1");
+    std::fs::create_dir(&clip).unwrap();
+    write_wav(&clip.join("audio.wav"));
+    let pose = clip.join("head_pose.csv");
+    std::fs::write(&pose, b"timestamp,pitch,yaw,roll\n0.0,1,2,3\n").unwrap();
+    for f in ["head_pose.csv", "audio.wav"] {
+        let input = clip.join(f);
+        assert_refused(
+            &[
+                &"corpus",
+                &"from-talking-heads",
+                &p(d.path()),
+                &"--out",
+                &p(&input),
+            ],
+            &input,
+        );
+    }
+}
