@@ -326,6 +326,35 @@ fn textgrid_export_reads_back_with_the_pattern_names() {
 }
 
 #[test]
+fn a_fit_error_names_the_story_not_the_sequence_index() {
+    let f = fixture();
+    let mut data = f.data.clone();
+    let second = data
+        .stories
+        .iter()
+        .filter(|s| s.split == headgesture::corpus::Split::Train)
+        .nth(1)
+        .unwrap()
+        .id
+        .clone();
+    let story = data.stories.iter_mut().find(|s| s.id == second).unwrap();
+    story.gesture[40][0] = f64::NAN;
+    let mut p = params();
+    p.gesture_range = headgesture::analysis::MRange::new(3, 3);
+    p.prosody_range = headgesture::analysis::MRange::new(3, 3);
+    let e = stage1_sweep(&data, &p, &Control::none()).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        matches!(&e, AnalysisError::HmmInStory { story, .. } if *story == second),
+        "{msg}"
+    );
+    assert!(
+        msg.contains(&format!("story `{second}`")) && msg.contains("frame 40"),
+        "{msg}"
+    );
+}
+
+#[test]
 fn too_little_data_for_m_says_how_much_is_needed() {
     let f = fixture();
     let frames: usize = f.data.train().iter().map(|s| s.gesture.len()).sum();

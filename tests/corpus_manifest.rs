@@ -21,6 +21,7 @@ fn fixture(dir: &Path) {
         },
     )
     .unwrap();
+    std::fs::copy(dir.join("a.wav"), dir.join("b.wav")).unwrap();
     let angles = |n: usize, rate: f64| {
         HeadAngles::new(rate, (0..n).map(|k| [k as f64 * 0.1, 0.0, -1.0]).collect())
     };
@@ -67,7 +68,7 @@ fn a_valid_manifest_checks_clean_and_loads() {
         d.path(),
         &manifest(&[
             story("s1", "train", "a.wav", "a.csv", Some(30.0)),
-            story("s2", "test", "a.wav", "a25.csv", None),
+            story("s2", "test", "b.wav", "a25.csv", None),
         ]),
     );
     assert!(r.ok, "{r}");
@@ -233,6 +234,35 @@ fn every_problem_is_reported_at_once() {
         }
         other => panic!("expected Invalid, got {:?}", other.map(|_| ())),
     }
+}
+
+#[test]
+fn stories_sharing_a_file_are_a_warning() {
+    let d = tempfile::tempdir().unwrap();
+    fixture(d.path());
+    // The test story reads the training story's speech (spelt differently) and its angles.
+    let r = check(
+        d.path(),
+        &manifest(&[
+            story("s1", "train", "a.wav", "a.csv", None),
+            story("s2", "test", "./a.wav", "a.csv", None),
+            story("s3", "test", "b.wav", "a25.csv", None),
+        ]),
+    );
+    assert!(r.ok, "a warning, not a problem: {r}");
+    let shared: Vec<String> = r
+        .warnings
+        .iter()
+        .filter(|w| w.message.contains("also the"))
+        .map(|w| w.to_string())
+        .collect();
+    assert_eq!(shared.len(), 2, "speech and motion of s2: {shared:?}");
+    assert!(
+        shared
+            .iter()
+            .all(|w| w.contains("s2") && w.contains("`s1`") && w.contains("trained on")),
+        "{shared:?}"
+    );
 }
 
 #[test]

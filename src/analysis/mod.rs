@@ -268,6 +268,13 @@ pub enum AnalysisError {
     Prosody(#[from] crate::prosody::ProsodyError),
     #[error(transparent)]
     Hmm(#[from] crate::hmm::HmmError),
+    #[error("story `{story}` ({stream}): {source}")]
+    HmmInStory {
+        story: String,
+        stream: &'static str,
+        #[source]
+        source: crate::hmm::HmmError,
+    },
     #[error(transparent)]
     Iohmm(#[from] crate::hmm::iohmm::IohmmError),
     #[error(transparent)]
@@ -280,6 +287,24 @@ pub enum AnalysisError {
     File(#[from] crate::fsutil::FileError),
     #[error(transparent)]
     Cancelled(#[from] Cancelled),
+}
+
+impl AnalysisError {
+    /// An HMM error about sequence `k` of a fit over `ids`' streams, as an error naming story `ids[k]`
+    /// (other errors pass through).
+    pub(crate) fn in_story(self, ids: &[&str], stream: &'static str) -> Self {
+        match self {
+            AnalysisError::Hmm(source) => match source.sequence().and_then(|k| ids.get(k)) {
+                Some(id) => AnalysisError::HmmInStory {
+                    story: (*id).to_owned(),
+                    stream,
+                    source,
+                },
+                None => AnalysisError::Hmm(source),
+            },
+            other => other,
+        }
+    }
 }
 
 /// The whole analysis of a corpus: features, Stage I sweeps and choice, Stage II sweep and choice, the

@@ -423,7 +423,10 @@ pub fn stage1_sweep(
             )
         },
     );
-    let (gesture, prosody) = (gesture?, prosody?);
+    // The HMM engine numbers its sequences; the user knows the stories.
+    let ids: Vec<&str> = data.train().iter().map(|s| s.id.as_str()).collect();
+    let gesture = gesture.map_err(|e| e.in_story(&ids, "head-gesture features"))?;
+    let prosody = prosody.map_err(|e| e.in_story(&ids, "prosody features"))?;
     Ok(Stage1Sweep { gesture, prosody })
 }
 

@@ -518,6 +518,7 @@ fn check_inner(path: &Path, opts: CheckOptions) -> (CheckReport, Option<Manifest
             }
             summaries.push(check_story(&dir, s, opts, probe_ok, &mut c));
         }
+        shared_files(&dir, m, &mut c);
         for (split, name) in [(Split::Train, "train"), (Split::Test, "test")] {
             if !m.stories.is_empty() && !m.stories.iter().any(|s| s.split == split) {
                 c.warn(None, Some(path), format!("no story is in the {name} split"));
@@ -532,6 +533,63 @@ fn check_inner(path: &Path, opts: CheckOptions) -> (CheckReport, Option<Manifest
         warnings: c.warnings,
     };
     (report, manifest)
+}
+
+/// Warns when two stories read the same speech or motion file (however the paths are spelt): a test story
+/// that shares a training story's data makes the Table 1 evaluation measure memory, not synthesis, and
+/// two training stories sharing one count it twice.
+fn shared_files(dir: &Path, m: &Manifest, c: &mut Checker) {
+    let mut first: HashMap<PathBuf, (&Story, &'static str)> = HashMap::new();
+    for s in &m.stories {
+        let mut files = vec![("speech", &s.audio)];
+        match &s.motion {
+            Motion::Stereo { left, right, .. } => {
+                files.push(("video", left));
+                files.push(("video", right));
+            }
+            Motion::Video { path, .. } | Motion::Angles { path, .. } => {
+                files.push(("motion", path))
+            }
+        }
+        for (what, rel) in files {
+            let Ok(real) = std::fs::canonicalize(dir.join(rel)) else {
+                continue; // a missing file is reported by the story's own check
+            };
+            match first.get(&real) {
+                Some((other, _)) if other.id == s.id => {}
+                Some((other, other_what)) => {
+                    let leak = if other.split != s.split {
+                        format!(
+                            " — a {} story sharing a {} story's data: the evaluation would score \
+                             what the model was trained on",
+                            split_name(s.split),
+                            split_name(other.split)
+                        )
+                    } else {
+                        String::new()
+                    };
+                    c.warn(
+                        Some(&s.id),
+                        Some(&dir.join(rel)),
+                        format!(
+                            "its {what} file is also the {other_what} file of story `{}`{leak}",
+                            other.id
+                        ),
+                    );
+                }
+                None => {
+                    first.insert(real, (s, what));
+                }
+            }
+        }
+    }
+}
+
+fn split_name(s: Split) -> &'static str {
+    match s {
+        Split::Train => "train",
+        Split::Test => "test",
+    }
 }
 
 /// Parses the manifest story by story so that one bad story does not hide the problems of the others.

@@ -140,3 +140,18 @@ pub enum HmmError {
     #[error(transparent)]
     Cancelled(#[from] Cancelled),
 }
+
+impl HmmError {
+    /// The index of the sequence the error is about, when it is about one.
+    pub fn sequence(&self) -> Option<usize> {
+        match self {
+            HmmError::EmptySequence { sequence }
+            | HmmError::SequenceTooShort { sequence, .. }
+            | HmmError::NonFinite { sequence, .. }
+            | HmmError::DimensionMismatch { sequence, .. }
+            | HmmError::SymbolOutOfRange { sequence, .. }
+            | HmmError::NoValidPath { sequence, .. } => Some(*sequence),
+            _ => None,
+        }
+    }
+}
