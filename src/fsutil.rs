@@ -45,29 +45,32 @@ pub fn atomic_write_with(
     path: &Path,
     fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
 ) -> Result<(), FileError> {
-    // Follow a symbolic link to the file it names (a dangling link names a file still to be made).
-    let target = resolve_links(path).map_err(|e| FileError::new("resolving", path, e))?;
-    let path = target.as_path();
-    let existing = fs::metadata(path).ok();
-    if let Some(m) = &existing
-        && !m.is_file()
-    {
-        if m.is_dir() {
-            return Err(FileError::new(
-                "writing",
-                path,
-                io::Error::other("it is a folder, not a file"),
-            ));
-        }
-        // A device or a pipe: write into it (no temp file, no rename).
+    // What is there, as the kernel resolves it (it alone understands /proc/self/fd links).
+    let typed = path;
+    let existing = fs::metadata(typed).ok();
+    if existing.as_ref().is_some_and(|m| m.is_dir()) {
+        return Err(FileError::new(
+            "writing",
+            typed,
+            io::Error::other("it is a folder, not a file"),
+        ));
+    }
+    // Follow symbolic links to the file they name (a dangling link names a file still to be made).
+    let (target, via_fd) =
+        resolve_links(typed).map_err(|e| FileError::new("resolving", typed, e))?;
+    if existing.as_ref().is_some_and(|m| !m.is_file()) || via_fd {
+        // A device, a pipe, or an open descriptor (`/dev/stdout` redirected to a file): write into it
+        // through the path as typed, appending (a `>>` redirection keeps what it held), with no temp
+        // file and no rename, which would replace the device node or the redirected file.
         let result = (|| -> io::Result<()> {
-            let file = fs::OpenOptions::new().write(true).open(path)?;
+            let file = fs::OpenOptions::new().append(true).open(typed)?;
             let mut w = BufWriter::new(file);
             fill(&mut w)?;
             w.flush()
         })();
-        return result.map_err(|e| FileError::new("writing", path, e));
+        return result.map_err(|e| FileError::new("writing", typed, e));
     }
+    let path = target.as_path();
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -79,7 +82,10 @@ pub fn atomic_write_with(
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".to_owned());
-    let tmp = dir.join(format!(".{file_name}.tmp-{}", std::process::id()));
+    // Unique per save, also between threads of one process (two saves of one file at once).
+    static SAVES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = SAVES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tmp = dir.join(format!(".{file_name}.tmp-{}-{n}", std::process::id()));
     let result = (|| -> io::Result<()> {
         let file = File::create(&tmp)?;
         let mut w = BufWriter::new(file);
@@ -103,9 +109,16 @@ pub fn atomic_write_with(
 }
 
 /// `path` with symbolic links at its end followed (at most 40, as the kernel does); a link's relative
-/// target is relative to the link's folder.
-fn resolve_links(path: &Path) -> io::Result<PathBuf> {
+/// target is relative to the link's folder. The flag says whether the chain went through an open file
+/// descriptor (`/dev/stdout` → `/proc/self/fd/1`, `/dev/fd/N`), whose "target" is not a path to
+/// replace.
+fn resolve_links(path: &Path) -> io::Result<(PathBuf, bool)> {
+    let is_fd = |p: &Path| {
+        let s = p.to_string_lossy();
+        s.starts_with("/proc/") && s.contains("/fd/") || s.starts_with("/dev/fd/")
+    };
     let mut p = path.to_path_buf();
+    let mut via_fd = is_fd(&p);
     for _ in 0..40 {
         match fs::symlink_metadata(&p) {
             Ok(m) if m.file_type().is_symlink() => {
@@ -114,8 +127,9 @@ fn resolve_links(path: &Path) -> io::Result<PathBuf> {
                     Some(dir) if to.is_relative() => dir.join(to),
                     _ => to,
                 };
+                via_fd |= is_fd(&p);
             }
-            _ => return Ok(p),
+            _ => return Ok((p, via_fd)),
         }
     }
     Err(io::Error::other("too many levels of symbolic links"))
@@ -178,6 +192,31 @@ mod tests {
             fs::read_to_string(dir.path().join("real/made.csv")).unwrap(),
             "made"
         );
+    }
+
+    /// `--out /dev/stdout` with stdout redirected to a file (`>> all.csv`): the descriptor's file gets
+    /// the bytes appended and is not replaced.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn open_descriptors_are_appended_to_not_replaced() {
+        use std::os::unix::fs::MetadataExt;
+        use std::os::unix::io::AsRawFd;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("all.csv");
+        fs::write(&p, "old\n").unwrap();
+        let inode = fs::metadata(&p).unwrap().ino();
+        let f = fs::OpenOptions::new().append(true).open(&p).unwrap();
+        let fd = PathBuf::from(format!("/proc/self/fd/{}", f.as_raw_fd()));
+        atomic_write(&fd, b"new\n").unwrap();
+        assert_eq!(fs::read_to_string(&p).unwrap(), "old\nnew\n");
+        assert_eq!(
+            fs::metadata(&p).unwrap().ino(),
+            inode,
+            "the same file, not a replacement"
+        );
+        let leftovers: Vec<_> = fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(leftovers.len(), 1, "no temp file");
+        drop(f);
     }
 
     #[cfg(unix)]

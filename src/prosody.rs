@@ -138,9 +138,14 @@ pub enum ProsodyError {
     Filter(#[from] FilterError),
     #[error("{name} must be a finite non-negative number, got {value}")]
     InvalidParameter { name: &'static str, value: f64 },
+    #[error("{field}: {message}")]
+    Field {
+        field: &'static str,
+        message: String,
+    },
     #[error(
         "{name} must be finite and below 10^6 in size{}, got {value}",
-        if *positive { ", and above 0" } else { "" }
+        if *positive { ", and not negative" } else { "" }
     )]
     InvalidStatistic {
         name: &'static str,
@@ -353,13 +358,23 @@ impl ProsodyParams {
     /// checks, the low-pass (designed once at the prosody rate), the utterance thresholds, and the fixed
     /// statistics (finite means, positive deviations). A saved model's parameters are checked with it.
     pub fn validate(&self) -> Result<(), ProsodyError> {
-        self.pitch.validate()?;
-        self.intensity.validate()?;
+        self.pitch.validate().map_err(|e| ProsodyError::Field {
+            field: "pitch",
+            message: e.to_string(),
+        })?;
+        self.intensity.validate().map_err(|e| ProsodyError::Field {
+            field: "intensity",
+            message: e.to_string(),
+        })?;
         crate::signal::filters::butterworth_lowpass(
             self.pitch_lowpass_order,
             self.pitch_lowpass_cutoff_hz,
             PROSODY_RATE_HZ,
-        )?;
+        )
+        .map_err(|e| ProsodyError::Field {
+            field: "pitch_lowpass_cutoff_hz / pitch_lowpass_order",
+            message: e.to_string(),
+        })?;
         check_utterance(self)?;
         if let Some(s) = &self.fixed_stats {
             for (name, value, deviation) in [
@@ -370,7 +385,7 @@ impl ProsodyParams {
                 ("fixed_stats.pitch_delta_std_hz", s.pitch_delta_std_hz, true),
             ] {
                 if let Some(v) = value
-                    && !(v.is_finite() && v.abs() < 1e6 && (!deviation || v > 0.0))
+                    && !(v.is_finite() && v.abs() < 1e6 && (!deviation || v >= 0.0))
                 {
                     return Err(ProsodyError::InvalidStatistic {
                         name,

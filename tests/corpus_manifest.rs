@@ -266,6 +266,28 @@ fn stories_sharing_a_file_are_a_warning() {
 }
 
 #[test]
+fn a_declared_rate_outside_the_frame_rates_is_named() {
+    let d = tempfile::tempdir().unwrap();
+    fixture(d.path());
+    let r = check(
+        d.path(),
+        &manifest(&[
+            story("s1", "train", "a.wav", "a.csv", Some(1e9)),
+            story("s2", "test", "b.wav", "a25.csv", None),
+        ]),
+    );
+    assert!(!r.ok);
+    let text = r.to_string();
+    assert!(
+        r.problems
+            .iter()
+            .any(|p| p.kind == ProblemKind::BadField
+                && p.to_string().contains("rate_hz = 1000000000")),
+        "{text}"
+    );
+}
+
+#[test]
 fn no_test_story_is_a_warning() {
     let d = tempfile::tempdir().unwrap();
     fixture(d.path());

@@ -138,7 +138,7 @@ impl StoryLabels {
     pub(crate) fn validate(&self, mg: usize, mp: usize, mgp: usize) -> Result<(), String> {
         if !crate::gesture::angles::rate_is_valid(self.rate_hz) {
             return Err(format!(
-                "rate_hz {} (above {} Hz, at most {} Hz)",
+                "rate_hz {} (at least {} Hz, at most {} Hz)",
                 self.rate_hz,
                 crate::gesture::angles::MIN_RATE_HZ,
                 crate::gesture::angles::MAX_RATE_HZ

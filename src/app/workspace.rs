@@ -467,6 +467,14 @@ impl Workspace {
         {
             rebase(p);
         }
+        // The tracker's cascade file, when the user chose one relative to the workspace.
+        if let Some(c) = f.params.tracking.cascade.as_mut()
+            && c.is_relative()
+        {
+            let mut rel = c.to_string_lossy().into_owned();
+            rebase(&mut rel);
+            *c = rel.into();
+        }
         self.path = Some(path.to_path_buf());
         self.save()
     }
@@ -747,6 +755,7 @@ mod tests {
             },
             Some(dir.path().join("a/ws.json")),
         );
+        ws.file.params.tracking.cascade = Some("corpus/face.xml".into());
         ws.save().unwrap();
         ws.save_as(&dir.path().join("b/deeper/ws.json")).unwrap();
         let c = ws.corpus_path().unwrap();
@@ -754,6 +763,11 @@ mod tests {
         assert_eq!(
             ws.file.corpus.as_deref(),
             Some("../../a/corpus/corpus.json")
+        );
+        assert_eq!(
+            ws.file.params.tracking.cascade.as_deref(),
+            Some(Path::new("../../a/corpus/face.xml")),
+            "the cascade follows the workspace"
         );
     }
 

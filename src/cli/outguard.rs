@@ -167,6 +167,7 @@ mod tests {
         assert!(refuse_overwriting(&wav, "--out", &[("--wav", &link)]).is_err());
     }
 
+    #[cfg(unix)]
     #[test]
     fn a_hard_link_to_the_input_is_refused() {
         let d = tempfile::tempdir().unwrap();

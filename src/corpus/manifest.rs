@@ -30,6 +30,7 @@ use crate::audio::{self, Audio};
 use crate::corpus::import::{self, AngleFormat, ImportError, ImportedAngles};
 use crate::corpus::probe::{self, VideoInfo};
 use crate::fsutil::{self, FileError};
+use crate::gesture::angles::{MAX_RATE_HZ, MIN_RATE_HZ, rate_is_valid};
 
 /// The manifest layout version this build reads and writes.
 pub const FORMAT_VERSION: u32 = 1;
@@ -709,7 +710,22 @@ fn parse_manifest(path: &Path, c: &mut Checker) -> Option<Manifest> {
                     .map(str::to_owned)
                     .unwrap_or_else(|| format!("#{}", i + 1));
                 match Story::deserialize(v) {
-                    Ok(s) => stories.push(s),
+                    Ok(s) => {
+                        if let Some(r) = s.motion.declared_rate_hz()
+                            && !rate_is_valid(r)
+                        {
+                            c.problem(
+                                ProblemKind::BadField,
+                                Some(&label),
+                                Some(path),
+                                format!(
+                                    "rate_hz = {r}: a frame rate is within {MIN_RATE_HZ} and \
+                                     {MAX_RATE_HZ} Hz"
+                                ),
+                            );
+                        }
+                        stories.push(s)
+                    }
                     Err(e) => c.problem(
                         ProblemKind::BadField,
                         Some(&label),
