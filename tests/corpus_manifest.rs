@@ -288,6 +288,26 @@ fn a_declared_rate_outside_the_frame_rates_is_named() {
 }
 
 #[test]
+fn a_new_corpus_never_replaces_an_existing_file() {
+    let d = tempfile::tempdir().unwrap();
+    let existing = d.path().join("corpus.json");
+    std::fs::write(&existing, "the old corpus").unwrap();
+    let m = headgesture::corpus::Manifest::new(None, Vec::new());
+    let e = m.create(&existing).unwrap_err().to_string();
+    assert!(
+        e.contains("corpus.json") && e.contains("already there"),
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&existing).unwrap(),
+        "the old corpus"
+    );
+    let fresh = d.path().join("new/corpus.json");
+    m.create(&fresh).unwrap();
+    assert!(fresh.is_file());
+}
+
+#[test]
 fn no_test_story_is_a_warning() {
     let d = tempfile::tempdir().unwrap();
     fixture(d.path());

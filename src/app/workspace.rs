@@ -401,6 +401,31 @@ impl Workspace {
         self.file.corpus.as_deref().map(|c| self.resolve(c))
     }
 
+    /// Every file the workspace names, resolved, with what it is.
+    pub fn referenced_files(&self) -> Vec<(&'static str, PathBuf)> {
+        let f = &self.file;
+        let mut v: Vec<(&'static str, PathBuf)> = Vec::new();
+        let mut add = |what: &'static str, rel: Option<&String>| {
+            if let Some(r) = rel {
+                v.push((what, self.resolve(r)));
+            }
+        };
+        add("corpus manifest", f.corpus.as_ref());
+        add("gesture model", f.models.gesture.as_ref());
+        add("prosody model", f.models.prosody.as_ref());
+        add("joint model", f.models.joint.as_ref());
+        add("analysis model", f.models.analysis.as_ref());
+        add("synthesis speech", f.synthesis_wav.as_ref());
+        add("second head mesh", f.second_mesh.as_ref());
+        for t in f.tracked.values() {
+            add("tracked angles", Some(&t.path));
+        }
+        if let Some(c) = &f.params.tracking.cascade {
+            v.push(("Haar cascade", self.resolve(&c.to_string_lossy())));
+        }
+        v
+    }
+
     /// A path to store: relative to the workspace folder when possible.
     pub fn store_path(&self, p: &Path) -> String {
         relative_to(&self.dir(), p)
@@ -445,6 +470,20 @@ impl Workspace {
 
     /// Saves under a new path; relative paths are rewritten to stay valid from the new folder.
     pub fn save_as(&mut self, path: &Path) -> Result<PathBuf, FileError> {
+        // Never over a file the workspace reads (the corpus manifest, a model, a tracked file, …).
+        if let Some((what, _)) = self
+            .referenced_files()
+            .into_iter()
+            .find(|(_, p)| crate::fsutil::same_file(path, p))
+        {
+            return Err(FileError::new(
+                "saving the workspace as",
+                path,
+                std::io::Error::other(format!(
+                    "it is the workspace's {what}: choose another file (nothing was written)"
+                )),
+            ));
+        }
         let old_dir = self.dir();
         let new_dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -740,6 +779,39 @@ mod tests {
         ws.save().unwrap();
         assert!(!autosave_path(&path).exists());
         assert!(Workspace::open(&path).unwrap().recoverable().is_none());
+    }
+
+    #[test]
+    fn save_as_never_writes_over_a_file_the_workspace_reads() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("corpus")).unwrap();
+        let corpus = dir.path().join("corpus/corpus.json");
+        std::fs::write(&corpus, "{ \"the\": \"corpus\" }").unwrap();
+        let mut ws = Workspace::new(
+            WorkspaceFile {
+                corpus: Some("corpus/corpus.json".into()),
+                ..Default::default()
+            },
+            Some(dir.path().join("ws.json")),
+        );
+        // Spelt another way than the workspace spells it.
+        let e = ws
+            .save_as(&dir.path().join("corpus/../corpus/corpus.json"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("corpus manifest") && e.contains("nothing was written"),
+            "{e}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(&corpus).unwrap(),
+            "{ \"the\": \"corpus\" }"
+        );
+        assert_eq!(
+            ws.path.as_deref(),
+            Some(dir.path().join("ws.json").as_path())
+        );
+        assert!(ws.save_as(&dir.path().join("other.json")).is_ok());
     }
 
     #[test]

@@ -8,26 +8,7 @@ use std::path::{Path, PathBuf};
 use headgesture::corpus::Corpus;
 use headgesture::corpus::manifest::Motion;
 
-/// Whether `a` and `b` name the same existing file. A path that does not exist is no file, so it is never
-/// the same as anything (an output that does not exist yet cannot be an input).
-pub fn same_file(a: &Path, b: &Path) -> bool {
-    let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) else {
-        return false;
-    };
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        ma.dev() == mb.dev() && ma.ino() == mb.ino()
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = (ma, mb);
-        match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
-            (Ok(ca), Ok(cb)) => ca == cb,
-            _ => false,
-        }
-    }
-}
+pub use headgesture::fsutil::same_file;
 
 /// Fails when `out` (given as the option `what`, e.g. `--out`) is the same file as one of `inputs`
 /// (each a label such as `--wav` and its path); the error names both and says that nothing was written.

@@ -164,12 +164,32 @@ impl Manifest {
     }
 
     /// Saves as pretty JSON, atomically.
+    /// Saves a new manifest where no file is yet: "New corpus" never writes an empty manifest over an
+    /// existing corpus (or any other file).
+    pub fn create(&self, path: &Path) -> Result<(), FileError> {
+        if fs_exists(path) {
+            return Err(FileError::new(
+                "creating the corpus",
+                path,
+                std::io::Error::new(
+                    std::io::ErrorKind::AlreadyExists,
+                    "a file is already there (open it as the corpus, or choose a new name)",
+                ),
+            ));
+        }
+        self.save(path)
+    }
+
     pub fn save(&self, path: &Path) -> Result<(), FileError> {
         let mut text = serde_json::to_string_pretty(self)
             .map_err(|e| FileError::new("encoding", path, std::io::Error::other(e)))?;
         text.push('\n');
         fsutil::atomic_write(path, text.as_bytes())
     }
+}
+
+fn fs_exists(path: &Path) -> bool {
+    std::fs::symlink_metadata(path).is_ok()
 }
 
 /// The class of a manifest problem.

@@ -70,7 +70,7 @@ impl ImportPanel {
             Pick::Corpus => self.set_corpus(cx, &path),
             Pick::NewCorpus => {
                 let m = Manifest::new(None, Vec::new());
-                match m.save(&path) {
+                match m.create(&path) {
                     Ok(()) => self.set_corpus(cx, &path),
                     Err(e) => cx.jobs.report_error("Creating the corpus", e.to_string()),
                 }
