@@ -216,6 +216,35 @@ fn small_rotations_keep_their_axes_and_the_frame_flips_turn_and_tilt() {
 }
 
 #[test]
+fn incomplete_clip_folders_are_listed_with_what_they_lack() {
+    let d = tempfile::tempdir().unwrap();
+    let mk = |name: &str, files: &[&str]| {
+        let p = d.path().join(name);
+        std::fs::create_dir_all(&p).unwrap();
+        for f in files {
+            std::fs::write(p.join(f), b"x").unwrap();
+        }
+    };
+    mk("a_clip_1", &["audio.wav", "head_pose.csv", "video.mp4"]);
+    mk("a_clip_2", &["audio.wav", "video.mp4"]);
+    mk("a_clip_3", &["head_pose.csv"]);
+    mk("a_clip_4", &["video.mp4"]);
+    mk("notes", &["readme.txt"]);
+    let got: Vec<(String, &str)> = headgesture::corpus::talking_heads::incomplete_clips(d.path())
+        .into_iter()
+        .map(|(p, m)| (p.file_name().unwrap().to_string_lossy().into_owned(), m))
+        .collect();
+    assert_eq!(
+        got,
+        [
+            ("a_clip_2".to_owned(), "head_pose.csv"),
+            ("a_clip_3".to_owned(), "audio.wav"),
+            ("a_clip_4".to_owned(), "audio.wav and head_pose.csv"),
+        ]
+    );
+}
+
+#[test]
 fn from_talking_heads_builds_a_clean_manifest_with_a_test_clip_per_speaker() {
     let Some(dir) = data_dir() else { return };
     let tmp = tempfile::tempdir().unwrap();

@@ -10,7 +10,7 @@ use headgesture::corpus::manifest::{
 };
 use headgesture::corpus::synthetic::{self, SynthParams, VoiceKind};
 use headgesture::corpus::talking_heads::{
-    ClipSource, TalkingHeadsOptions, manifest_from_talking_heads,
+    ClipSource, TalkingHeadsOptions, incomplete_clips, manifest_from_talking_heads,
 };
 use headgesture::progress::Control;
 use headgesture::video::Codec;
@@ -216,8 +216,17 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
         .save(&a.out)
         .with_context(|| format!("saving {}", a.out.display()))?;
     let report = check_manifest(&a.out, CheckOptions::default());
+    let skipped: Vec<serde_json::Value> = incomplete_clips(&a.dir)
+        .into_iter()
+        .map(|(folder, missing)| {
+            if !a.json {
+                eprintln!("skipped {}: no {missing}", folder.display());
+            }
+            serde_json::json!({ "folder": folder, "missing": missing })
+        })
+        .collect();
     if a.json {
-        print_json(&serde_json::json!({ "manifest": a.out, "check": report }))?;
+        print_json(&serde_json::json!({ "manifest": a.out, "check": report, "skipped": skipped }))?;
     } else {
         for s in &manifest.stories {
             println!("{:<24} {}", s.id, format!("{:?}", s.split).to_lowercase());

@@ -65,6 +65,33 @@ pub fn parse_clip_name(name: &str) -> (String, Option<u32>) {
     }
 }
 
+/// The folders of `dir` that look like clips but are skipped by [`manifest_from_talking_heads`], with
+/// the file each lacks: a folder holding some of `audio.wav`, `head_pose.csv` and `video.mp4`, but not
+/// both of the first two. Sorted by path.
+pub fn incomplete_clips(dir: &Path) -> Vec<(PathBuf, &'static str)> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut out: Vec<(PathBuf, &'static str)> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_dir())
+        .filter_map(|p| {
+            let has = |f: &str| p.join(f).is_file();
+            let missing = match (has("audio.wav"), has("head_pose.csv")) {
+                (true, true) => return None,
+                (false, false) if !has("video.mp4") => return None,
+                (false, false) => "audio.wav and head_pose.csv",
+                (false, true) => "audio.wav",
+                (true, false) => "head_pose.csv",
+            };
+            Some((p, missing))
+        })
+        .collect();
+    out.sort();
+    out
+}
+
 /// Scans `dir` and builds the manifest that `out_manifest` will hold (paths relative to its folder).
 pub fn manifest_from_talking_heads(
     dir: &Path,
