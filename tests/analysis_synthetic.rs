@@ -326,6 +326,24 @@ fn textgrid_export_reads_back_with_the_pattern_names() {
 }
 
 #[test]
+fn restart_counts_beyond_the_bound_are_refused_before_any_fit() {
+    let f = fixture();
+    let mut p = params();
+    p.restarts = 1001;
+    let e = stage1_sweep(&f.data, &p, &Control::none()).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            AnalysisError::InvalidParameter {
+                name: "restarts",
+                ..
+            }
+        ),
+        "{e}"
+    );
+}
+
+#[test]
 fn a_fit_error_names_the_story_not_the_sequence_index() {
     let f = fixture();
     let mut data = f.data.clone();

@@ -542,6 +542,20 @@ fn bad_parameters_are_named() {
         ),
         (
             SynthParams {
+                story_seconds: 1e9,
+                ..params(1, 8.0, false)
+            },
+            "story seconds",
+        ),
+        (
+            SynthParams {
+                size: [100_000, 100_000],
+                ..params(1, 8.0, false)
+            },
+            "size",
+        ),
+        (
+            SynthParams {
                 coupling: 0.45,
                 ..params(1, 8.0, false)
             },

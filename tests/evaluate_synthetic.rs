@@ -15,6 +15,20 @@ fn test_stories() -> Vec<StoryData> {
 }
 
 #[test]
+fn an_iohmm_beyond_the_state_bound_is_refused_before_training() {
+    let f = fixture();
+    let stories = test_stories();
+    for n in [0, 1001, usize::MAX] {
+        let p = EvaluateParams {
+            iohmm_states: Some(n),
+            ..EvaluateParams::default()
+        };
+        let e = evaluate(&f.model, &stories, Split::Test, &p, &Control::none()).unwrap_err();
+        assert!(e.to_string().contains("IOHMM states"), "{n}: {e}");
+    }
+}
+
+#[test]
 fn hundred_trials_are_reproducible_with_a_seed() {
     let f = fixture();
     let stories = test_stories();

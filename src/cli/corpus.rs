@@ -321,3 +321,17 @@ fn synth(a: SynthArgs) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tolerances_are_finite_and_not_negative() {
+        assert_eq!(parse_tolerance("2.5"), Ok(2.5));
+        assert_eq!(parse_tolerance("0"), Ok(0.0));
+        for bad in ["NaN", "inf", "-1", "x"] {
+            assert!(parse_tolerance(bad).is_err(), "{bad}");
+        }
+    }
+}

@@ -253,5 +253,8 @@ mod tests {
         assert_eq!(parse_triple("1, -2.5,3").unwrap(), [1.0, -2.5, 3.0]);
         assert!(parse_triple("1,2").is_err());
         assert!(parse_triple("a,b,c").is_err());
+        assert!(parse_triple("NaN,0,0").is_err());
+        assert!(parse_triple("0,inf,0").is_err());
+        assert!(parse_triple("0,0,400").is_err());
     }
 }
