@@ -342,15 +342,11 @@ pub fn prosody_features(
     params: &ProsodyParams,
     ctl: &Control,
 ) -> Result<ProsodyFeatures, ProsodyError> {
-    validate(params)?;
+    params.validate()?;
     let pitch = to_pitch_ac(audio, &params.pitch, ctl)?;
     ctl.check().map_err(PitchError::from)?;
     let intensity = to_intensity(audio, &params.intensity)?;
     features_from_contours(audio.duration_s(), &pitch, &intensity, params)
-}
-
-fn validate(p: &ProsodyParams) -> Result<(), ProsodyError> {
-    p.validate()
 }
 
 impl ProsodyParams {
@@ -423,7 +419,7 @@ pub fn features_from_contours(
     intensity: &IntensityTrack,
     params: &ProsodyParams,
 ) -> Result<ProsodyFeatures, ProsodyError> {
-    validate(params)?;
+    params.validate()?;
     let rate_hz = PROSODY_RATE_HZ;
     let n = ((duration_s * rate_hz).round() as usize).max(1);
     let nearest = |t: f64, first: f64, step: f64| ((t - first) / step).round();

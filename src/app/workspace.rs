@@ -295,6 +295,28 @@ impl Default for WorkspaceFile {
 }
 
 impl WorkspaceFile {
+    /// Every file path the workspace stores as text (relative to its folder when possible), with what
+    /// it is. The tracker's cascade file is the one path kept elsewhere (`params.tracking.cascade`).
+    fn stored_paths_mut(&mut self) -> impl Iterator<Item = (&'static str, &mut String)> {
+        let m = &mut self.models;
+        [
+            ("corpus manifest", self.corpus.as_mut()),
+            ("gesture model", m.gesture.as_mut()),
+            ("prosody model", m.prosody.as_mut()),
+            ("joint model", m.joint.as_mut()),
+            ("analysis model", m.analysis.as_mut()),
+            ("synthesis speech", self.synthesis_wav.as_mut()),
+            ("second head mesh", self.second_mesh.as_mut()),
+        ]
+        .into_iter()
+        .filter_map(|(what, p)| p.map(|p| (what, p)))
+        .chain(
+            self.tracked
+                .values_mut()
+                .map(|t| ("tracked angles", &mut t.path)),
+        )
+    }
+
     pub fn parse(text: &str, path: &Path) -> Result<Self, WorkspaceError> {
         let value: serde_json::Value =
             serde_json::from_str(text).map_err(|e| WorkspaceError::Parse {
@@ -403,23 +425,12 @@ impl Workspace {
 
     /// Every file the workspace names, resolved, with what it is.
     pub fn referenced_files(&self) -> Vec<(&'static str, PathBuf)> {
-        let f = &self.file;
-        let mut v: Vec<(&'static str, PathBuf)> = Vec::new();
-        let mut add = |what: &'static str, rel: Option<&String>| {
-            if let Some(r) = rel {
-                v.push((what, self.resolve(r)));
-            }
-        };
-        add("corpus manifest", f.corpus.as_ref());
-        add("gesture model", f.models.gesture.as_ref());
-        add("prosody model", f.models.prosody.as_ref());
-        add("joint model", f.models.joint.as_ref());
-        add("analysis model", f.models.analysis.as_ref());
-        add("synthesis speech", f.synthesis_wav.as_ref());
-        add("second head mesh", f.second_mesh.as_ref());
-        for t in f.tracked.values() {
-            add("tracked angles", Some(&t.path));
-        }
+        // A copy, for the one list of stored paths (only "Save workspace as" asks).
+        let mut f = self.file.clone();
+        let mut v: Vec<(&'static str, PathBuf)> = f
+            .stored_paths_mut()
+            .map(|(what, rel)| (what, self.resolve(rel)))
+            .collect();
         if let Some(c) = &f.params.tracking.cascade {
             v.push(("Haar cascade", self.resolve(&c.to_string_lossy())));
         }
@@ -493,17 +504,7 @@ impl Workspace {
             *rel = relative_to(&new_dir, &old_dir.join(&*rel));
         };
         let f = &mut self.file;
-        for p in f
-            .corpus
-            .iter_mut()
-            .chain(f.models.gesture.iter_mut())
-            .chain(f.models.prosody.iter_mut())
-            .chain(f.models.joint.iter_mut())
-            .chain(f.models.analysis.iter_mut())
-            .chain(f.tracked.values_mut().map(|t| &mut t.path))
-            .chain(f.synthesis_wav.iter_mut())
-            .chain(f.second_mesh.iter_mut())
-        {
+        for (_, p) in f.stored_paths_mut() {
             rebase(p);
         }
         // The tracker's cascade file, when the user chose one relative to the workspace.

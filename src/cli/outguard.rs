@@ -46,21 +46,15 @@ pub fn corpus_inputs(corpus: &Corpus, option: &str, tracked: bool) -> Vec<(Strin
     let mut v = vec![(option.to_owned(), corpus.path.clone())];
     for story in &corpus.manifest.stories {
         let label = |what: &str| format!("{option} {manifest} story `{}` {what}", story.id);
-        v.push((label("audio"), corpus.resolve(&story.audio)));
-        match &story.motion {
-            Motion::Angles { path, .. } => v.push((label("angles"), corpus.resolve(path))),
-            Motion::Stereo { .. } | Motion::Video { .. } => {
-                for p in corpus.video_paths(story) {
-                    v.push((label("video"), p));
-                }
-                if tracked {
-                    v.push((label("tracked angles"), corpus.tracked_angles_path(story)));
-                    v.push((
-                        label("tracking details"),
-                        corpus.tracked_details_path(story),
-                    ));
-                }
-            }
+        for (what, rel) in story.data_files() {
+            v.push((label(what), corpus.resolve(rel)));
+        }
+        if tracked && !matches!(story.motion, Motion::Angles { .. }) {
+            v.push((label("tracked angles"), corpus.tracked_angles_path(story)));
+            v.push((
+                label("tracking details"),
+                corpus.tracked_details_path(story),
+            ));
         }
         if let Some(dir) = corpus.truth_dir(story) {
             let mut files = Vec::new();

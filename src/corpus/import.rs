@@ -35,7 +35,7 @@ use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
 use crate::fsutil::{self, FileError};
-use crate::gesture::angles::{AngleError, HeadAngles};
+use crate::gesture::angles::{AngleError, HeadAngles, rate_from_times};
 use crate::gesture::euler::{euler_from_rotation, rot_x, rot_y, rot_z, rotation_from_euler};
 
 /// The layout of an angles CSV named in a corpus manifest.
@@ -267,8 +267,6 @@ impl Table {
         Ok(v)
     }
 }
-
-pub use crate::gesture::angles::rate_from_times;
 
 /// The columns one importer reads.
 struct Columns {

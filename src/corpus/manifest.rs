@@ -142,6 +142,22 @@ pub struct Story {
     pub truth: Option<String>,
 }
 
+impl Story {
+    /// The recordings the story reads, as the manifest spells them, each with what it is: the speech
+    /// (`"audio"`), then the motion source (`"video"`, one or two, or `"angles"`).
+    pub fn data_files(&self) -> Vec<(&'static str, &str)> {
+        let mut v = vec![("audio", self.audio.as_str())];
+        match &self.motion {
+            Motion::Stereo { left, right, .. } => {
+                v.extend([("video", left.as_str()), ("video", right.as_str())]);
+            }
+            Motion::Video { path, .. } => v.push(("video", path.as_str())),
+            Motion::Angles { path, .. } => v.push(("angles", path.as_str())),
+        }
+        v
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Manifest {
@@ -167,7 +183,7 @@ impl Manifest {
     /// Saves a new manifest where no file is yet: "New corpus" never writes an empty manifest over an
     /// existing corpus (or any other file).
     pub fn create(&self, path: &Path) -> Result<(), FileError> {
-        if fs_exists(path) {
+        if std::fs::symlink_metadata(path).is_ok() {
             return Err(FileError::new(
                 "creating the corpus",
                 path,
@@ -186,10 +202,6 @@ impl Manifest {
         text.push('\n');
         fsutil::atomic_write(path, text.as_bytes())
     }
-}
-
-fn fs_exists(path: &Path) -> bool {
-    std::fs::symlink_metadata(path).is_ok()
 }
 
 /// The class of a manifest problem.
@@ -396,11 +408,12 @@ impl Corpus {
 
     /// The video files of a story whose motion source is video (empty for an angles file).
     pub fn video_paths(&self, story: &Story) -> Vec<PathBuf> {
-        match &story.motion {
-            Motion::Stereo { left, right, .. } => vec![self.resolve(left), self.resolve(right)],
-            Motion::Video { path, .. } => vec![self.resolve(path)],
-            Motion::Angles { .. } => Vec::new(),
-        }
+        story
+            .data_files()
+            .into_iter()
+            .filter(|(what, _)| *what == "video")
+            .map(|(_, rel)| self.resolve(rel))
+            .collect()
     }
 
     /// The story's head angles in the paper's convention: the angles file through its importer, or, for a
@@ -562,17 +575,7 @@ fn check_inner(path: &Path, opts: CheckOptions) -> (CheckReport, Option<Manifest
 fn shared_files(dir: &Path, m: &Manifest, c: &mut Checker) {
     let mut first: HashMap<PathBuf, (&Story, &'static str)> = HashMap::new();
     for s in &m.stories {
-        let mut files = vec![("speech", &s.audio)];
-        match &s.motion {
-            Motion::Stereo { left, right, .. } => {
-                files.push(("video", left));
-                files.push(("video", right));
-            }
-            Motion::Video { path, .. } | Motion::Angles { path, .. } => {
-                files.push(("motion", path))
-            }
-        }
-        for (what, rel) in files {
+        for (what, rel) in s.data_files() {
             let Ok(real) = std::fs::canonicalize(dir.join(rel)) else {
                 continue; // a missing file is reported by the story's own check
             };
