@@ -65,16 +65,112 @@ pub const MIN_SAMPLE_RATE_HZ: u32 = 1_000;
 pub const MAX_SAMPLE_RATE_HZ: u32 = 1_000_000;
 
 /// Reads a WAV file and downmixes it to mono.
+///
+/// Two layouts that `hound` refuses but that other readers (Python's `wave`, Praat, ffmpeg) accept are
+/// read too, by rebuilding the file in memory as `RIFF`/`fmt `/`data` ([`canonical_riff`]): a chunk of
+/// odd size followed by its RIFF pad byte (e.g. an odd-sized `LIST` chunk before `data`), and a `data`
+/// chunk whose size is a streaming placeholder (0 or 0xFFFFFFFF, as written to a pipe). A `data` chunk
+/// that claims more bytes than the file holds is still an error: that file is truncated.
 pub fn load_wav(path: &Path) -> Result<Audio, AudioError> {
-    let reader = hound::WavReader::open(path).map_err(|e| match e {
-        hound::Error::IoError(io) if io.kind() == std::io::ErrorKind::NotFound => {
-            AudioError::File(FileError::new("opening", path, io))
+    let not_wav = |e: hound::Error| AudioError::NotWav {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    };
+    let first = match hound::WavReader::open(path) {
+        Ok(reader) => decode(path, reader),
+        Err(hound::Error::IoError(io)) if io.kind() == std::io::ErrorKind::NotFound => {
+            return Err(AudioError::File(FileError::new("opening", path, io)));
         }
-        other => AudioError::NotWav {
-            path: path.to_path_buf(),
-            reason: other.to_string(),
-        },
-    })?;
+        Err(e) => Err(not_wav(e)),
+    };
+    match first {
+        Err(
+            e @ (AudioError::NotWav { .. }
+            | AudioError::Truncated { .. }
+            | AudioError::Empty { .. }),
+        ) => {
+            let bytes = std::fs::read(path).map_err(|io| FileError::new("reading", path, io))?;
+            match canonical_riff(&bytes) {
+                Some(buf) => match hound::WavReader::new(std::io::Cursor::new(buf)) {
+                    Ok(reader) => decode(path, reader),
+                    Err(_) => Err(e),
+                },
+                None => Err(e),
+            }
+        }
+        other => other,
+    }
+}
+
+/// The `fmt ` and `data` chunks of a RIFF/WAVE file, walked with the RIFF rule that a chunk of odd size
+/// is followed by a pad byte, rebuilt as a canonical WAV; a `data` size of 0 or 0xFFFFFFFF (a stream's
+/// placeholder) is read as "to the end of the file", cut to whole sample frames. `None` when the bytes
+/// are not such a file, or when they are already canonical (rebuilding would change nothing), or when
+/// `data` claims more than the file holds.
+pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
+    let u32_at = |i: usize| -> Option<u32> {
+        Some(u32::from_le_bytes(bytes.get(i..i + 4)?.try_into().ok()?))
+    };
+    if bytes.get(0..4)? != b"RIFF" || bytes.get(8..12)? != b"WAVE" {
+        return None;
+    }
+    let (mut fmt, mut data): (Option<&[u8]>, Option<&[u8]>) = (None, None);
+    let mut changed = false;
+    let mut at = 12usize;
+    while at + 8 <= bytes.len() {
+        let id = &bytes[at..at + 4];
+        let size = u32_at(at + 4)? as usize;
+        let body = at + 8;
+        let rest = bytes.len() - body;
+        if id == b"data" {
+            let placeholder = size == 0 || size == 0xFFFF_FFFF;
+            let len = if placeholder {
+                changed = true;
+                let align = fmt
+                    .and_then(|f| f.get(12..14))
+                    .map_or(1, |b| u16::from_le_bytes([b[0], b[1]]).max(1) as usize);
+                rest - rest % align
+            } else if size > rest {
+                return None;
+            } else {
+                size
+            };
+            data = Some(&bytes[body..body + len]);
+            break;
+        }
+        if size > rest {
+            return None;
+        }
+        if id == b"fmt " {
+            fmt = Some(&bytes[body..body + size]);
+        }
+        if size % 2 == 1 {
+            changed = true;
+        }
+        at = body + size + size % 2;
+    }
+    let (fmt, data) = (fmt?, data?);
+    if !changed {
+        return None;
+    }
+    let pad = |n: usize| n % 2;
+    let total = 4 + 8 + fmt.len() + pad(fmt.len()) + 8 + data.len() + pad(data.len());
+    let mut out = Vec::with_capacity(8 + total);
+    out.extend_from_slice(b"RIFF");
+    out.extend_from_slice(&u32::try_from(total).ok()?.to_le_bytes());
+    out.extend_from_slice(b"WAVE");
+    for (id, body) in [(b"fmt ", fmt), (b"data", data)] {
+        out.extend_from_slice(id);
+        out.extend_from_slice(&u32::try_from(body.len()).ok()?.to_le_bytes());
+        out.extend_from_slice(body);
+        if pad(body.len()) == 1 {
+            out.push(0);
+        }
+    }
+    Some(out)
+}
+
+fn decode<R: std::io::Read>(path: &Path, reader: hound::WavReader<R>) -> Result<Audio, AudioError> {
     let spec = reader.spec();
     if !(MIN_SAMPLE_RATE_HZ..=MAX_SAMPLE_RATE_HZ).contains(&spec.sample_rate) {
         return Err(AudioError::SampleRate {
@@ -263,6 +359,110 @@ mod tests {
             }
         }
         w.finalize().unwrap();
+    }
+
+    /// A 16-bit PCM WAV built by hand: `fmt `, then `extra` chunks (id, body; odd bodies get their pad
+    /// byte), then `data` with the declared size `data_size` (None: the true size).
+    fn riff(
+        rate: u32,
+        channels: u16,
+        samples: &[i16],
+        extra: &[(&[u8; 4], &[u8])],
+        data_size: Option<u32>,
+    ) -> Vec<u8> {
+        let mut body = Vec::new();
+        body.extend_from_slice(b"WAVE");
+        let mut chunk = |id: &[u8; 4], b: &[u8], size: u32, pad: bool| {
+            body.extend_from_slice(id);
+            body.extend_from_slice(&size.to_le_bytes());
+            body.extend_from_slice(b);
+            if pad && b.len() % 2 == 1 {
+                body.push(0);
+            }
+        };
+        let align = 2 * channels;
+        let mut fmt = Vec::new();
+        fmt.extend_from_slice(&1u16.to_le_bytes());
+        fmt.extend_from_slice(&channels.to_le_bytes());
+        fmt.extend_from_slice(&rate.to_le_bytes());
+        fmt.extend_from_slice(&(rate * align as u32).to_le_bytes());
+        fmt.extend_from_slice(&align.to_le_bytes());
+        fmt.extend_from_slice(&16u16.to_le_bytes());
+        chunk(b"fmt ", &fmt, 16, true);
+        for (id, b) in extra {
+            chunk(id, b, b.len() as u32, true);
+        }
+        let data: Vec<u8> = samples.iter().flat_map(|v| v.to_le_bytes()).collect();
+        chunk(
+            b"data",
+            &data,
+            data_size.unwrap_or(data.len() as u32),
+            false,
+        );
+        let mut out = b"RIFF".to_vec();
+        out.extend_from_slice(&(body.len() as u32).to_le_bytes());
+        out.extend_from_slice(&body);
+        out
+    }
+
+    #[test]
+    fn an_odd_chunk_with_its_pad_byte_before_data_is_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("odd.wav");
+        let samples: Vec<i16> = (0..1000).map(|i| ((i * 37) % 2001 - 1000) as i16).collect();
+        let bytes = riff(
+            16_000,
+            1,
+            &samples,
+            &[(b"LIST", b"INFOabc"), (b"junk", b"x")],
+            None,
+        );
+        std::fs::write(&path, &bytes).unwrap();
+        let a = load_wav(&path).unwrap();
+        assert_eq!(a.sample_rate_hz, 16_000);
+        assert_eq!(a.samples.len(), 1000);
+        for (got, want) in a.samples.iter().zip(&samples) {
+            assert_eq!(*got, *want as f32 / 32768.0);
+        }
+        // The same chunks at even sizes need no rebuilding and read the same.
+        let even = riff(16_000, 1, &samples, &[(b"LIST", b"INFOab")], None);
+        assert!(canonical_riff(&even).is_none());
+        std::fs::write(&path, &even).unwrap();
+        assert_eq!(load_wav(&path).unwrap(), a);
+    }
+
+    #[test]
+    fn a_streamed_data_size_reads_to_the_end_in_whole_frames() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("stream.wav");
+        // Stereo, 301 frames, then one stray byte: read as 301 frames (the stray byte dropped).
+        let samples: Vec<i16> = (0..602)
+            .map(|i| if i % 2 == 0 { 1000 } else { 3000 })
+            .collect();
+        for size in [0xFFFF_FFFFu32, 0] {
+            let mut bytes = riff(8_000, 2, &samples, &[], Some(size));
+            bytes.push(7);
+            std::fs::write(&path, &bytes).unwrap();
+            let a = load_wav(&path).unwrap_or_else(|e| panic!("size {size:#x}: {e}"));
+            assert_eq!(a.samples.len(), 301, "size {size:#x}");
+            assert!(a.samples.iter().all(|&v| v == 2000.0 / 32768.0));
+        }
+    }
+
+    #[test]
+    fn a_data_chunk_longer_than_the_file_is_still_truncated() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cut.wav");
+        let samples = vec![100i16; 500];
+        // Declares 2000 bytes of data, holds 1000; with an odd chunk before it, so the rebuild is tried.
+        let bytes = riff(16_000, 1, &samples, &[(b"LIST", b"abc")], Some(2000));
+        std::fs::write(&path, &bytes).unwrap();
+        let e = load_wav(&path).unwrap_err();
+        assert!(
+            matches!(e, AudioError::NotWav { .. } | AudioError::Truncated { .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("cut.wav"), "{e}");
     }
 
     #[test]

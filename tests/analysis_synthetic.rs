@@ -372,6 +372,52 @@ fn a_fit_error_names_the_story_not_the_sequence_index() {
     );
 }
 
+/// The fixture's parameters with one M per stream ([gesture, prosody, joint]), and Stage I at those M.
+fn stage1_at(
+    m: [usize; 3],
+) -> (
+    headgesture::analysis::AnalysisParams,
+    headgesture::analysis::Stage1,
+) {
+    let f = fixture();
+    let mut p = params();
+    p.gesture_range = headgesture::analysis::MRange::new(m[0], m[0]);
+    p.prosody_range = headgesture::analysis::MRange::new(m[1], m[1]);
+    p.joint_range = headgesture::analysis::MRange::new(m[2], m[2]);
+    let ctl = Control::none();
+    let sweep = stage1_sweep(&f.data, &p, &ctl).unwrap();
+    let s1 = stage1_choose(
+        &f.data,
+        &sweep,
+        PatternChoice::Auto,
+        PatternChoice::Auto,
+        &p,
+        &ctl,
+    )
+    .unwrap();
+    (p, s1)
+}
+
+#[test]
+fn a_joint_fit_error_names_the_story_not_the_sequence_index() {
+    let f = fixture();
+    let ctl = Control::none();
+    let (p, mut s1) = stage1_at([3, 3, 3]);
+    // A gesture label outside the alphabet in frame 40 of the second training story's joint stream.
+    let second = s1.labels[1].id.clone();
+    s1.labels[1].gesture[40] = 99;
+    let e = headgesture::analysis::stage2_sweep(&f.data, &s1, &p, &ctl).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        matches!(&e, AnalysisError::HmmInStory { story, stream: "joint labels", .. } if *story == second),
+        "{msg}"
+    );
+    assert!(
+        msg.contains(&format!("story `{second}`")) && msg.contains("frame 40"),
+        "{msg}"
+    );
+}
+
 #[test]
 fn too_little_data_for_m_says_how_much_is_needed() {
     let f = fixture();
@@ -468,21 +514,8 @@ fn a_user_choice_outside_the_sweep_is_refitted() {
 #[test]
 fn stream_weights_reach_the_joint_model_and_change_its_fit() {
     let f = fixture();
-    let mut p = params();
-    p.gesture_range = headgesture::analysis::MRange::new(5, 5);
-    p.prosody_range = headgesture::analysis::MRange::new(4, 4);
-    p.joint_range = headgesture::analysis::MRange::new(6, 6);
     let ctl = Control::none();
-    let sweep = stage1_sweep(&f.data, &p, &ctl).unwrap();
-    let s1 = stage1_choose(
-        &f.data,
-        &sweep,
-        PatternChoice::Auto,
-        PatternChoice::Auto,
-        &p,
-        &ctl,
-    )
-    .unwrap();
+    let (p, s1) = stage1_at([5, 4, 6]);
     let fit = |weights: [f64; 2]| {
         let mut q = p.clone();
         q.stream_weights = weights;
@@ -515,4 +548,62 @@ fn stream_weights_reach_the_joint_model_and_change_its_fit() {
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     assert!(diff > 1e-3, "largest emission difference {diff}");
+}
+
+#[test]
+fn silent_speech_and_a_still_head_are_warned_about_not_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let manifest = analysis_common::write_corpus(dir.path(), 3, 20.0);
+    let corpus = headgesture::corpus::Corpus::load(&manifest).unwrap();
+    let (first, second) = (&corpus.manifest.stories[0], &corpus.manifest.stories[1]);
+    // The first story's speech muted (same length and rate), the second story's head held still.
+    let audio = corpus.load_audio(first).unwrap();
+    let muted = headgesture::audio::Audio {
+        sample_rate_hz: audio.sample_rate_hz,
+        samples: vec![0.0; audio.samples.len()],
+    };
+    headgesture::audio::write_wav(&corpus.resolve(&first.audio), &muted).unwrap();
+    let headgesture::corpus::Motion::Angles { path, .. } = &second.motion else {
+        panic!("the synthetic speaker without video has angle files");
+    };
+    let mut angles = corpus.load_angles(second).unwrap().angles;
+    for e in &mut angles.deg {
+        *e = [1.0, -2.0, 0.5];
+    }
+    angles.write_csv(&corpus.resolve(path)).unwrap();
+
+    let data = headgesture::analysis::load_corpus_data(
+        &corpus,
+        &headgesture::prosody::ProsodyParams::default(),
+        &Control::none(),
+    )
+    .unwrap();
+    let about = |id: &str| -> Vec<&String> {
+        data.warnings
+            .iter()
+            .filter(|w| w.starts_with(&format!("story `{id}`")))
+            .collect()
+    };
+    let muted_w = about(&first.id);
+    assert_eq!(muted_w.len(), 1, "{:?}", data.warnings);
+    assert!(
+        muted_w[0].contains("no speech found") && muted_w[0].contains("no frame is voiced"),
+        "{:?}",
+        data.warnings
+    );
+    assert!(
+        muted_w.iter().all(|w| !w.contains("head angles")),
+        "{muted_w:?}"
+    );
+    let still_w = about(&second.id);
+    assert_eq!(still_w.len(), 1, "{:?}", data.warnings);
+    assert!(
+        still_w[0].contains("head angles vary by less than"),
+        "{still_w:?}"
+    );
+    assert!(
+        about(&corpus.manifest.stories[2].id).is_empty(),
+        "{:?}",
+        data.warnings
+    );
 }

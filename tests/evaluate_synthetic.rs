@@ -29,6 +29,27 @@ fn an_iohmm_beyond_the_state_bound_is_refused_before_training() {
 }
 
 #[test]
+fn an_error_in_a_test_story_names_that_story() {
+    let f = fixture();
+    let mut stories = test_stories();
+    stories[0].gesture[40][1] = f64::NAN;
+    let id = stories[0].id.clone();
+    let e = evaluate(
+        &f.model,
+        &stories,
+        Split::Test,
+        &EvaluateParams::default(),
+        &Control::none(),
+    )
+    .unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains(&format!("story `{id}` (head-gesture features)")) && msg.contains("frame 40"),
+        "{msg}"
+    );
+}
+
+#[test]
 fn hundred_trials_are_reproducible_with_a_seed() {
     let f = fixture();
     let stories = test_stories();

@@ -412,6 +412,38 @@ fn a_stage_that_cannot_run_says_why_and_is_not_retried_forever() {
     );
 }
 
+#[test]
+fn a_silent_story_is_warned_about_in_the_patterns_panel() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws) = workspace_copy();
+    let corpus = Corpus::load(&ws.parent().unwrap().join("corpus/corpus.json")).unwrap();
+    let story = &corpus.manifest.stories[0];
+    let audio = corpus.load_audio(story).unwrap();
+    let muted = headgesture::audio::Audio {
+        sample_rate_hz: audio.sample_rate_hz,
+        samples: vec![0.0; audio.samples.len()],
+    };
+    headgesture::audio::write_wav(&corpus.resolve(&story.audio), &muted).unwrap();
+    let mut h = analysing(Start::File(ws));
+    settle(&mut h);
+    assert!(
+        wb(&mut h).jobs.errors().is_empty(),
+        "a silent story is analysed, not refused: {:?}",
+        wb(&mut h).jobs.errors()
+    );
+    nav(&mut h, Panel::Patterns);
+    h.run_steps(3);
+    let warning = format!("story `{}`: no speech found", story.id);
+    assert!(
+        h.query_by_label_contains(&warning).is_some(),
+        "the Patterns panel shows {warning:?}"
+    );
+    let other = format!("story `{}`", corpus.manifest.stories[1].id);
+    assert!(h.query_by_label_contains(&other).is_none());
+}
+
 /// The Patterns panel's chosen-M labels of the current analysis, from the panel-side results.
 fn chosen_m_labels(h: &mut Bench<'_>) -> Vec<String> {
     let a = &wb(h).state.analysis;

@@ -62,6 +62,8 @@ pub struct CorpusData {
     pub prosody_params: ProsodyParams,
     /// The gesture frame rate shared by all stories.
     pub gesture_rate_hz: f64,
+    /// What analyses without error but should be looked at ([`story_warnings`] of every story).
+    pub warnings: Vec<String>,
 }
 
 impl CorpusData {
@@ -176,13 +178,77 @@ pub fn load_corpus_data(
             truth_dir: story.truth.as_ref().map(|t| corpus.resolve(t)),
         });
     }
+    let warnings = out.iter().flat_map(story_warnings).collect();
     Ok(CorpusData {
         speaker: corpus.manifest.speaker.clone(),
         stories: out,
         prosody_stats: pooled,
         prosody_params: fixed,
         gesture_rate_hz: rate,
+        warnings,
     })
+}
+
+/// Below this share of voiced 10 ms frames a story's pitch stream is mostly fill noise.
+pub const MIN_VOICED_SHARE: f64 = 0.01;
+/// Below this standard deviation (degrees) on every axis the head does not move.
+pub const MIN_ANGLE_STD_DEG: f64 = 0.05;
+
+/// What in one story's streams analyses without error but deserves a look: speech with no voiced or
+/// no loud frame (the prosody stream is then the fill noise of §2.2, which is right for a listener's
+/// story but wrong for a muted or mis-chosen file), or a head that does not move.
+pub fn story_warnings(story: &StoryData) -> Vec<String> {
+    let mut out = Vec::new();
+    let p = &story.prosody;
+    let voiced = p.voiced_fraction();
+    if !p.is_empty() && p.utterances.is_empty() {
+        out.push(format!(
+            "story `{}`: no speech found (the intensity never rises above the activity threshold{}), \
+             so its whole prosody stream is fill noise (right for a listener who does not speak; \
+             otherwise check the audio file)",
+            story.id,
+            if voiced == 0.0 {
+                ", and no frame is voiced"
+            } else {
+                ""
+            }
+        ));
+    } else if voiced == 0.0 {
+        out.push(format!(
+            "story `{}`: no voiced frame in its speech, so its pitch stream is fill noise (check the \
+             pitch floor and ceiling, or the audio file)",
+            story.id
+        ));
+    } else if voiced < MIN_VOICED_SHARE {
+        out.push(format!(
+            "story `{}`: only {:.2} % of its 10 ms frames are voiced, so its pitch stream is mostly \
+             fill noise",
+            story.id,
+            100.0 * voiced
+        ));
+    }
+    let n = story.angles.deg.len() as f64;
+    if n > 1.0 {
+        let still = (0..3).all(|a| {
+            let mean = story.angles.deg.iter().map(|e| e[a]).sum::<f64>() / n;
+            let var = story
+                .angles
+                .deg
+                .iter()
+                .map(|e| (e[a] - mean).powi(2))
+                .sum::<f64>()
+                / n;
+            var.sqrt() < MIN_ANGLE_STD_DEG
+        });
+        if still {
+            out.push(format!(
+                "story `{}`: the head angles vary by less than {MIN_ANGLE_STD_DEG}° (standard \
+                 deviation) on every axis: there is no gesture in it to learn",
+                story.id
+            ));
+        }
+    }
+    out
 }
 
 /// The prosody stream of new speech normalised with a model's statistics (§4.1.1): `params` are the

@@ -431,7 +431,8 @@ pub fn evaluate(
     let story_seed = |seed: u64, i: usize| seed ^ ((i as u64) << 40);
     for (i, story) in stories.iter().enumerate() {
         let t = story.gesture_frames();
-        let (_, pv) = prosody_labels(model.lambda_p(), &story.prosody, rate, t)?;
+        let (_, pv) = prosody_labels(model.lambda_p(), &story.prosody, rate, t)
+            .map_err(|e| e.for_story(&story.id, "prosody features"))?;
         // A sampled rule draws another path every trial (below), and its agreement is the mean over the
         // trials' draws; this draw (the base seed's) only fills the deterministic rules' slot.
         let (_, gamma_labels) = predict_gesture_labels(
@@ -439,9 +440,14 @@ pub fn evaluate(
             &pv,
             params.synthesis.label_decoding,
             story_seed(params.seed, i),
-        )?;
+        )
+        .map_err(|e| e.for_story(&story.id, "prosody labels"))?;
         let iohmm_labels = iohmm.predict(&pv)?;
-        let truth = model.lambda_g().decode(&story.gesture)?.labels;
+        let truth = model
+            .lambda_g()
+            .decode(&story.gesture)
+            .map_err(|e| AnalysisError::from(e).for_story(&story.id, "head-gesture features"))?
+            .labels;
         agree_g += agreeing(&truth, &gamma_labels);
         agree_i += agreeing(&truth, &iohmm_labels);
         total += t;

@@ -305,6 +305,19 @@ impl AnalysisError {
             other => other,
         }
     }
+
+    /// An HMM error from a fit or decode of story `id`'s stream alone, as an error naming that story
+    /// (other errors pass through).
+    pub(crate) fn for_story(self, id: &str, stream: &'static str) -> Self {
+        match self {
+            AnalysisError::Hmm(source) => AnalysisError::HmmInStory {
+                story: id.to_owned(),
+                stream,
+                source,
+            },
+            other => other,
+        }
+    }
 }
 
 /// The whole analysis of a corpus: features, Stage I sweeps and choice, Stage II sweep and choice, the

@@ -254,6 +254,9 @@ pub struct AnalysisModel {
     /// Recovery of the planted structure, when the corpus has ground truth (the synthetic speaker).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recovery: Option<super::recovery::Recovery>,
+    /// What in the corpus analysed without error but deserves a look (silent speech, a still head).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 /// Per axis [min, max] of the stories' angles (degrees).
@@ -347,6 +350,7 @@ impl AnalysisModel {
             angle_range_deg,
             mean_pose_deg,
             recovery,
+            warnings: data.warnings.clone(),
         })
     }
 

@@ -246,7 +246,10 @@ pub fn stage2_sweep(
     let frames: usize = streams.iter().map(|s| s.len()).sum();
     let range = supported_range(Stream::Joint, params.joint_range, n, frames)?;
     ctl.report("Stage II sweep", 0, 1);
-    let sweep = joint_params(range.min, s1, params).sweep(range.min..=range.max, &streams, ctl)?;
+    let ids: Vec<&str> = s1.labels.iter().map(|l| l.id.as_str()).collect();
+    let sweep = joint_params(range.min, s1, params)
+        .sweep(range.min..=range.max, &streams, ctl)
+        .map_err(|e| AnalysisError::from(e).in_story(&ids, "joint labels"))?;
     let mut points = curve_points(&sweep);
     let (folds, eps_n_data) = folds(data, s1);
     let ms: Vec<usize> = points.iter().map(|p| p.m).collect();
@@ -287,12 +290,17 @@ pub fn stage2_choose(
         Some(h) => h.clone(),
         None => {
             ctl.report(&format!("Stage II fit, M = {m}"), 0, 1);
-            joint_params(m, s1, params).fit(&streams, ctl)?
+            let ids: Vec<&str> = s1.labels.iter().map(|l| l.id.as_str()).collect();
+            joint_params(m, s1, params)
+                .fit(&streams, ctl)
+                .map_err(|e| AnalysisError::from(e).in_story(&ids, "joint labels"))?
         }
     };
     let mut labels = s1.labels.clone();
     for (l, s) in labels.iter_mut().zip(&streams) {
-        let d = model.decode(s)?;
+        let d = model
+            .decode(s)
+            .map_err(|e| AnalysisError::from(e).for_story(&l.id, "joint labels"))?;
         l.joint = d.labels;
         l.joint_segments = d.segments;
     }

@@ -87,6 +87,12 @@ impl EngineState {
         self.stage1_starts
     }
 
+    /// What in the loaded corpus analysed without error but deserves a look (silent speech, a still
+    /// head): `CorpusData::warnings`.
+    pub fn warnings(&self) -> &[String] {
+        self.data.as_ref().map_or(&[], |d| d.warnings.as_slice())
+    }
+
     /// The trained model (Stages I and II), when current.
     pub fn model(&self) -> Option<&Arc<AnalysisModel>> {
         self.model.as_ref().map(|(_, m)| m)

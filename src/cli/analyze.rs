@@ -99,6 +99,8 @@ struct Summary<'a> {
     joint: StreamSummary<'a>,
     eps_n_data: &'a str,
     recovery: Option<&'a Recovery>,
+    /// What in the corpus analysed without error but deserves a look (also printed on stderr).
+    warnings: &'a [String],
     timing_s: Timing,
     elapsed_s: f64,
 }
@@ -218,9 +220,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
         eps_n_data: &model.joint.eps_n_data,
         recovery: model.recovery.as_ref(),
+        warnings: &model.warnings,
         timing_s: timing,
         elapsed_s: start.elapsed().as_secs_f64(),
     };
+    for w in summary.warnings {
+        eprintln!("warning: {w}");
+    }
     if args.json {
         print_json(&summary)
     } else {

@@ -141,6 +141,9 @@ impl PatternsPanel {
         if let Some(note) = analysis.model_note.as_deref() {
             ui.label(RichText::new(note).color(ui.visuals().warn_fg_color));
         }
+        for w in analysis.engine.warnings() {
+            ui.label(RichText::new(format!("⚠ {w}")).color(ui.visuals().warn_fg_color));
+        }
         if analysis.gesture.is_none() && analysis.prosody.is_none() {
             let busy = cx.jobs.is_busy(STAGE1);
             if busy {
