@@ -234,3 +234,32 @@ fn from_talking_heads_refuses_to_overwrite_a_clip_file() {
         );
     }
 }
+
+#[cfg(feature = "vision")]
+#[test]
+fn track_refuses_two_outputs_in_one_file() {
+    let d = tempfile::tempdir().unwrap();
+    let video = d.path().join("v.mp4");
+    std::fs::write(&video, b"not opened: the guard runs first").unwrap();
+    let keep = d.path().join("keep.csv");
+    std::fs::write(&keep, b"a file already there").unwrap();
+    let spelt = d.path().join("./keep.csv");
+    for (flag, path) in [("--overlay", &spelt), ("--frames-csv", &keep)] {
+        let out = bin()
+            .args(["track", "--mono"])
+            .arg(&video)
+            .arg("--out")
+            .arg(&keep)
+            .arg(flag)
+            .arg(path)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{flag}: exit 0; {stderr}");
+        assert!(
+            stderr.contains("are the same file") && stderr.contains(flag),
+            "{flag}: {stderr}"
+        );
+        assert_eq!(std::fs::read(&keep).unwrap(), b"a file already there");
+    }
+}

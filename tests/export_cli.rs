@@ -110,3 +110,27 @@ fn bad_inputs_name_the_file() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("corrupt.glb"), "{err}");
 }
+
+#[test]
+fn mesh_axes_without_a_mesh_are_refused_not_ignored() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("a.csv");
+    HeadAngles::new(30.0, vec![[1.0, 2.0, 3.0]; 30])
+        .write_csv(&csv)
+        .unwrap();
+    let glb = dir.path().join("head.glb");
+    for option in ["--forward", "--up"] {
+        let out = bin()
+            .args(["export", "gltf", "--angles"])
+            .arg(&csv)
+            .arg("--out")
+            .arg(&glb)
+            .args([option, "-x"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{option}: {stderr}");
+        assert!(stderr.contains("--mesh"), "{option}: {stderr}");
+        assert!(!glb.exists(), "{option}");
+    }
+}

@@ -139,3 +139,26 @@ fn errors_name_the_file() {
         "{err}"
     );
 }
+
+#[test]
+fn a_negative_value_reaches_the_range_check_not_the_argument_parser() {
+    let dir = tempfile::tempdir().unwrap();
+    let wav = tone_wav(dir.path());
+    let out = dir.path().join("f0.csv");
+    let o = run(&[
+        "pitch",
+        "--wav",
+        wav.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--floor",
+        "-5",
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        stderr.contains("pitch floor must be at least 1 Hz, got -5"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+}

@@ -49,10 +49,10 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Stream weight κ_g of the gesture labels in training Γgp (eq. 18).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub kappa_gesture: f64,
     /// Stream weight κ_p of the prosody labels in Γgp (eq. 18).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub kappa_prosody: f64,
     /// Print the JSON summary on stdout.
     #[arg(long)]

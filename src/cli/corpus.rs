@@ -32,7 +32,7 @@ pub struct CheckArgs {
     /// The manifest (corpus.json).
     pub manifest: PathBuf,
     /// Largest allowed disagreement between audio, video and angle lengths, in motion frames.
-    #[arg(long, default_value_t = DEFAULT_TOLERANCE_FRAMES, value_parser = parse_tolerance)]
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE_FRAMES, value_parser = parse_tolerance, allow_negative_numbers = true)]
     pub tolerance_frames: f64,
     /// Do not probe video files with ffprobe.
     #[arg(long)]
@@ -93,7 +93,7 @@ pub struct SynthArgs {
     pub out: PathBuf,
     #[arg(long, default_value_t = 4)]
     pub stories: usize,
-    #[arg(long, default_value_t = 90.0)]
+    #[arg(long, default_value_t = 90.0, allow_negative_numbers = true)]
     pub story_seconds: f64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -118,10 +118,10 @@ pub struct SynthArgs {
     pub joint_patterns: usize,
     /// Probability of each joint pattern's primary prosody pattern, above 0.5 and at most 1 (the rest
     /// goes to one secondary pattern): how strongly the speech predicts the gesture.
-    #[arg(long, default_value_t = 0.7)]
+    #[arg(long, default_value_t = 0.7, allow_negative_numbers = true)]
     pub coupling: f64,
     /// Stereo baseline in metres.
-    #[arg(long, default_value_t = 0.09)]
+    #[arg(long, default_value_t = 0.09, allow_negative_numbers = true)]
     pub baseline_m: f64,
     #[arg(long)]
     pub json: bool,
@@ -211,7 +211,7 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
     };
     // Only scans the folder; nothing is written before the guard.
     let manifest = manifest_from_talking_heads(&a.dir, &a.out, &opts)?;
-    outguard::refuse_overwriting_any(&a.out, "--out", &clip_inputs(&a.dir, &a.out, &manifest))?;
+    outguard::refuse_overwriting_any(&a.out, "--out", &clip_inputs(&a.dir, &manifest))?;
     manifest
         .save(&a.out)
         .with_context(|| format!("saving {}", a.out.display()))?;
@@ -246,19 +246,11 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Every file of the clips a from-talking-heads manifest names (its paths are relative to the folder of
-/// `out`): each clip's audio.wav, head_pose.csv and video.mp4, whichever the manifest uses.
-fn clip_inputs(dir: &Path, out: &Path, manifest: &Manifest) -> Vec<(String, PathBuf)> {
-    let out_dir = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
+/// The files of every clip the manifest imports (the story id is the clip's folder under `dir`).
+fn clip_inputs(dir: &Path, manifest: &Manifest) -> Vec<(String, PathBuf)> {
     let mut v = Vec::new();
     for story in &manifest.stories {
-        let audio = out_dir.join(&story.audio);
-        let Some(clip) = audio.parent() else {
-            continue;
-        };
+        let clip = dir.join(&story.id);
         for f in ["audio.wav", "head_pose.csv", "video.mp4"] {
             v.push((
                 format!("clip `{}` {f} of {}", story.id, dir.display()),

@@ -64,7 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 #[derive(ClapArgs)]
 pub struct BenchArgs {
     /// Length of the story loaded (seconds; the goal is stated for 7 minutes).
-    #[arg(long, default_value_t = 420.0)]
+    #[arg(long, default_value_t = 420.0, allow_negative_numbers = true)]
     pub story_seconds: f64,
     /// Frames timed per panel (the median is reported).
     #[arg(long, default_value_t = 60)]

@@ -25,6 +25,44 @@ pub fn refuse_overwriting(out: &Path, what: &str, inputs: &[(&str, &Path)]) -> a
     Ok(())
 }
 
+/// Fails when two of a command's outputs (each a label such as `--overlay` and its path) are the same
+/// file: the second save would replace the first. Outputs need not exist yet, so a path that does not
+/// exist is compared by its folder (resolved, so `./a` and `sub/../a` are `a`) and its file name.
+pub fn refuse_same_outputs(outputs: &[(&str, &Path)]) -> anyhow::Result<()> {
+    for (i, (la, a)) in outputs.iter().enumerate() {
+        for (lb, b) in &outputs[i + 1..] {
+            if same_target(a, b) {
+                anyhow::bail!(
+                    "{la} {} and {lb} {} are the same file: give each output its own file (nothing \
+                     was written)",
+                    a.display(),
+                    b.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether `a` and `b` name the same file, existing or still to be written.
+fn same_target(a: &Path, b: &Path) -> bool {
+    if same_file(a, b) {
+        return true;
+    }
+    let resolved = |p: &Path| -> Option<PathBuf> {
+        let name = p.file_name()?;
+        let parent = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        Some(std::fs::canonicalize(parent).ok()?.join(name))
+    };
+    match (resolved(a), resolved(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => false,
+    }
+}
+
 /// [`refuse_overwriting`] with owned labels and paths (as [`corpus_inputs`] gives them).
 pub fn refuse_overwriting_any(
     out: &Path,
@@ -90,6 +128,38 @@ mod tests {
         let p = dir.join(name);
         std::fs::write(&p, b"input").unwrap();
         p
+    }
+
+    #[test]
+    fn outputs_that_do_not_exist_yet_are_compared_by_folder_and_name() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::create_dir(d.path().join("sub")).unwrap();
+        let a = d.path().join("a.csv");
+        let spelt = d.path().join("sub/../a.csv");
+        let other = d.path().join("b.csv");
+        assert!(same_target(&a, &spelt));
+        assert!(!same_target(&a, &other));
+        assert!(!same_target(&a, &d.path().join("sub/a.csv")));
+        let e = refuse_same_outputs(&[
+            ("--out", &a),
+            ("--frames-csv", &other),
+            ("--overlay", &spelt),
+        ])
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("--out") && e.contains("--overlay") && e.contains("nothing was written"),
+            "{e}"
+        );
+        assert!(refuse_same_outputs(&[("--out", &a), ("--overlay", &other)]).is_ok());
+        // An existing file reached through a symlink is the same file.
+        let existing = file(d.path(), "c.csv");
+        let link = d.path().join("link.csv");
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink(&existing, &link).unwrap();
+            assert!(same_target(&existing, &link));
+        }
     }
 
     #[test]

@@ -18,13 +18,13 @@ use super::{TermProgress, cancel_flag, print_json};
 #[derive(clap::Args, Debug, Clone)]
 pub struct PitchArgs {
     /// Pitch floor (Hz).
-    #[arg(long, default_value_t = 75.0)]
+    #[arg(long, default_value_t = 75.0, allow_negative_numbers = true)]
     pub floor: f64,
     /// Pitch ceiling (Hz).
-    #[arg(long, default_value_t = 600.0)]
+    #[arg(long, default_value_t = 600.0, allow_negative_numbers = true)]
     pub ceiling: f64,
     /// Time step (s); 0 = automatic (0.75 / floor).
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     pub time_step: f64,
     /// Maximum number of candidates per frame.
     #[arg(long, default_value_t = 15)]
@@ -32,15 +32,15 @@ pub struct PitchArgs {
     /// Gaussian window of 6 periods instead of Hanning of 3.
     #[arg(long)]
     pub very_accurate: bool,
-    #[arg(long, default_value_t = 0.03)]
+    #[arg(long, default_value_t = 0.03, allow_negative_numbers = true)]
     pub silence_threshold: f64,
-    #[arg(long, default_value_t = 0.45)]
+    #[arg(long, default_value_t = 0.45, allow_negative_numbers = true)]
     pub voicing_threshold: f64,
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     pub octave_cost: f64,
-    #[arg(long, default_value_t = 0.35)]
+    #[arg(long, default_value_t = 0.35, allow_negative_numbers = true)]
     pub octave_jump_cost: f64,
-    #[arg(long, default_value_t = 0.14)]
+    #[arg(long, default_value_t = 0.14, allow_negative_numbers = true)]
     pub voiced_unvoiced_cost: f64,
 }
 

@@ -20,7 +20,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Low-pass cut-off of the mean-removed pitch contour (Hz).
-    #[arg(long, default_value_t = 8.0)]
+    #[arg(long, default_value_t = 8.0, allow_negative_numbers = true)]
     pub lowpass_hz: f64,
     /// Keep V in Hz and I in dB (only the means removed) instead of unit variance.
     #[arg(long)]

@@ -80,10 +80,10 @@ pub struct Args {
     #[arg(long, value_delimiter = ',')]
     pub skin_rect: Option<Vec<i32>>,
     /// Monocular focal length in pixels (default: the larger image side).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub focal_px: Option<f64>,
     /// Monocular head ellipsoid: depth semi-axis over the half width.
-    #[arg(long, default_value_t = TrackerSettings::default().head_depth_ratio)]
+    #[arg(long, default_value_t = TrackerSettings::default().head_depth_ratio, allow_negative_numbers = true)]
     pub head_depth_ratio: f64,
     /// Rigid-motion solver.
     #[arg(long, value_enum, default_value = "kabsch")]
@@ -95,13 +95,13 @@ pub struct Args {
     #[arg(long)]
     pub no_smooth: bool,
     /// Kalman model noise on the angles (deg/frame).
-    #[arg(long, default_value_t = TrackerSettings::default().kalman_angle_noise_deg)]
+    #[arg(long, default_value_t = TrackerSettings::default().kalman_angle_noise_deg, allow_negative_numbers = true)]
     pub kalman_angle_noise: f64,
     /// Kalman model noise on the first differences (deg/frame).
-    #[arg(long, default_value_t = TrackerSettings::default().kalman_rate_noise_deg)]
+    #[arg(long, default_value_t = TrackerSettings::default().kalman_rate_noise_deg, allow_negative_numbers = true)]
     pub kalman_rate_noise: f64,
     /// Kalman measurement noise (deg).
-    #[arg(long, default_value_t = TrackerSettings::default().kalman_measurement_noise_deg)]
+    #[arg(long, default_value_t = TrackerSettings::default().kalman_measurement_noise_deg, allow_negative_numbers = true)]
     pub kalman_measurement_noise: f64,
     /// Print a JSON summary on stdout.
     #[arg(long)]
@@ -193,9 +193,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     .collect();
     outguard::refuse_overwriting(&out_path, "--out", &inputs)?;
     outguard::refuse_overwriting(&frames_csv, "--frames-csv", &inputs)?;
+    let mut outputs: Vec<(&str, &Path)> = vec![("--out", &out_path), ("--frames-csv", &frames_csv)];
     if let Some(overlay) = &args.overlay {
         outguard::refuse_overwriting(overlay, "--overlay", &inputs)?;
+        outputs.push(("--overlay", overlay));
     }
+    outguard::refuse_same_outputs(&outputs)?;
     let calibration = match (&args.calib, input.is_stereo()) {
         (Some(c), _) => Some(StereoCalibration::load(c)?),
         (None, true) => anyhow::bail!("stereo tracking needs --calib calib.json"),

@@ -193,8 +193,10 @@ pub fn manifest_from_talking_heads(
     Ok(m)
 }
 
-/// `target` relative to the folder `base` (lexically, after making both absolute); absolute when they share
-/// no root.
+/// `target` relative to the folder `base`, after resolving both: the longest part of each path that
+/// exists is canonicalised (symlinks followed, so that the relative path is right when the kernel
+/// resolves it from the real `base`), and the rest, which does not exist yet, is normalised lexically.
+/// Absolute when they share no root.
 pub fn relative_path(base: &Path, target: &Path) -> PathBuf {
     let abs = |p: &Path| -> PathBuf {
         let p = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
@@ -208,7 +210,23 @@ pub fn relative_path(base: &Path, target: &Path) -> PathBuf {
                 other => out.push(other.as_os_str()),
             }
         }
-        out
+        // Canonicalise the longest existing ancestor, keep the missing tail as it is.
+        let mut tail = Vec::new();
+        let mut head = out.clone();
+        loop {
+            if let Ok(real) = std::fs::canonicalize(&head) {
+                let mut r = real;
+                r.extend(tail.iter().rev());
+                return r;
+            }
+            match (head.file_name().map(|n| n.to_os_string()), head.parent()) {
+                (Some(name), Some(parent)) => {
+                    tail.push(name);
+                    head = parent.to_path_buf();
+                }
+                _ => return out,
+            }
+        }
     };
     let (b, t) = (abs(base), abs(target));
     let bc: Vec<_> = b.components().collect();
@@ -239,6 +257,34 @@ mod tests {
             ("feifeili".into(), Some(2))
         );
         assert_eq!(parse_clip_name("other"), ("other".into(), None));
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_relative_path_from_a_symlinked_folder_reaches_the_target() {
+        let d = tempfile::tempdir().unwrap();
+        let target = d.path().join("data/x/audio.wav");
+        std::fs::create_dir_all(target.parent().unwrap()).unwrap();
+        std::fs::write(&target, b"x").unwrap();
+        std::fs::create_dir_all(d.path().join("a/b/c")).unwrap();
+        let link = d.path().join("link");
+        std::os::unix::fs::symlink(d.path().join("a/b/c"), &link).unwrap();
+        // Lexically `link/../data/x/audio.wav`; the kernel resolves `..` from a/b/c, so that misses.
+        let rel = relative_path(&link, &target);
+        assert!(
+            crate::fsutil::same_file(&link.join(&rel), &target),
+            "{}",
+            rel.display()
+        );
+        // A folder still to be made under the link: right once it exists.
+        let base = link.join("new/folder");
+        let rel = relative_path(&base, &target);
+        std::fs::create_dir_all(&base).unwrap();
+        assert!(
+            crate::fsutil::same_file(&base.join(&rel), &target),
+            "{}",
+            rel.display()
+        );
     }
 
     #[test]
