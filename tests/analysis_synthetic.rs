@@ -257,6 +257,14 @@ fn a_damaged_model_is_refused_with_the_field_named() {
             "min_pause_s",
         ),
         (
+            Box::new(|m| m.params.synthesis.median_width = 4),
+            "params.synthesis: invalid median width",
+        ),
+        (
+            Box::new(|m| m.params.synthesis.overlap_frames = usize::MAX),
+            "params.synthesis: invalid overlap",
+        ),
+        (
             Box::new(|m| {
                 let other = m.prosody.swept[0].1.clone();
                 m.gesture.swept[0].1 = other;

@@ -524,6 +524,9 @@ impl AnalysisModel {
         self.prosody_params
             .validate()
             .map_err(|e| format!("prosody_params: {e}"))?;
+        // The evaluation synthesizes with these (the label rule and the seed may be overridden).
+        crate::synthesis::check_params(&self.params.synthesis)
+            .map_err(|e| format!("params.synthesis: {e}"))?;
         let states = mgp * self.gamma_gp().n_states();
         for (name, rows, width) in [
             ("gesture_emissions", &self.joint.gesture_emissions, mg),

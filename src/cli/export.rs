@@ -19,10 +19,20 @@ pub struct MeshArgs {
     pub mesh: Option<PathBuf>,
     /// The mesh file's axis the face looks along (+x, -x, +y, -y, +z, -z); needs --mesh (the built-in
     /// head is placed already).
-    #[arg(long, default_value = "+z", allow_hyphen_values = true, requires = "mesh")]
+    #[arg(
+        long,
+        default_value = "+z",
+        allow_hyphen_values = true,
+        requires = "mesh"
+    )]
     pub forward: Axis,
     /// The mesh file's up axis; needs --mesh.
-    #[arg(long, default_value = "+y", allow_hyphen_values = true, requires = "mesh")]
+    #[arg(
+        long,
+        default_value = "+y",
+        allow_hyphen_values = true,
+        requires = "mesh"
+    )]
     pub up: Axis,
     /// Neutral pose offset THETA,PHI,PSI in degrees (paper convention), applied before the animation.
     #[arg(long, value_parser = parse_triple, allow_hyphen_values = true)]

@@ -430,7 +430,7 @@ pub fn state_path<R: Rng>(
     }
 }
 
-fn check_params(p: &SynthesisParams) -> Result<(), AnalysisError> {
+pub(crate) fn check_params(p: &SynthesisParams) -> Result<(), AnalysisError> {
     for (name, w) in [
         ("median width", p.median_width),
         ("Gaussian width", p.gaussian_width),
