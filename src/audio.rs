@@ -89,6 +89,9 @@ pub fn load_wav(path: &Path) -> Result<Audio, AudioError> {
             | AudioError::Truncated { .. }
             | AudioError::Empty { .. }),
         ) => {
+            if !starts_as_wave(path) {
+                return Err(e);
+            }
             let bytes = std::fs::read(path).map_err(|io| FileError::new("reading", path, io))?;
             match canonical_riff(&bytes) {
                 Some(buf) => match hound::WavReader::new(std::io::Cursor::new(buf)) {
@@ -100,6 +103,17 @@ pub fn load_wav(path: &Path) -> Result<Audio, AudioError> {
         }
         other => other,
     }
+}
+
+/// Whether the file begins with a RIFF/WAVE header (read before a whole file is read into memory).
+fn starts_as_wave(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; 12];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok()
+        && &head[0..4] == b"RIFF"
+        && &head[8..12] == b"WAVE"
 }
 
 /// The `fmt ` and `data` chunks of a RIFF/WAVE file, walked with the RIFF rule that a chunk of odd size
@@ -123,7 +137,11 @@ pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
         let body = at + 8;
         let rest = bytes.len() - body;
         if id == b"data" {
-            let placeholder = size == 0 || size == 0xFFFF_FFFF;
+            // 0xFFFFFFFF is a stream's placeholder; 0 only when the RIFF size is one too (otherwise
+            // an empty `data` followed by other chunks is what it says: no samples).
+            let riff_size = u32_at(4)?;
+            let placeholder =
+                size == 0xFFFF_FFFF || (size == 0 && (riff_size == 0 || riff_size == 0xFFFF_FFFF));
             let len = if placeholder {
                 changed = true;
                 let align = fmt
@@ -142,7 +160,16 @@ pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
             return None;
         }
         if id == b"fmt " {
-            fmt = Some(&bytes[body..body + size]);
+            let f = &bytes[body..body + size];
+            // PCM (1) and IEEE float (3) need only the 16-byte core; hound accepts 16 or 18 bytes
+            // there, so a core with other trailing bytes (e.g. 17) is cut to the core.
+            let tag = f.get(0..2).map(|b| u16::from_le_bytes([b[0], b[1]]));
+            fmt = Some(if matches!(tag, Some(1 | 3)) && size > 16 && size != 18 {
+                changed = true;
+                &f[..16]
+            } else {
+                f
+            });
         }
         if size % 2 == 1 {
             changed = true;
@@ -439,14 +466,66 @@ mod tests {
         let samples: Vec<i16> = (0..602)
             .map(|i| if i % 2 == 0 { 1000 } else { 3000 })
             .collect();
-        for size in [0xFFFF_FFFFu32, 0] {
+        // ffmpeg writing to a pipe puts 0xFFFFFFFF in both sizes; some writers put 0.
+        for (size, riff_size) in [
+            (0xFFFF_FFFFu32, None),
+            (0xFFFF_FFFF, Some(0xFFFF_FFFFu32)),
+            (0, Some(0)),
+        ] {
             let mut bytes = riff(8_000, 2, &samples, &[], Some(size));
+            if let Some(r) = riff_size {
+                bytes[4..8].copy_from_slice(&r.to_le_bytes());
+            }
             bytes.push(7);
             std::fs::write(&path, &bytes).unwrap();
             let a = load_wav(&path).unwrap_or_else(|e| panic!("size {size:#x}: {e}"));
             assert_eq!(a.samples.len(), 301, "size {size:#x}");
             assert!(a.samples.iter().all(|&v| v == 2000.0 / 32768.0));
         }
+    }
+
+    #[test]
+    fn an_empty_data_chunk_before_other_chunks_stays_empty() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("empty.wav");
+        // `data` of size 0, then a 4000-byte `id3 ` chunk, with a true RIFF size: no samples, not the
+        // tag read as sound.
+        let mut bytes = riff(16_000, 1, &[], &[], None);
+        bytes.extend_from_slice(b"id3 ");
+        bytes.extend_from_slice(&4000u32.to_le_bytes());
+        bytes.extend(std::iter::repeat_n(0x55u8, 4000));
+        let riff_size = (bytes.len() - 8) as u32;
+        bytes[4..8].copy_from_slice(&riff_size.to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let e = load_wav(&path).unwrap_err();
+        assert!(matches!(e, AudioError::Empty { .. }), "{e}");
+    }
+
+    #[test]
+    fn a_pcm_format_chunk_of_odd_size_is_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("fmt17.wav");
+        let samples: Vec<i16> = (0..400).map(|i| (i * 50 - 10_000) as i16).collect();
+        let mut bytes = riff(16_000, 1, &samples, &[], None);
+        // `fmt ` at 12: size 16 -> 17, one extra byte and its pad after the 16-byte core.
+        bytes[16..20].copy_from_slice(&17u32.to_le_bytes());
+        bytes.splice(36..36, [0u8, 0u8]);
+        let riff_size = (bytes.len() - 8) as u32;
+        bytes[4..8].copy_from_slice(&riff_size.to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let a = load_wav(&path).unwrap();
+        assert_eq!(a.samples.len(), 400);
+        assert_eq!(a.samples[399], samples[399] as f32 / 32768.0);
+    }
+
+    #[test]
+    fn a_file_that_is_not_riff_is_refused_without_the_rebuild() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("video.mp4");
+        std::fs::write(&path, b"\0\0\0\x18ftypmp42 and not a WAV at all").unwrap();
+        assert!(!starts_as_wave(&path));
+        let e = load_wav(&path).unwrap_err();
+        assert!(matches!(e, AudioError::NotWav { .. }), "{e}");
     }
 
     #[test]

@@ -108,6 +108,12 @@ pub fn atomic_write_with(
     })
 }
 
+/// The file a save to `path` writes: `path` with its chain of symlinks followed (a dangling link names
+/// the file it will create), or `path` itself when the chain cannot be followed.
+pub fn save_target(path: &Path) -> PathBuf {
+    resolve_links(path).map_or_else(|_| path.to_path_buf(), |(p, _)| p)
+}
+
 /// `path` with symbolic links at its end followed (at most 40, as the kernel does); a link's relative
 /// target is relative to the link's folder. The flag says whether the chain went through an open file
 /// descriptor (`/dev/stdout` → `/proc/self/fd/1`, `/dev/fd/N`), whose "target" is not a path to

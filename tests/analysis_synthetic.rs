@@ -334,6 +334,24 @@ fn textgrid_export_reads_back_with_the_pattern_names() {
 }
 
 #[test]
+fn damaged_synthesis_settings_are_refused_before_any_fit() {
+    let f = fixture();
+    let mut p = params();
+    p.synthesis.gaussian_width = 14;
+    let e = stage1_sweep(&f.data, &p, &Control::none()).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            AnalysisError::InvalidParameter {
+                name: "Gaussian width",
+                ..
+            }
+        ),
+        "{e}"
+    );
+}
+
+#[test]
 fn restart_counts_beyond_the_bound_are_refused_before_any_fit() {
     let f = fixture();
     let mut p = params();

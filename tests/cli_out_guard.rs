@@ -263,3 +263,32 @@ fn track_refuses_two_outputs_in_one_file() {
         assert_eq!(std::fs::read(&keep).unwrap(), b"a file already there");
     }
 }
+
+#[test]
+fn from_talking_heads_guards_clips_the_manifest_leaves_out() {
+    let d = tempfile::tempdir().unwrap();
+    for clip in ["andrew_clip_1", "andrew_clip_2", "feifeili_clip_1"] {
+        let c = d.path().join(clip);
+        std::fs::create_dir(&c).unwrap();
+        write_wav(&c.join("audio.wav"));
+        std::fs::write(
+            c.join("head_pose.csv"),
+            b"timestamp,pitch,yaw,roll\n0.0,1,2,3\n",
+        )
+        .unwrap();
+    }
+    // Another speaker's clip, outside the manifest of `--speaker andrew`.
+    let input = d.path().join("feifeili_clip_1/audio.wav");
+    assert_refused(
+        &[
+            &"corpus",
+            &"from-talking-heads",
+            &p(d.path()),
+            &"--speaker",
+            &"andrew",
+            &"--out",
+            &p(&input),
+        ],
+        &input,
+    );
+}

@@ -28,23 +28,51 @@ fn an_iohmm_beyond_the_state_bound_is_refused_before_training() {
     }
 }
 
+/// The error of an evaluation of the fixture's model on `stories`, as text.
+fn evaluation_error(stories: &[StoryData]) -> String {
+    let p = EvaluateParams::default();
+    evaluate(&fixture().model, stories, Split::Test, &p, &Control::none())
+        .unwrap_err()
+        .to_string()
+}
+
 #[test]
 fn an_error_in_a_test_story_names_that_story() {
-    let f = fixture();
     let mut stories = test_stories();
     stories[0].gesture[40][1] = f64::NAN;
     let id = stories[0].id.clone();
-    let e = evaluate(
-        &f.model,
-        &stories,
-        Split::Test,
-        &EvaluateParams::default(),
-        &Control::none(),
-    )
-    .unwrap_err();
-    let msg = e.to_string();
+    let msg = evaluation_error(&stories);
     assert!(
         msg.contains(&format!("story `{id}` (head-gesture features)")) && msg.contains("frame 40"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_test_story_too_short_to_synthesize_is_named() {
+    let mut stories = test_stories();
+    let s = &mut stories[0];
+    let keep = 3;
+    s.gesture.truncate(keep);
+    s.angles.deg.truncate(keep);
+    let p = &mut s.prosody;
+    for v in [
+        &mut p.v,
+        &mut p.dv,
+        &mut p.i,
+        &mut p.f0_hz,
+        &mut p.intensity_db,
+    ] {
+        v.truncate(keep * 3);
+    }
+    p.active.truncate(keep * 3);
+    p.utterances.clear();
+    let id = s.id.clone();
+    let msg = evaluation_error(&stories);
+    assert!(
+        msg.starts_with(&format!(
+            "story `{id}`: the speech is too short: it gives 3 video frames"
+        )),
         "{msg}"
     );
 }

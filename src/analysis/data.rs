@@ -203,9 +203,9 @@ pub fn story_warnings(story: &StoryData) -> Vec<String> {
     let voiced = p.voiced_fraction();
     if !p.is_empty() && p.utterances.is_empty() {
         out.push(format!(
-            "story `{}`: no speech found (the intensity never rises above the activity threshold{}), \
-             so its whole prosody stream is fill noise (right for a listener who does not speak; \
-             otherwise check the audio file)",
+            "story `{}`: no speech found (no stretch is loud enough, with voiced frames, to count as \
+             an utterance{}), so its whole prosody stream is fill noise (right for a listener who does \
+             not speak; otherwise check the audio file)",
             story.id,
             if voiced == 0.0 {
                 ", and no frame is voiced"

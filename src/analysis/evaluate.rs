@@ -442,7 +442,9 @@ pub fn evaluate(
             story_seed(params.seed, i),
         )
         .map_err(|e| e.for_story(&story.id, "prosody labels"))?;
-        let iohmm_labels = iohmm.predict(&pv)?;
+        let iohmm_labels = iohmm
+            .predict(&pv)
+            .map_err(|e| AnalysisError::from(e).for_story(&story.id, "IOHMM input labels"))?;
         let truth = model
             .lambda_g()
             .decode(&story.gesture)

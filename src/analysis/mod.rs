@@ -242,10 +242,12 @@ pub enum AnalysisError {
     #[error("invalid {name}: {reason}")]
     InvalidParameter { name: &'static str, reason: String },
     #[error(
-        "the speech is too short: {duration_s:.3} s gives {frames} {what} frames, synthesis needs at least {needed}"
+        "the speech is too short: {}{frames} {what} frames, synthesis needs at least {needed}",
+        lasting(*.duration_s)
     )]
     SpeechTooShort {
-        duration_s: f64,
+        /// The speech's duration, when the step that found it short knows it.
+        duration_s: Option<f64>,
         frames: usize,
         what: &'static str,
         needed: usize,
@@ -275,6 +277,12 @@ pub enum AnalysisError {
         #[source]
         source: crate::hmm::HmmError,
     },
+    #[error("story `{story}`: {source}")]
+    InStory {
+        story: String,
+        #[source]
+        source: Box<AnalysisError>,
+    },
     #[error(transparent)]
     Iohmm(#[from] crate::hmm::iohmm::IohmmError),
     #[error(transparent)]
@@ -287,6 +295,11 @@ pub enum AnalysisError {
     File(#[from] crate::fsutil::FileError),
     #[error(transparent)]
     Cancelled(#[from] Cancelled),
+}
+
+/// "1.234 s gives " for a known duration, "it gives " otherwise.
+fn lasting(duration_s: Option<f64>) -> String {
+    duration_s.map_or_else(|| "it gives ".into(), |d| format!("{d:.3} s gives "))
 }
 
 impl AnalysisError {
@@ -306,8 +319,9 @@ impl AnalysisError {
         }
     }
 
-    /// An HMM error from a fit or decode of story `id`'s stream alone, as an error naming that story
-    /// (other errors pass through).
+    /// An error from work on story `id` alone, as an error naming that story: an HMM error with the
+    /// stream it was about, any other error as it is (a cancel, or an error that already names a story,
+    /// passes through).
     pub(crate) fn for_story(self, id: &str, stream: &'static str) -> Self {
         match self {
             AnalysisError::Hmm(source) => AnalysisError::HmmInStory {
@@ -315,7 +329,13 @@ impl AnalysisError {
                 stream,
                 source,
             },
-            other => other,
+            e @ (AnalysisError::Cancelled(_)
+            | AnalysisError::HmmInStory { .. }
+            | AnalysisError::InStory { .. }) => e,
+            other => AnalysisError::InStory {
+                story: id.to_owned(),
+                source: Box::new(other),
+            },
         }
     }
 }

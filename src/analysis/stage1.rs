@@ -235,6 +235,9 @@ pub(crate) fn check_params(p: &AnalysisParams) -> Result<(), AnalysisError> {
             reason: format!("{}: 1 to {MAX_RESTARTS}", p.restarts),
         });
     }
+    // Stage II's held-out ε_n synthesizes with these, and the saved model keeps them for the
+    // evaluation: refused here, before any fit, rather than in a model that would not load.
+    crate::synthesis::check_params(&p.synthesis)?;
     Ok(())
 }
 

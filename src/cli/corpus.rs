@@ -5,9 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand, ValueEnum};
-use headgesture::corpus::manifest::{
-    CheckOptions, DEFAULT_TOLERANCE_FRAMES, Manifest, check_manifest,
-};
+use headgesture::corpus::manifest::{CheckOptions, DEFAULT_TOLERANCE_FRAMES, check_manifest};
 use headgesture::corpus::synthetic::{self, SynthParams, VoiceKind};
 use headgesture::corpus::talking_heads::{
     ClipSource, TalkingHeadsOptions, incomplete_clips, manifest_from_talking_heads,
@@ -211,7 +209,7 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
     };
     // Only scans the folder; nothing is written before the guard.
     let manifest = manifest_from_talking_heads(&a.dir, &a.out, &opts)?;
-    outguard::refuse_overwriting_any(&a.out, "--out", &clip_inputs(&a.dir, &manifest))?;
+    outguard::refuse_overwriting_any(&a.out, "--out", &clip_inputs(&a.dir))?;
     manifest
         .save(&a.out)
         .with_context(|| format!("saving {}", a.out.display()))?;
@@ -246,14 +244,22 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The files of every clip the manifest imports (the story id is the clip's folder under `dir`).
-fn clip_inputs(dir: &Path, manifest: &Manifest) -> Vec<(String, PathBuf)> {
+/// The clip files under `dir`, in every clip folder there (also those the manifest leaves out, by
+/// `--speaker` or as incomplete): each folder's audio.wav, head_pose.csv and video.mp4.
+fn clip_inputs(dir: &Path) -> Vec<(String, PathBuf)> {
     let mut v = Vec::new();
-    for story in &manifest.stories {
-        let clip = dir.join(&story.id);
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return v;
+    };
+    for e in entries.flatten() {
+        let clip = e.path();
+        if !clip.is_dir() {
+            continue;
+        }
+        let name = e.file_name().to_string_lossy().into_owned();
         for f in ["audio.wav", "head_pose.csv", "video.mp4"] {
             v.push((
-                format!("clip `{}` {f} of {}", story.id, dir.display()),
+                format!("clip `{name}` {f} of {}", dir.display()),
                 clip.join(f),
             ));
         }

@@ -57,7 +57,11 @@ fn same_target(a: &Path, b: &Path) -> bool {
         };
         Some(std::fs::canonicalize(parent).ok()?.join(name))
     };
-    match (resolved(a), resolved(b)) {
+    let (a, b) = (
+        headgesture::fsutil::save_target(a),
+        headgesture::fsutil::save_target(b),
+    );
+    match (resolved(&a), resolved(&b)) {
         (Some(x), Some(y)) => x == y,
         _ => false,
     }
@@ -152,13 +156,18 @@ mod tests {
             "{e}"
         );
         assert!(refuse_same_outputs(&[("--out", &a), ("--overlay", &other)]).is_ok());
-        // An existing file reached through a symlink is the same file.
-        let existing = file(d.path(), "c.csv");
-        let link = d.path().join("link.csv");
+        // An existing file reached through a symlink is the same file, and so is the file a dangling
+        // link will create.
         #[cfg(unix)]
         {
+            let existing = file(d.path(), "c.csv");
+            let link = d.path().join("link.csv");
             std::os::unix::fs::symlink(&existing, &link).unwrap();
             assert!(same_target(&existing, &link));
+            let dangling = d.path().join("dangling.csv");
+            std::os::unix::fs::symlink("new.csv", &dangling).unwrap();
+            assert!(same_target(&dangling, &d.path().join("new.csv")));
+            assert!(!same_target(&dangling, &a));
         }
     }
 

@@ -193,42 +193,61 @@ pub fn manifest_from_talking_heads(
     Ok(m)
 }
 
-/// `target` relative to the folder `base`, after resolving both: the longest part of each path that
-/// exists is canonicalised (symlinks followed, so that the relative path is right when the kernel
-/// resolves it from the real `base`), and the rest, which does not exist yet, is normalised lexically.
-/// Absolute when they share no root.
+/// `target` relative to the folder `base`, as the kernel will resolve it from `base`. The folder `base`
+/// and the folder holding `target` are resolved: the longest part of each that exists is canonicalised
+/// (symlinks followed and `..` taken after them, as the kernel does), and the rest, which does not exist
+/// yet, is normalised by text. The file name of `target` is kept as it is, so a file that is a symlink
+/// (e.g. into a git-annex store) is named by its link. Absolute when they share no root.
 pub fn relative_path(base: &Path, target: &Path) -> PathBuf {
-    let abs = |p: &Path| -> PathBuf {
+    fn resolved(p: &Path) -> PathBuf {
         let p = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
-        let mut out = PathBuf::new();
-        for c in p.components() {
-            match c {
-                Component::ParentDir => {
-                    out.pop();
-                }
-                Component::CurDir => {}
-                other => out.push(other.as_os_str()),
-            }
-        }
-        // Canonicalise the longest existing ancestor, keep the missing tail as it is.
-        let mut tail = Vec::new();
-        let mut head = out.clone();
-        loop {
+        let mut head = p.clone();
+        let mut tail: Vec<std::ffi::OsString> = Vec::new();
+        let real = loop {
             if let Ok(real) = std::fs::canonicalize(&head) {
-                let mut r = real;
-                r.extend(tail.iter().rev());
-                return r;
+                break Some(real);
             }
             match (head.file_name().map(|n| n.to_os_string()), head.parent()) {
                 (Some(name), Some(parent)) => {
                     tail.push(name);
                     head = parent.to_path_buf();
                 }
-                _ => return out,
+                // `..` or the root: give up canonicalising, normalise the whole path by text.
+                _ => break None,
+            }
+        };
+        let (start, rest): (PathBuf, Vec<&std::ffi::OsStr>) = match &real {
+            Some(r) => (
+                r.clone(),
+                tail.iter().rev().map(|s| s.as_os_str()).collect(),
+            ),
+            None => (PathBuf::new(), p.iter().collect()),
+        };
+        let mut out = start;
+        for c in rest {
+            match Path::new(c).components().next() {
+                Some(Component::ParentDir) => {
+                    out.pop();
+                }
+                Some(Component::CurDir) => {}
+                _ => out.push(c),
             }
         }
+        out
+    }
+    let abs = |p: &Path| resolved(p);
+    let b = abs(base);
+    let t = match (target.parent(), target.file_name()) {
+        (Some(dir), Some(name)) => {
+            let dir = if dir.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                dir
+            };
+            abs(dir).join(name)
+        }
+        _ => abs(target),
     };
-    let (b, t) = (abs(base), abs(target));
     let bc: Vec<_> = b.components().collect();
     let tc: Vec<_> = t.components().collect();
     let common = bc.iter().zip(&tc).take_while(|(x, y)| x == y).count();
@@ -282,6 +301,39 @@ mod tests {
         std::fs::create_dir_all(&base).unwrap();
         assert!(
             crate::fsutil::same_file(&base.join(&rel), &target),
+            "{}",
+            rel.display()
+        );
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_symlinked_file_keeps_its_name_and_dotdot_follows_the_kernel() {
+        let d = tempfile::tempdir().unwrap();
+        let root = std::fs::canonicalize(d.path()).unwrap();
+        // A clip whose audio is a link into a content store: the manifest names the link.
+        std::fs::create_dir_all(root.join("store")).unwrap();
+        std::fs::write(root.join("store/9f55"), b"sound").unwrap();
+        std::fs::create_dir_all(root.join("th/clip")).unwrap();
+        std::os::unix::fs::symlink(root.join("store/9f55"), root.join("th/clip/audio.wav"))
+            .unwrap();
+        std::fs::create_dir_all(root.join("out")).unwrap();
+        assert_eq!(
+            relative_path(&root.join("out"), &root.join("th/clip/audio.wav")),
+            PathBuf::from("../th/clip/audio.wav")
+        );
+        // `lnk/../thC` is deep/thC for the kernel (lnk -> deep/a), not thC.
+        std::fs::create_dir_all(root.join("deep/a")).unwrap();
+        std::fs::create_dir_all(root.join("deep/thC/clip")).unwrap();
+        std::fs::create_dir_all(root.join("thC/clip")).unwrap();
+        std::os::unix::fs::symlink(root.join("deep/a"), root.join("lnk")).unwrap();
+        let target = root.join("lnk/../thC/clip/audio.wav");
+        std::fs::write(root.join("deep/thC/clip/audio.wav"), b"the scanned one").unwrap();
+        std::fs::write(root.join("thC/clip/audio.wav"), b"another recording").unwrap();
+        let rel = relative_path(&root.join("out"), &target);
+        assert_eq!(
+            std::fs::read(root.join("out").join(&rel)).unwrap(),
+            b"the scanned one",
             "{}",
             rel.display()
         );

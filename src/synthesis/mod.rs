@@ -190,7 +190,7 @@ pub fn predict_gesture_labels(
     let n = gamma_gp.n_states();
     if prosody_labels.len() < n {
         return Err(AnalysisError::SpeechTooShort {
-            duration_s: f64::NAN,
+            duration_s: None,
             frames: prosody_labels.len(),
             what: "video",
             needed: n,
@@ -541,7 +541,7 @@ pub fn prosody_labels(
     let n = lambda_p.n_states();
     if prosody.len() < n {
         return Err(AnalysisError::SpeechTooShort {
-            duration_s: prosody.len() as f64 / PROSODY_RATE_HZ,
+            duration_s: Some(prosody.len() as f64 / PROSODY_RATE_HZ),
             frames: prosody.len(),
             what: "prosody (10 ms)",
             needed: n,
@@ -563,7 +563,7 @@ pub fn synthesize_features(
     let (p100, pv) = prosody_labels(model.lambda_p(), prosody, rate, frames)?;
     if pv.len() < model.gamma_gp().n_states() {
         return Err(AnalysisError::SpeechTooShort {
-            duration_s: prosody.len() as f64 / PROSODY_RATE_HZ,
+            duration_s: Some(prosody.len() as f64 / PROSODY_RATE_HZ),
             frames: pv.len(),
             what: "video",
             needed: model.gamma_gp().n_states(),
