@@ -78,6 +78,43 @@ fn a_test_story_too_short_to_synthesize_is_named() {
 }
 
 #[test]
+fn a_test_story_without_speech_is_warned_about_in_the_table() {
+    let mut stories = test_stories();
+    let id = stories[0].id.clone();
+    // What the features of a muted file record: no voiced frame, no utterance.
+    let p = &mut stories[0].prosody;
+    p.f0_hz.iter_mut().for_each(|f| *f = 0.0);
+    p.utterances.clear();
+    let p = EvaluateParams {
+        trials: 2,
+        ..EvaluateParams::default()
+    };
+    let clean = evaluate(
+        &fixture().model,
+        &test_stories(),
+        Split::Test,
+        &p,
+        &Control::none(),
+    )
+    .unwrap();
+    assert!(clean.warnings.is_empty(), "{:?}", clean.warnings);
+    let e = evaluate(
+        &fixture().model,
+        &stories,
+        Split::Test,
+        &p,
+        &Control::none(),
+    )
+    .unwrap();
+    assert_eq!(e.warnings.len(), 1, "{:?}", e.warnings);
+    assert!(
+        e.warnings[0].starts_with(&format!("story `{id}`: no speech found")),
+        "{:?}",
+        e.warnings
+    );
+}
+
+#[test]
 fn hundred_trials_are_reproducible_with_a_seed() {
     let f = fixture();
     let stories = test_stories();

@@ -130,6 +130,10 @@ pub struct Evaluation {
     /// training labels: a mapping that agrees poorly often over-predicts one pattern.
     #[serde(default)]
     pub label_shares: LabelShares,
+    /// What in the test stories evaluated without error but deserves a look (silent speech, a still
+    /// head): [`super::data::story_warnings`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 /// Share of frames per gesture label (index = Λg pattern), each summing to 1 over the patterns.
@@ -634,6 +638,10 @@ pub fn evaluate(
                 training: share,
             }
         },
+        warnings: stories
+            .iter()
+            .flat_map(super::data::story_warnings)
+            .collect(),
     })
 }
 

@@ -105,6 +105,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let e = evaluate_corpus(&model, &corpus, args.split, &params, &ctl);
     bar.finish();
     let e = e?;
+    for w in &e.warnings {
+        eprintln!("warning: {w}");
+    }
     if args.json {
         print_json(&e)
     } else {
