@@ -66,11 +66,12 @@ pub const MAX_SAMPLE_RATE_HZ: u32 = 1_000_000;
 
 /// Reads a WAV file and downmixes it to mono.
 ///
-/// Two layouts that `hound` refuses but that other readers (Python's `wave`, Praat, ffmpeg) accept are
+/// Three layouts that `hound` refuses but that other readers (Python's `wave`, Praat, ffmpeg) accept are
 /// read too, by rebuilding the file in memory as `RIFF`/`fmt `/`data` ([`canonical_riff`]): a chunk of
-/// odd size followed by its RIFF pad byte (e.g. an odd-sized `LIST` chunk before `data`), and a `data`
-/// chunk whose size is a streaming placeholder (0 or 0xFFFFFFFF, as written to a pipe). A `data` chunk
-/// that claims more bytes than the file holds is still an error: that file is truncated.
+/// odd size followed by its RIFF pad byte (e.g. an odd-sized `LIST` chunk before `data`), a PCM or float
+/// `fmt ` chunk of an odd size, and a `data` chunk whose size is a streaming placeholder (as written to
+/// a pipe). A `data` chunk that claims more bytes than the file holds is still an error: that file is
+/// truncated.
 pub fn load_wav(path: &Path) -> Result<Audio, AudioError> {
     let not_wav = |e: hound::Error| AudioError::NotWav {
         path: path.to_path_buf(),
@@ -117,10 +118,11 @@ fn starts_as_wave(path: &Path) -> bool {
 }
 
 /// The `fmt ` and `data` chunks of a RIFF/WAVE file, walked with the RIFF rule that a chunk of odd size
-/// is followed by a pad byte, rebuilt as a canonical WAV; a `data` size of 0 or 0xFFFFFFFF (a stream's
-/// placeholder) is read as "to the end of the file", cut to whole sample frames. `None` when the bytes
-/// are not such a file, or when they are already canonical (rebuilding would change nothing), or when
-/// `data` claims more than the file holds.
+/// is followed by a pad byte, rebuilt as a canonical WAV. A `data` size of 0xFFFFFFFF, or of 0 when the
+/// RIFF size is 0 or 0xFFFFFFFF too (a stream's placeholders), is read as "to the end of the file", cut
+/// to whole sample frames; a PCM or float `fmt ` of a size hound refuses is cut to its 16-byte core.
+/// `None` when the bytes are not such a file, or when they are already canonical (rebuilding would
+/// change nothing), or when `data` claims more than the file holds.
 pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
     let u32_at = |i: usize| -> Option<u32> {
         Some(u32::from_le_bytes(bytes.get(i..i + 4)?.try_into().ok()?))
@@ -432,6 +434,12 @@ mod tests {
         out
     }
 
+    /// Writes the true RIFF size into a hand-built file after its chunks were changed.
+    fn set_riff_size(bytes: &mut [u8]) {
+        let size = (bytes.len() - 8) as u32;
+        bytes[4..8].copy_from_slice(&size.to_le_bytes());
+    }
+
     #[test]
     fn an_odd_chunk_with_its_pad_byte_before_data_is_read() {
         let dir = tempfile::tempdir().unwrap();
@@ -494,8 +502,7 @@ mod tests {
         bytes.extend_from_slice(b"id3 ");
         bytes.extend_from_slice(&4000u32.to_le_bytes());
         bytes.extend(std::iter::repeat_n(0x55u8, 4000));
-        let riff_size = (bytes.len() - 8) as u32;
-        bytes[4..8].copy_from_slice(&riff_size.to_le_bytes());
+        set_riff_size(&mut bytes);
         std::fs::write(&path, &bytes).unwrap();
         let e = load_wav(&path).unwrap_err();
         assert!(matches!(e, AudioError::Empty { .. }), "{e}");
@@ -510,8 +517,7 @@ mod tests {
         // `fmt ` at 12: size 16 -> 17, one extra byte and its pad after the 16-byte core.
         bytes[16..20].copy_from_slice(&17u32.to_le_bytes());
         bytes.splice(36..36, [0u8, 0u8]);
-        let riff_size = (bytes.len() - 8) as u32;
-        bytes[4..8].copy_from_slice(&riff_size.to_le_bytes());
+        set_riff_size(&mut bytes);
         std::fs::write(&path, &bytes).unwrap();
         let a = load_wav(&path).unwrap();
         assert_eq!(a.samples.len(), 400);

@@ -162,6 +162,62 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
+/// `p` made absolute and resolved as the kernel would: the longest part of it that exists is
+/// canonicalised (symlinks followed, and a `..` after a symlink taken from the link's target), and the
+/// rest, which does not exist yet, is normalised by text.
+pub fn resolved_path(p: &Path) -> PathBuf {
+    let p = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let mut head = p.clone();
+    let mut tail: Vec<std::ffi::OsString> = Vec::new();
+    let real = loop {
+        if let Ok(real) = fs::canonicalize(&head) {
+            break Some(real);
+        }
+        match (head.file_name().map(|n| n.to_os_string()), head.parent()) {
+            (Some(name), Some(parent)) => {
+                tail.push(name);
+                head = parent.to_path_buf();
+            }
+            // `..` or the root: give up canonicalising, normalise the whole path by text.
+            _ => break None,
+        }
+    };
+    let (start, rest): (PathBuf, Vec<&std::ffi::OsStr>) = match &real {
+        Some(r) => (
+            r.clone(),
+            tail.iter().rev().map(|s| s.as_os_str()).collect(),
+        ),
+        None => (PathBuf::new(), p.iter().collect()),
+    };
+    let mut out = start;
+    for c in rest {
+        match Path::new(c).components().next() {
+            Some(std::path::Component::ParentDir) => {
+                out.pop();
+            }
+            Some(std::path::Component::CurDir) => {}
+            _ => out.push(c),
+        }
+    }
+    out
+}
+
+/// The file `p` names: its folder [`resolved_path`], its own name kept as it is (so a file that is a
+/// symlink is named by its link, not by what it points to).
+pub fn resolved_file(p: &Path) -> PathBuf {
+    match (p.parent(), p.file_name()) {
+        (Some(dir), Some(name)) => {
+            let dir = if dir.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                dir
+            };
+            resolved_path(dir).join(name)
+        }
+        _ => resolved_path(p),
+    }
+}
+
 /// Reads a whole file to a string, naming the file in the error.
 pub fn read_to_string(path: &Path) -> Result<String, FileError> {
     fs::read_to_string(path).map_err(|e| FileError::new("reading", path, e))

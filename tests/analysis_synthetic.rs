@@ -334,39 +334,22 @@ fn textgrid_export_reads_back_with_the_pattern_names() {
 }
 
 #[test]
-fn damaged_synthesis_settings_are_refused_before_any_fit() {
+fn settings_beyond_their_bounds_are_refused_before_any_fit() {
     let f = fixture();
-    let mut p = params();
-    p.synthesis.gaussian_width = 14;
-    let e = stage1_sweep(&f.data, &p, &Control::none()).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            AnalysisError::InvalidParameter {
-                name: "Gaussian width",
-                ..
-            }
-        ),
-        "{e}"
-    );
-}
-
-#[test]
-fn restart_counts_beyond_the_bound_are_refused_before_any_fit() {
-    let f = fixture();
-    let mut p = params();
-    p.restarts = 1001;
-    let e = stage1_sweep(&f.data, &p, &Control::none()).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            AnalysisError::InvalidParameter {
-                name: "restarts",
-                ..
-            }
-        ),
-        "{e}"
-    );
+    type Damage = fn(&mut headgesture::analysis::AnalysisParams);
+    let damaged: [(&str, Damage); 2] = [
+        ("Gaussian width", |p| p.synthesis.gaussian_width = 14),
+        ("restarts", |p| p.restarts = 1001),
+    ];
+    for (field, damage) in damaged {
+        let mut p = params();
+        damage(&mut p);
+        let e = stage1_sweep(&f.data, &p, &Control::none()).unwrap_err();
+        assert!(
+            matches!(e, AnalysisError::InvalidParameter { name, .. } if name == field),
+            "{field}: {e}"
+        );
+    }
 }
 
 #[test]

@@ -227,26 +227,16 @@ pub fn story_warnings(story: &StoryData) -> Vec<String> {
             100.0 * voiced
         ));
     }
-    let n = story.angles.deg.len() as f64;
-    if n > 1.0 {
-        let still = (0..3).all(|a| {
-            let mean = story.angles.deg.iter().map(|e| e[a]).sum::<f64>() / n;
-            let var = story
-                .angles
-                .deg
-                .iter()
-                .map(|e| (e[a] - mean).powi(2))
-                .sum::<f64>()
-                / n;
-            var.sqrt() < MIN_ANGLE_STD_DEG
-        });
-        if still {
-            out.push(format!(
-                "story `{}`: the head angles vary by less than {MIN_ANGLE_STD_DEG}° (standard \
-                 deviation) on every axis: there is no gesture in it to learn",
-                story.id
-            ));
-        }
+    if story.angles.deg.len() > 1
+        && crate::metrics::axis_std(&story.angles.deg)
+            .iter()
+            .all(|&sd| sd < MIN_ANGLE_STD_DEG)
+    {
+        out.push(format!(
+            "story `{}`: the head angles vary by less than {MIN_ANGLE_STD_DEG}° (standard \
+             deviation) on every axis: there is no gesture in it to learn",
+            story.id
+        ));
     }
     out
 }

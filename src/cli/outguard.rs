@@ -49,22 +49,11 @@ fn same_target(a: &Path, b: &Path) -> bool {
     if same_file(a, b) {
         return true;
     }
-    let resolved = |p: &Path| -> Option<PathBuf> {
-        let name = p.file_name()?;
-        let parent = match p.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        Some(std::fs::canonicalize(parent).ok()?.join(name))
-    };
     let (a, b) = (
         headgesture::fsutil::save_target(a),
         headgesture::fsutil::save_target(b),
     );
-    match (resolved(&a), resolved(&b)) {
-        (Some(x), Some(y)) => x == y,
-        _ => false,
-    }
+    headgesture::fsutil::resolved_file(&a) == headgesture::fsutil::resolved_file(&b)
 }
 
 /// [`refuse_overwriting`] with owned labels and paths (as [`corpus_inputs`] gives them).

@@ -6,7 +6,7 @@
 //! more clips, the clip with the highest number is the test story and the others train; a speaker with one
 //! clip only trains. `test_ids` overrides the rule: exactly those clips are tested.
 
-use std::path::{Component, Path, PathBuf};
+use std::path::{Path, PathBuf};
 
 use crate::corpus::import::AngleFormat;
 use crate::corpus::manifest::{Manifest, Motion, Split, Story};
@@ -193,61 +193,14 @@ pub fn manifest_from_talking_heads(
     Ok(m)
 }
 
-/// `target` relative to the folder `base`, as the kernel will resolve it from `base`. The folder `base`
-/// and the folder holding `target` are resolved: the longest part of each that exists is canonicalised
-/// (symlinks followed and `..` taken after them, as the kernel does), and the rest, which does not exist
-/// yet, is normalised by text. The file name of `target` is kept as it is, so a file that is a symlink
-/// (e.g. into a git-annex store) is named by its link. Absolute when they share no root.
+/// `target` relative to the folder `base`, as the kernel will resolve it from `base`: `base` is
+/// [`fsutil::resolved_path`](crate::fsutil::resolved_path) and `target`
+/// [`fsutil::resolved_file`](crate::fsutil::resolved_file) (its folder resolved, its name kept, so a file
+/// that is a symlink, e.g. into a git-annex store, is named by its link). Absolute when they share no
+/// root.
 pub fn relative_path(base: &Path, target: &Path) -> PathBuf {
-    fn resolved(p: &Path) -> PathBuf {
-        let p = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
-        let mut head = p.clone();
-        let mut tail: Vec<std::ffi::OsString> = Vec::new();
-        let real = loop {
-            if let Ok(real) = std::fs::canonicalize(&head) {
-                break Some(real);
-            }
-            match (head.file_name().map(|n| n.to_os_string()), head.parent()) {
-                (Some(name), Some(parent)) => {
-                    tail.push(name);
-                    head = parent.to_path_buf();
-                }
-                // `..` or the root: give up canonicalising, normalise the whole path by text.
-                _ => break None,
-            }
-        };
-        let (start, rest): (PathBuf, Vec<&std::ffi::OsStr>) = match &real {
-            Some(r) => (
-                r.clone(),
-                tail.iter().rev().map(|s| s.as_os_str()).collect(),
-            ),
-            None => (PathBuf::new(), p.iter().collect()),
-        };
-        let mut out = start;
-        for c in rest {
-            match Path::new(c).components().next() {
-                Some(Component::ParentDir) => {
-                    out.pop();
-                }
-                Some(Component::CurDir) => {}
-                _ => out.push(c),
-            }
-        }
-        out
-    }
-    let abs = |p: &Path| resolved(p);
-    let b = abs(base);
-    let t = match (target.parent(), target.file_name()) {
-        (Some(dir), Some(name)) => {
-            let dir = if dir.as_os_str().is_empty() {
-                Path::new(".")
-            } else {
-                dir
-            };
-            abs(dir).join(name)
-        }
-        _ => abs(target),
-    };
+    let b = crate::fsutil::resolved_path(base);
+    let t = crate::fsutil::resolved_file(target);
     let bc: Vec<_> = b.components().collect();
     let tc: Vec<_> = t.components().collect();
     let common = bc.iter().zip(&tc).take_while(|(x, y)| x == y).count();
