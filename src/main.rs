@@ -2,7 +2,7 @@
 
 mod cli;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 #[derive(Parser)]
 #[command(
@@ -50,7 +50,8 @@ enum Command {
 }
 
 fn main() -> anyhow::Result<()> {
-    let cli = Cli::parse();
+    // `--opt -1e-3` and `--rect -5,0,10,10` reach the option (and its range check), see negatives.rs.
+    let cli = Cli::parse_from(cli::negatives::join(&Cli::command(), std::env::args_os()));
     match cli.command {
         None => no_subcommand(),
         Some(Command::Pitch(args)) => cli::pitch::run(args),

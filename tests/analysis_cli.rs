@@ -137,3 +137,48 @@ fn analyze_synthesize_evaluate_export() {
         "{err}"
     );
 }
+
+/// The model does not depend on the CPU's vector width: `analyze` with the lattice and emission
+/// kernels capped to the portable eight-lane code, to AVX2 (two four-lane vectors) and with the best
+/// the CPU has (AVX-512 where present) writes the same bytes. Before the AVX2 path worked in pairs,
+/// its four-lane sums differed in the last bits and a sweep could land on another optimum.
+#[test]
+fn analyze_writes_the_same_model_on_every_simd_backend() {
+    let dir = tempfile::tempdir().unwrap();
+    let manifest = analysis_common::write_corpus(dir.path(), 3, 20.0);
+    let mut models = Vec::new();
+    for simd in ["portable", "avx2", ""] {
+        let model = dir.path().join(format!("model-{simd}.json"));
+        let out = Command::new(env!("CARGO_BIN_EXE_headgesture"))
+            .env("HEADGESTURE_SIMD", simd)
+            .args([
+                "analyze",
+                "--corpus",
+                manifest.to_str().unwrap(),
+                "--out",
+                model.to_str().unwrap(),
+                "--gesture-range",
+                "3..5",
+                "--prosody-range",
+                "3..4",
+                "--joint-range",
+                "5..6",
+                "--restarts",
+                "2",
+            ])
+            .output()
+            .expect("run headgesture");
+        assert!(
+            out.status.success(),
+            "{simd}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        models.push((simd, std::fs::read(&model).unwrap()));
+    }
+    for (simd, bytes) in &models[1..] {
+        assert!(
+            *bytes == models[0].1,
+            "the model trained with HEADGESTURE_SIMD={simd:?} differs from the portable one"
+        );
+    }
+}

@@ -140,25 +140,44 @@ fn errors_name_the_file() {
     );
 }
 
+/// Every spelling of a negative number reaches the range check, not clap's "unexpected argument"
+/// (`-1e-3` and `-.5` did before `cli::negatives`); an option followed by another option still says
+/// that its value is missing.
 #[test]
 fn a_negative_value_reaches_the_range_check_not_the_argument_parser() {
     let dir = tempfile::tempdir().unwrap();
     let wav = tone_wav(dir.path());
     let out = dir.path().join("f0.csv");
-    let o = run(&[
-        "pitch",
-        "--wav",
-        wav.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--floor",
-        "-5",
-    ]);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
-    assert!(
-        stderr.contains("pitch floor must be at least 1 Hz, got -5"),
-        "{stderr}"
-    );
-    assert!(!out.exists());
+    for (args, want) in [
+        (
+            &["--floor", "-5"][..],
+            "pitch floor must be at least 1 Hz, got -5",
+        ),
+        (
+            &["--floor", "-.5"],
+            "pitch floor must be at least 1 Hz, got -0.5",
+        ),
+        (
+            &["--time-step", "-1e-3"],
+            "time step must be 0 (automatic) or at least 0.0001 s, got -0.001 s",
+        ),
+        (
+            &["--floor", "--ceiling", "600"],
+            "a value is required for '--floor <FLOOR>'",
+        ),
+    ] {
+        let mut all = vec![
+            "pitch",
+            "--wav",
+            wav.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        all.extend_from_slice(args);
+        let o = run(&all);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?}");
+        assert!(stderr.contains(want), "{args:?}: {stderr}");
+        assert!(!out.exists());
+    }
 }

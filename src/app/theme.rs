@@ -73,6 +73,9 @@ pub fn apply(ctx: &egui::Context) {
         style.spacing.item_spacing = egui::vec2(8.0, 6.0);
         style.spacing.button_padding = egui::vec2(8.0, 3.0);
         style.spacing.interact_size.y = 22.0;
+        // Thin scroll bars that stay visible: egui's default floating bars appear only under the
+        // mouse, so a table cut by its height (the Segments list) looked complete.
+        style.spacing.scroll = egui::style::ScrollStyle::thin();
         style.text_styles.insert(
             TextStyle::Heading,
             FontId::new(19.0, FontFamily::Proportional),

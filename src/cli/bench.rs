@@ -58,6 +58,8 @@ fn run_hmm(args: HmmArgs) -> anyhow::Result<()> {
     let runs = args.runs.max(1);
     // Single-threaded by construction: the EM step and Viterbi pass of one model run on this thread.
     let mut results = Vec::new();
+    let simd = headgesture::hmm::simd_backend();
+    eprintln!("bench hmm: vector backend {simd} (HEADGESTURE_SIMD=avx2|portable caps it)");
     for spec in cases {
         eprintln!("bench hmm: {} ...", spec.id());
         let r = bench_hmm::run_case(spec, runs)?;
@@ -81,6 +83,7 @@ fn run_hmm(args: HmmArgs) -> anyhow::Result<()> {
         super::print_json(&serde_json::json!({
             "target": "hmm",
             "threads": 1,
+            "simd": simd,
             "runs": runs,
             "statistic": "median",
             "cases": results,

@@ -13,6 +13,7 @@ pub mod evaluate;
 pub mod export;
 #[cfg(feature = "gui")]
 pub mod gui;
+pub mod negatives;
 pub mod outguard;
 pub mod pitch;
 pub mod prosody;

@@ -12,8 +12,9 @@
 //! - [`gaussian_log_density`]: diagonal-Gaussian log-densities of every frame under every state, f32
 //!   arithmetic on centred data (relative error ~1e-7 per term, see `gaussian.rs`).
 
-/// Defines a function whose body is compiled for the baseline target and for AVX2+FMA; the fastest
-/// version the CPU supports is picked at run time. Arguments must be plain (non-generic) types.
+/// Defines a function whose body is compiled for the baseline target, for AVX2+FMA and for AVX-512F;
+/// the fastest version the CPU supports (and `HEADGESTURE_SIMD` allows, see [`super::simd`]) is
+/// picked at run time. Arguments must be plain (non-generic) types.
 macro_rules! multiversion {
     ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {
         $(#[$meta])*
@@ -30,14 +31,11 @@ macro_rules! multiversion {
                 fn avx2($($arg: $ty),*) $(-> $ret)? {
                     inner($($arg),*)
                 }
-                if std::is_x86_feature_detected!("avx512f")
-                    && std::is_x86_feature_detected!("avx2")
-                    && std::is_x86_feature_detected!("fma")
-                {
+                if $crate::hmm::simd::avx512() {
                     // SAFETY: as below, for AVX-512F.
                     return unsafe { avx512($($arg),*) };
                 }
-                if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                if $crate::hmm::simd::avx2_fma() {
                     // SAFETY: `avx2` only differs from `inner` by the target features it is compiled
                     // with, and the CPU was just checked to support them.
                     return unsafe { avx2($($arg),*) };

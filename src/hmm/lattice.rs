@@ -51,8 +51,8 @@ fn flush(x: f64) -> f64 {
 }
 
 /// Calls the generic kernel `$f::<V>` with the AVX-512 backend when the CPU has AVX-512F, AVX2 and
-/// FMA, else with the AVX2 + FMA backend when it has both (the kernel is then compiled with those
-/// features), else with the four-lane portable one.
+/// FMA, else with two AVX2 + FMA vectors when it has both (the kernel is then compiled with those
+/// features), else with the eight-lane portable one: eight lanes on every CPU, so the same results.
 macro_rules! dispatch {
     ($f:ident($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty) => {{
         #[cfg(target_arch = "x86_64")]
@@ -65,7 +65,7 @@ macro_rules! dispatch {
             #[target_feature(enable = "avx2,fma")]
             #[allow(clippy::too_many_arguments)]
             fn avx2($($arg: $ty),*) -> $ret {
-                $f::<simd::Avx2>($($arg),*)
+                $f::<simd::Pair<simd::Avx2>>($($arg),*)
             }
             if simd::avx512() {
                 // SAFETY: the CPU supports AVX-512F, AVX2 and FMA (just checked).
@@ -77,10 +77,10 @@ macro_rules! dispatch {
             }
         }
         #[cfg(test)]
-        if simd::forced() == 3 {
-            return $f::<simd::Portable<8>>($($arg),*);
+        if simd::forced() == 2 {
+            return $f::<simd::Pair<simd::Portable<4>>>($($arg),*);
         }
-        $f::<simd::Portable<4>>($($arg),*)
+        $f::<simd::Portable<8>>($($arg),*)
     }};
 }
 
@@ -1089,10 +1089,11 @@ mod tests {
         v.chunks(sp).flat_map(|r| r[..s].iter().copied()).collect()
     }
 
-    /// The portable backends give the SIMD backends' results bit for bit on whole passes: AVX2
-    /// against four lanes, AVX-512 against eight (on a CPU without them the runs are portable and
-    /// the test is trivially true). S = 9 and 21 pad to 16 and 24 states: whole pairs of eight-lane
-    /// vectors, and a pair plus one.
+    /// Every backend gives the same results bit for bit on whole passes: AVX-512, two AVX2 vectors,
+    /// two four-lane portable vectors and eight portable lanes (on a CPU without AVX2 or AVX-512 the
+    /// first two runs are portable too). S = 9 and 21 pad to 16 and 24 states: whole pairs of
+    /// eight-lane vectors, and a pair plus one. Four-lane vectors used as such (before the pairs)
+    /// summed in another order and failed this test in the last bits.
     #[test]
     fn portable_and_simd_passes_agree() {
         for n in [3, 7] {
@@ -1118,9 +1119,12 @@ mod tests {
                 bits.extend(b.iter().map(|x| u64::from(x.to_bits())));
                 bits
             };
-            assert_eq!(run(1), run(2));
-            if simd::avx512() {
-                assert_eq!(run(0), run(3));
+            let portable = run(3);
+            for force in [0, 1, 2] {
+                assert!(
+                    run(force) == portable,
+                    "backend {force} differs from portable"
+                );
             }
         }
     }

@@ -93,6 +93,13 @@ pub use params::{
 pub use sweep::SweepPoint;
 pub use topology::{DenseChain, MAX_STATES, Segment, SequenceEnd, StateRef, Topology};
 
+/// The vector backend the HMM kernels run on this machine: "avx512", "avx2" or "portable" (the best
+/// the CPU has, capped by `HEADGESTURE_SIMD=avx2|portable`). Every backend gives the same results bit
+/// for bit; only the speed differs.
+pub fn simd_backend() -> &'static str {
+    simd::backend()
+}
+
 /// Λ of §3.1: parallel left-to-right HMM with diagonal-Gaussian emissions.
 pub type ParallelGaussianHmm = ParallelHmm<GaussianEmissions>;
 

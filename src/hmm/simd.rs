@@ -1,9 +1,14 @@
-//! f64 vectors for the lattice recursions ([`super::lattice`]): one generic kernel, three backends.
-//! [`Avx512`] wraps `__m512d` (eight lanes; x86-64 with AVX-512F), [`Avx2`] wraps `__m256d` (four
-//! lanes; AVX2 and FMA), both detected at run time, never assumed at compile time; [`Portable`] is
-//! plain `[f64; L]` arithmetic for every other CPU. A SIMD backend computes the same IEEE operations
-//! lane by lane as the portable one of its width (`fma` is a fused multiply–add in all), and
-//! reductions combine lanes in the same pairwise order, so the paths give identical results.
+//! f64 vectors for the lattice recursions ([`super::lattice`]): one generic kernel, run at one width,
+//! eight lanes, on every CPU. [`Avx512`] wraps `__m512d` (x86-64 with AVX-512F), [`Pair`]`<`[`Avx2`]`>`
+//! two `__m256d` (AVX2 and FMA), both detected at run time, never assumed at compile time;
+//! `Portable<8>` is plain `[f64; 8]` arithmetic for every other CPU. Every backend computes the same
+//! IEEE operations lane by lane (`fma` is a fused multiply–add in all), and reductions combine lanes
+//! in the same pairwise order, so the three give identical results, bit for bit: a model trained on a
+//! laptop with AVX2 is the model a server with AVX-512 trains from the same data and seed.
+//!
+//! `HEADGESTURE_SIMD=avx2` or `=portable` caps the backend (and that of the emission kernels,
+//! [`super::kernels`]) below what the CPU offers, to time the slower paths on a fast machine; any other
+//! value, or none, takes the best the CPU has. The results do not change, only the speed.
 //!
 //! The shifts (`shift_in`, `shift_out`) build the operand "state s − 1" / "state s + 1" of the
 //! left-to-right recursions in registers from two aligned loads; a load at an offset of one lane from a
@@ -21,7 +26,7 @@ pub(crate) trait F64v: Copy {
     fn zero() -> Self;
     fn splat(x: f64) -> Self;
     fn load(s: &[f64]) -> Self;
-    /// Four f32 values, widened.
+    /// W f32 values, widened.
     fn load_f32(s: &[f32]) -> Self;
     fn store(self, s: &mut [f64]);
     fn add(self, o: Self) -> Self;
@@ -140,6 +145,76 @@ impl<const L: usize> F64v for Portable<L> {
     #[inline(always)]
     fn hmax(self) -> f64 {
         pairwise_max(self.0)
+    }
+}
+
+/// Two vectors of W lanes as one of 2W: lanes 0..W in the first, W..2W in the second. Every
+/// operation is the lane-wise one, the shifts carry the lane that crosses the halves, and the
+/// reductions combine the halves last, which is the pairwise order of 2W lanes. So `Pair<Avx2>`
+/// computes bit for bit what [`Avx512`] and `Portable<8>` compute: the lattice kernels run at one
+/// width, eight lanes, on every CPU, and a model does not depend on the machine that trained it.
+#[derive(Clone, Copy)]
+pub(crate) struct Pair<V>(V, V);
+
+impl<V: F64v> F64v for Pair<V> {
+    const W: usize = 2 * V::W;
+    #[inline(always)]
+    fn zero() -> Self {
+        Self(V::zero(), V::zero())
+    }
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        Self(V::splat(x), V::splat(x))
+    }
+    #[inline(always)]
+    fn load(s: &[f64]) -> Self {
+        Self(V::load(s), V::load(&s[V::W..]))
+    }
+    #[inline(always)]
+    fn load_f32(s: &[f32]) -> Self {
+        Self(V::load_f32(s), V::load_f32(&s[V::W..]))
+    }
+    #[inline(always)]
+    fn store(self, s: &mut [f64]) {
+        self.0.store(s);
+        self.1.store(&mut s[V::W..]);
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Self(self.0.add(o.0), self.1.add(o.1))
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        Self(self.0.mul(o.0), self.1.mul(o.1))
+    }
+    #[inline(always)]
+    fn fma(self, a: Self, b: Self) -> Self {
+        Self(self.0.fma(a.0, b.0), self.1.fma(a.1, b.1))
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        Self(self.0.max(o.0), self.1.max(o.1))
+    }
+    #[inline(always)]
+    fn flush(self) -> Self {
+        Self(self.0.flush(), self.1.flush())
+    }
+    #[inline(always)]
+    fn shift_in(self, prev: Self) -> Self {
+        Self(self.0.shift_in(prev.1), self.1.shift_in(self.0))
+    }
+    #[inline(always)]
+    fn shift_out(self, next: Self) -> Self {
+        Self(self.0.shift_out(self.1), self.1.shift_out(next.0))
+    }
+    #[inline(always)]
+    fn sum(self) -> f64 {
+        self.0.sum() + self.1.sum()
+    }
+    #[inline(always)]
+    fn hmax(self) -> f64 {
+        let (x, y) = (self.0.hmax(), self.1.hmax());
+        if y > x { y } else { x }
     }
 }
 
@@ -372,8 +447,9 @@ pub(crate) fn prefetch<T>(p: *const T, bytes: usize, write: bool) {
 #[cfg(test)]
 thread_local! {
     /// Tests set this to pick the lattice kernels' backend on any CPU: 0 the best available, 1 AVX2 +
-    /// FMA (if available), 2 portable with four lanes, 3 portable with eight lanes. Per thread, so that
-    /// a test forcing a backend does not change the rounding of other tests running at the same time.
+    /// FMA (if available), 2 two portable vectors of four lanes ([`Pair`]), 3 portable with eight
+    /// lanes. Per thread, so that a test forcing a backend does not change the speed of other tests
+    /// running at the same time.
     pub(crate) static FORCE: std::cell::Cell<u8> = const { std::cell::Cell::new(0) };
 }
 
@@ -383,8 +459,38 @@ pub(crate) fn forced() -> u8 {
     FORCE.with(|f| f.get())
 }
 
+/// The best backend `HEADGESTURE_SIMD` allows: 2 any, 1 at most AVX2, 0 portable only. Read once.
+fn cap() -> u8 {
+    static CAP: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
+    *CAP.get_or_init(|| {
+        let v = std::env::var("HEADGESTURE_SIMD").unwrap_or_default();
+        match v.trim().to_ascii_lowercase().as_str() {
+            "portable" => 0,
+            "avx2" => 1,
+            "" | "auto" | "avx512" => 2,
+            _ => {
+                eprintln!(
+                    "warning: HEADGESTURE_SIMD={v:?} is none of avx512, avx2, portable; using the best the CPU has"
+                );
+                2
+            }
+        }
+    })
+}
+
+/// The backend the lattice and emission kernels use on this thread: "avx512", "avx2" or "portable".
+pub(crate) fn backend() -> &'static str {
+    if avx512() {
+        "avx512"
+    } else if avx2_fma() {
+        "avx2"
+    } else {
+        "portable"
+    }
+}
+
 /// True if the AVX-512 backend can run on this CPU (and the kernels' scalar code may use AVX2 and
-/// FMA).
+/// FMA), and `HEADGESTURE_SIMD` allows it.
 #[inline]
 pub(crate) fn avx512() -> bool {
     #[cfg(test)]
@@ -393,7 +499,7 @@ pub(crate) fn avx512() -> bool {
     }
     #[cfg(target_arch = "x86_64")]
     {
-        std::is_x86_feature_detected!("avx512f") && avx2_fma()
+        cap() >= 2 && std::is_x86_feature_detected!("avx512f") && avx2_fma()
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -401,7 +507,7 @@ pub(crate) fn avx512() -> bool {
     }
 }
 
-/// True if the AVX2 + FMA backend can run on this CPU.
+/// True if the AVX2 + FMA backend can run on this CPU, and `HEADGESTURE_SIMD` allows it.
 #[inline]
 pub(crate) fn avx2_fma() -> bool {
     #[cfg(test)]
@@ -410,7 +516,7 @@ pub(crate) fn avx2_fma() -> bool {
     }
     #[cfg(target_arch = "x86_64")]
     {
-        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+        cap() >= 1 && std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -475,6 +581,18 @@ mod tests {
         );
     }
 
+    /// Two four-lane vectors are one eight-lane vector: the same lanes, the shifts across the halves,
+    /// and the sum and maximum in the eight-lane pairwise order (which four-lane sums of the halves,
+    /// added, would not give if the halves were reduced in another order).
+    #[test]
+    fn a_pair_of_four_lanes_is_eight_lanes() {
+        same_bits(&ops::<Pair<Portable<4>>>(), &ops::<Portable<8>>());
+        let r = ops::<Pair<Portable<4>>>();
+        assert_eq!(r[5], [-0.25, 1.5, -2.0, 3e-151, 4.0, 7.0, -1e-160, 0.125]);
+        assert_eq!(r[6], [-2.0, 3e-151, 4.0, 7.0, -1e-160, 0.125, 9.5, 0.5]);
+        assert_eq!(r[8][1], 9.5);
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn simd_backends_match_portable() {
@@ -488,6 +606,12 @@ mod tests {
         }
         // SAFETY: the CPU supports AVX2 and FMA (checked above).
         same_bits(&unsafe { run() }, &ops::<Portable<4>>());
+        #[target_feature(enable = "avx2,fma")]
+        fn run_pair() -> Vec<Vec<f64>> {
+            ops::<Pair<Avx2>>()
+        }
+        // SAFETY: as above.
+        same_bits(&unsafe { run_pair() }, &ops::<Portable<8>>());
         if !avx512() {
             eprintln!("AVX-512 part skipped: this CPU has no AVX-512F");
             return;
