@@ -138,19 +138,26 @@ fn analyze_synthesize_evaluate_export() {
     );
 }
 
-/// The model does not depend on the CPU's vector width: `analyze` with the lattice and emission
-/// kernels capped to the portable eight-lane code, to AVX2 (two four-lane vectors) and with the best
-/// the CPU has (AVX-512 where present) writes the same bytes. Before the AVX2 path worked in pairs,
-/// its four-lane sums differed in the last bits and a sweep could land on another optimum.
+/// The model does not depend on the machine: `analyze` with the lattice and emission kernels capped
+/// to the portable eight-lane code, to AVX2 (two four-lane vectors) and with the best the CPU has
+/// (AVX-512 where present), and with one or three worker threads, writes the same bytes. Before the
+/// AVX2 path worked in pairs, its four-lane sums differed in the last bits (this test failed).
 #[test]
-fn analyze_writes_the_same_model_on_every_simd_backend() {
+fn analyze_writes_the_same_model_on_every_simd_backend_and_thread_count() {
     let dir = tempfile::tempdir().unwrap();
     let manifest = analysis_common::write_corpus(dir.path(), 3, 20.0);
     let mut models = Vec::new();
-    for simd in ["portable", "avx2", ""] {
-        let model = dir.path().join(format!("model-{simd}.json"));
+    for (simd, threads) in [
+        ("portable", ""),
+        ("avx2", ""),
+        ("", ""),
+        ("", "1"),
+        ("", "3"),
+    ] {
+        let model = dir.path().join(format!("model-{simd}-{threads}.json"));
         let out = Command::new(env!("CARGO_BIN_EXE_headgesture"))
             .env("HEADGESTURE_SIMD", simd)
+            .env("RAYON_NUM_THREADS", threads)
             .args([
                 "analyze",
                 "--corpus",
@@ -173,12 +180,13 @@ fn analyze_writes_the_same_model_on_every_simd_backend() {
             "{simd}: {}",
             String::from_utf8_lossy(&out.stderr)
         );
-        models.push((simd, std::fs::read(&model).unwrap()));
+        models.push(((simd, threads), std::fs::read(&model).unwrap()));
     }
-    for (simd, bytes) in &models[1..] {
+    for ((simd, threads), bytes) in &models[1..] {
         assert!(
             *bytes == models[0].1,
-            "the model trained with HEADGESTURE_SIMD={simd:?} differs from the portable one"
+            "the model trained with HEADGESTURE_SIMD={simd:?} RAYON_NUM_THREADS={threads:?} \
+             differs from the portable one"
         );
     }
 }
