@@ -218,14 +218,81 @@ pub fn resolved_file(p: &Path) -> PathBuf {
     }
 }
 
-/// Reads a whole file to a string, naming the file in the error.
+/// The largest text file read whole (manifests, models, workspaces, angle and truth CSVs,
+/// calibrations): 1 GiB. A model of the paper's 21-minute corpus is tens of MB; the bound turns
+/// `--model /dev/zero` or a mistyped multi-GB path into an error instead of the machine running out
+/// of memory.
+pub const MAX_TEXT_BYTES: u64 = 1 << 30;
+
+/// Reads a whole text file to a string, naming the file in the error; refuses files larger than
+/// [`MAX_TEXT_BYTES`] (by their size when they have one, else after reading that much).
 pub fn read_to_string(path: &Path) -> Result<String, FileError> {
-    fs::read_to_string(path).map_err(|e| FileError::new("reading", path, e))
+    read_text_capped(path, MAX_TEXT_BYTES)
+}
+
+fn read_text_capped(path: &Path, max: u64) -> Result<String, FileError> {
+    let err = |e| FileError::new("reading", path, e);
+    let too_large = || {
+        err(io::Error::other(format!(
+            "the file is larger than {}, more than any text file headgesture reads",
+            human_bytes(max)
+        )))
+    };
+    let file = File::open(path).map_err(err)?;
+    let size = file.metadata().map_err(err)?.len();
+    if size > max {
+        return Err(too_large());
+    }
+    let mut text = String::with_capacity(size as usize);
+    io::Read::read_to_string(&mut io::Read::take(file, max + 1), &mut text).map_err(err)?;
+    if text.len() as u64 > max {
+        return Err(too_large());
+    }
+    Ok(text)
+}
+
+/// "1 GiB", "64 KiB", "12 bytes".
+fn human_bytes(n: u64) -> String {
+    match n {
+        n if n >= 1 << 30 && n % (1 << 30) == 0 => format!("{} GiB", n >> 30),
+        n if n >= 1 << 20 && n % (1 << 20) == 0 => format!("{} MiB", n >> 20),
+        n if n >= 1 << 10 && n % (1 << 10) == 0 => format!("{} KiB", n >> 10),
+        n => format!("{n} bytes"),
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn text_files_larger_than_the_bound_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("model.json");
+        fs::write(&p, "x".repeat(4096)).unwrap();
+        assert_eq!(read_text_capped(&p, 4096).unwrap().len(), 4096);
+        // By its size, before reading.
+        let e = read_text_capped(&p, 4095).unwrap_err().to_string();
+        assert!(
+            e.contains("model.json") && e.contains("larger than 4095 bytes"),
+            "{e}"
+        );
+        // A sparse file of the size the real bound refuses is not read at all.
+        let big = File::create(dir.path().join("big.json")).unwrap();
+        big.set_len(MAX_TEXT_BYTES + 1).unwrap();
+        let e = read_to_string(&dir.path().join("big.json"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("larger than 1 GiB"), "{e}");
+        // A device without a size, after reading one byte past the bound.
+        #[cfg(unix)]
+        {
+            let e = read_text_capped(Path::new("/dev/zero"), 1 << 16)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("/dev/zero") && e.contains("64 KiB"), "{e}");
+        }
+    }
 
     #[test]
     fn atomic_write_replaces_and_keeps_old_on_failure() {

@@ -44,8 +44,7 @@ pub fn read_track_details(
     frames: usize,
 ) -> anyhow::Result<(Vec<bool>, Vec<Option<TrackOverlay>>)> {
     use anyhow::Context;
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = crate::fsutil::read_to_string(path)?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines
         .next()
@@ -196,7 +195,7 @@ pub fn load(
     let report = check_manifest(corpus_path, CheckOptions::default());
     ctl.check()?;
     // An unreadable or invalid manifest is not an error here: the report lists why.
-    let manifest: Option<Manifest> = std::fs::read_to_string(corpus_path)
+    let manifest: Option<Manifest> = crate::fsutil::read_to_string(corpus_path)
         .ok()
         .and_then(|text| serde_json::from_str(&text).ok());
     let dir = match corpus_path.parent() {

@@ -34,7 +34,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
-use crate::fsutil::{self, FileError};
+use crate::fsutil::FileError;
 use crate::gesture::angles::{AngleError, HeadAngles, rate_from_times};
 use crate::gesture::euler::{euler_from_rotation, rot_x, rot_y, rot_z, rotation_from_euler};
 
@@ -202,36 +202,79 @@ pub fn openface_to_paper(rx_ry_rz_rad: [f64; 3]) -> [f64; 3] {
     euler_from_rotation(&openface_rotation(rx_ry_rz_rad)).map(f64::to_degrees)
 }
 
-/// A CSV table read by header names; `#` lines are comments; header names are trimmed.
+/// The longest CSV line read (1 MiB). An OpenFace 2 row with its 714 columns is about 6 KB; the bound
+/// keeps a file without line breaks (or `/dev/zero`) from being read into memory whole.
+const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// A CSV file read by header names, streamed line by line: `#` lines are comments, blank lines are
+/// skipped, fields and header names are trimmed. Only the fields an importer asks for are parsed, so
+/// a wide file (OpenFace's 714 columns) costs memory for the series it yields, not for its text.
 struct Table {
     path: PathBuf,
     header: Vec<String>,
-    /// (1-based line number, fields)
-    rows: Vec<(usize, Vec<String>)>,
+    reader: std::io::BufReader<std::fs::File>,
+    /// The 1-based number of the last line read.
+    line: usize,
+    buf: Vec<u8>,
 }
 
 impl Table {
-    fn read(path: &Path) -> Result<Self, ImportError> {
-        let text = fsutil::read_to_string(path)?;
-        let mut header: Option<Vec<String>> = None;
-        let mut rows = Vec::new();
-        for (i, raw) in text.lines().enumerate() {
-            let line = raw.trim();
-            if line.is_empty() || line.starts_with('#') {
-                continue;
+    fn open(path: &Path) -> Result<Self, ImportError> {
+        let file = std::fs::File::open(path).map_err(|e| FileError::new("reading", path, e))?;
+        let mut t = Self {
+            path: path.to_path_buf(),
+            header: Vec::new(),
+            reader: std::io::BufReader::new(file),
+            line: 0,
+            buf: Vec::new(),
+        };
+        if let Some((_, h)) = t.next_line()? {
+            t.header = h.split(',').map(|f| f.trim().to_owned()).collect();
+        }
+        Ok(t)
+    }
+
+    /// The next line that is neither blank nor a comment, trimmed, with its 1-based number.
+    fn next_line(&mut self) -> Result<Option<(usize, &str)>, ImportError> {
+        use std::io::{BufRead, Read};
+        loop {
+            self.buf.clear();
+            let n = (&mut self.reader)
+                .take(MAX_LINE_BYTES as u64 + 1)
+                .read_until(b'\n', &mut self.buf)
+                .map_err(|e| FileError::new("reading", &self.path, e))?;
+            if n == 0 {
+                return Ok(None);
             }
-            let fields: Vec<String> = line.split(',').map(|f| f.trim().to_owned()).collect();
-            if header.is_none() {
-                header = Some(fields);
-            } else {
-                rows.push((i + 1, fields));
+            self.line += 1;
+            if self.buf.len() > MAX_LINE_BYTES && self.buf.last() != Some(&b'\n') {
+                return Err(self.parse_error(format!(
+                    "the line is longer than {} MiB (not a CSV file?)",
+                    MAX_LINE_BYTES >> 20
+                )));
+            }
+            let keep = match std::str::from_utf8(&self.buf) {
+                Err(_) => return Err(self.parse_error("not UTF-8 text".to_owned())),
+                Ok(text) => {
+                    let text = text.trim();
+                    !text.is_empty() && !text.starts_with('#')
+                }
+            };
+            if keep {
+                // Decoded again (it was valid just above): returning the first borrow from inside the
+                // loop is beyond the borrow checker.
+                let text = std::str::from_utf8(&self.buf).unwrap_or_default().trim();
+                return Ok(Some((self.line, text)));
             }
         }
-        Ok(Self {
-            path: path.to_path_buf(),
-            header: header.unwrap_or_default(),
-            rows,
-        })
+    }
+
+    fn parse_error(&self, reason: String) -> ImportError {
+        ImportError::Parse {
+            path: self.path.clone(),
+            line: self.line,
+            reason,
+        }
     }
 
     fn column(&self, name: &str, format: AngleFormat) -> Result<usize, ImportError> {
@@ -244,28 +287,31 @@ impl Table {
                 format,
             })
     }
+}
 
-    fn number(&self, line: usize, fields: &[String], col: usize) -> Result<f64, ImportError> {
-        let name = &self.header[col];
-        let f = fields.get(col).ok_or_else(|| ImportError::Parse {
-            path: self.path.clone(),
-            line,
-            reason: format!("missing column {name}"),
-        })?;
-        let v: f64 = f.parse().map_err(|_| ImportError::Parse {
-            path: self.path.clone(),
-            line,
-            reason: format!("{name} `{f}` is not a number"),
-        })?;
-        if !v.is_finite() {
-            return Err(ImportError::Parse {
-                path: self.path.clone(),
-                line,
-                reason: format!("{name} is not finite"),
-            });
-        }
-        Ok(v)
+/// Field `col` (named `name`) of a row as a finite number.
+fn number(
+    path: &Path,
+    line: usize,
+    fields: &[&str],
+    col: usize,
+    name: &str,
+) -> Result<f64, ImportError> {
+    let parse = |reason: String| ImportError::Parse {
+        path: path.to_path_buf(),
+        line,
+        reason,
+    };
+    let f = fields
+        .get(col)
+        .ok_or_else(|| parse(format!("missing column {name}")))?;
+    let v: f64 = f
+        .parse()
+        .map_err(|_| parse(format!("{name} `{f}` is not a number")))?;
+    if !v.is_finite() {
+        return Err(parse(format!("{name} is not finite")));
     }
+    Ok(v)
 }
 
 /// The columns one importer reads.
@@ -280,7 +326,7 @@ struct Columns {
 /// Times, source angles (`None` where `success` is 0) and translations of every row.
 type Series = (Vec<f64>, Vec<Option<[f64; 3]>>, Vec<[f64; 3]>);
 
-fn read_series(t: &Table, c: &Columns, fmt: AngleFormat) -> Result<Series, ImportError> {
+fn read_series(t: &mut Table, c: &Columns, fmt: AngleFormat) -> Result<Series, ImportError> {
     let ct = t.column(c.time, fmt)?;
     let ca = [
         t.column(c.angles[0], fmt)?,
@@ -289,30 +335,28 @@ fn read_series(t: &Table, c: &Columns, fmt: AngleFormat) -> Result<Series, Impor
     ];
     let cs = c.success.and_then(|s| t.column(s, fmt).ok());
     let tcols = c.translation.map(|name| t.column(name, fmt).ok());
+    let header = std::mem::take(&mut t.header);
+    let path = t.path.clone();
     let (mut times, mut angles, mut trans) = (Vec::new(), Vec::new(), Vec::new());
-    for (line, fields) in &t.rows {
-        times.push(t.number(*line, fields, ct)?);
+    while let Some((line, text)) = t.next_line()? {
+        let fields: Vec<&str> = text.split(',').map(str::trim).collect();
+        let num = |col: usize| number(&path, line, &fields, col, &header[col]);
+        times.push(num(ct)?);
         let ok = match cs {
-            Some(col) => t.number(*line, fields, col)? != 0.0,
+            Some(col) => num(col)? != 0.0,
             None => true,
         };
         let mut src = [0.0; 3];
         for a in 0..3 {
-            src[a] = t.number(*line, fields, ca[a])?;
+            src[a] = num(ca[a])?;
         }
         angles.push(ok.then_some(src));
         if let [Some(x), Some(y), Some(z)] = tcols {
-            trans.push([
-                t.number(*line, fields, x)?,
-                t.number(*line, fields, y)?,
-                t.number(*line, fields, z)?,
-            ]);
+            trans.push([num(x)?, num(y)?, num(z)?]);
         }
     }
     if angles.is_empty() {
-        return Err(ImportError::Empty {
-            path: t.path.clone(),
-        });
+        return Err(ImportError::Empty { path });
     }
     Ok((times, angles, trans))
 }
@@ -324,8 +368,8 @@ fn import_with(
     columns: &Columns,
     convert: fn([f64; 3]) -> [f64; 3],
 ) -> Result<ImportedAngles, ImportError> {
-    let t = Table::read(path)?;
-    let (times, src, trans) = read_series(&t, columns, fmt)?;
+    let mut t = Table::open(path)?;
+    let (times, src, trans) = read_series(&mut t, columns, fmt)?;
     let rate_hz = rate_from_times(&times).map_err(|reason| ImportError::Rate {
         path: path.to_path_buf(),
         reason,
@@ -449,6 +493,59 @@ mod tests {
         // Microsecond steps: a regular series, but 1 MHz is not a frame rate.
         let e = rate_from_times(&[0.0, 1e-6, 2e-6]).unwrap_err();
         assert!(e.contains("outside the rates accepted"), "{e}");
+    }
+
+    /// The streamed reader: a wide OpenFace-like table with comments, blank lines and CRLF line ends
+    /// reads the right columns; a line without an end, a non-UTF-8 line and a bad number are errors
+    /// that name their line.
+    #[test]
+    fn wide_tables_are_streamed_and_bad_lines_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("of.csv");
+        let pad: String = (0..700).map(|i| format!(", AU{i}")).collect();
+        let row = |t: f64, rx: f64| {
+            let pad: String = (0..700).map(|i| format!(",{i}.5")).collect();
+            format!("{t}, 1, 0, 0, 500, {rx}, 0, 0{pad}\r\n")
+        };
+        let mut text = format!(
+            "# OpenFace 2\r\ntimestamp, success, pose_Tx, pose_Ty, pose_Tz, pose_Rx, pose_Ry, pose_Rz{pad}\r\n"
+        );
+        for k in 0..50 {
+            text += &row(k as f64 * 0.04, 0.01 * k as f64);
+            if k == 20 {
+                text += "\r\n# a comment\r\n";
+            }
+        }
+        std::fs::write(&p, &text).unwrap();
+        let im = import_angles(&p, AngleFormat::OpenFace).unwrap();
+        assert_eq!((im.angles.deg.len(), im.angles.rate_hz), (50, 25.0));
+        assert!((im.angles.deg[49][0] - 0.49f64.to_degrees()).abs() < 1e-9);
+
+        // Line 3 (the first row) has a bad pose_Ry; line 4 is not UTF-8.
+        let bad = text.replacen(", 0, 0,0.5", ", x, 0,0.5", 1);
+        std::fs::write(&p, bad).unwrap();
+        let e = import_angles(&p, AngleFormat::OpenFace)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 3") && e.contains("pose_Ry `x`"), "{e}");
+        let mut bytes = text.clone().into_bytes();
+        let at = text.match_indices("\r\n").nth(2).unwrap().0 + 4;
+        bytes[at] = 0xff;
+        std::fs::write(&p, bytes).unwrap();
+        let e = import_angles(&p, AngleFormat::OpenFace)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 4") && e.contains("not UTF-8"), "{e}");
+        // A file with no line end within the bound.
+        let endless = format!("{}{}", &text[..200], "7".repeat(MAX_LINE_BYTES + 10));
+        std::fs::write(&p, endless).unwrap();
+        let e = import_angles(&p, AngleFormat::OpenFace)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("line 2") && e.contains("longer than 1 MiB"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -446,7 +446,7 @@ impl ImportPanel {
         }
         let mut manifest = match &cx.state.session.manifest {
             Some(m) => m.clone(),
-            None => match std::fs::read_to_string(&manifest_path)
+            None => match crate::fsutil::read_to_string(&manifest_path)
                 .ok()
                 .and_then(|t| serde_json::from_str::<Manifest>(&t).ok())
             {
