@@ -175,6 +175,25 @@ fn the_model_round_trips_and_rejects_other_files() {
     );
     let e = AnalysisModel::from_json("{\"format_version\": 1}", "corpus.json").unwrap_err();
     assert!(e.to_string().contains("corpus.json"), "{e}");
+    // A field of the wrong type is named with its place in the file (the model is parsed from the
+    // text, not from a JSON tree, which knows no line numbers).
+    let line = text
+        .lines()
+        .position(|l| l.contains("\"gesture_rate_hz\""))
+        .unwrap()
+        + 1;
+    let typo = text.replacen(
+        "\"gesture_rate_hz\": 30.0",
+        "\"gesture_rate_hz\": \"30\"",
+        1,
+    );
+    let e = AnalysisModel::from_json(&typo, "typo.json")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("typo.json") && e.contains(&format!("line {line}")),
+        "{e}"
+    );
 }
 
 /// A saved model is user data: a damaged one is refused on load with the field named, before

@@ -447,16 +447,24 @@ impl AnalysisModel {
             path: origin.to_owned(),
             message,
         };
-        let value: serde_json::Value =
-            serde_json::from_str(text).map_err(|e| format(e.to_string()))?;
-        let kind = value.get("kind").and_then(|v| v.as_str()).unwrap_or("");
+        // The kind and version first (the rest of the text is skipped, not built into a tree), then
+        // the model straight from the text: a JSON tree of the per-frame labels would cost about 20
+        // times the file's size.
+        #[derive(Deserialize)]
+        struct Probe {
+            kind: Option<serde_json::Value>,
+            format_version: Option<serde_json::Value>,
+        }
+        let probe: Probe = serde_json::from_str(text).map_err(|e| format(e.to_string()))?;
+        let kind = probe.kind.as_ref().and_then(|v| v.as_str()).unwrap_or("");
         if kind != MODEL_KIND {
             return Err(format(format!(
                 "kind is `{kind}`, expected `{MODEL_KIND}` (is this an HMM or a corpus file?)"
             )));
         }
-        let version = value
-            .get("format_version")
+        let version = probe
+            .format_version
+            .as_ref()
             .and_then(|v| v.as_u64())
             .ok_or_else(|| format("no integer format_version field".into()))?;
         if version != MODEL_FORMAT_VERSION as u64 {
@@ -466,7 +474,7 @@ impl AnalysisModel {
                 supported: MODEL_FORMAT_VERSION,
             });
         }
-        let model: Self = serde_json::from_value(value).map_err(|e| format(e.to_string()))?;
+        let model: Self = serde_json::from_str(text).map_err(|e| format(e.to_string()))?;
         model.validate().map_err(format)?;
         Ok(model)
     }
