@@ -138,7 +138,7 @@ fn analyze_synthesize_evaluate_export() {
     );
 }
 
-/// The model does not depend on the machine: `analyze` with the lattice and emission kernels capped
+/// The model does not depend on the vector unit: `analyze` with the lattice and emission kernels capped
 /// to the portable eight-lane code, to AVX2 (two four-lane vectors) and with the best the CPU has
 /// (AVX-512 where present), and with one or three worker threads, writes the same bytes. Before the
 /// AVX2 path worked in pairs, its four-lane sums differed in the last bits (this test failed).

@@ -175,6 +175,16 @@ fn the_model_round_trips_and_rejects_other_files() {
     );
     let e = AnalysisModel::from_json("{\"format_version\": 1}", "corpus.json").unwrap_err();
     assert!(e.to_string().contains("corpus.json"), "{e}");
+    // JSON that is not an object is "not a model", whatever it holds.
+    for other in ["null", "3", "[\"headgesture_analysis_model\", 1]"] {
+        let e = AnalysisModel::from_json(other, "other.json")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("other.json") && e.contains("kind is ``"),
+            "{other}: {e}"
+        );
+    }
     // A field of the wrong type is named with its place in the file (the model is parsed from the
     // text, not from a JSON tree, which knows no line numbers).
     let line = text

@@ -455,7 +455,17 @@ impl AnalysisModel {
             kind: Option<serde_json::Value>,
             format_version: Option<serde_json::Value>,
         }
-        let probe: Probe = serde_json::from_str(text).map_err(|e| format(e.to_string()))?;
+        // Only an object can be a model (serde would also take a struct from an array).
+        let probe = if text.trim_start().starts_with('{') {
+            serde_json::from_str(text).map_err(|e| format(e.to_string()))?
+        } else {
+            serde_json::from_str::<serde::de::IgnoredAny>(text)
+                .map_err(|e| format(e.to_string()))?;
+            Probe {
+                kind: None,
+                format_version: None,
+            }
+        };
         let kind = probe.kind.as_ref().and_then(|v| v.as_str()).unwrap_or("");
         if kind != MODEL_KIND {
             return Err(format(format!(

@@ -52,7 +52,7 @@ fn run_hmm(args: HmmArgs) -> anyhow::Result<()> {
     if cases.is_empty() {
         anyhow::bail!(
             "unknown size {:?}: use gesture, prosody or discrete",
-            args.size
+            args.size.unwrap_or_default()
         );
     }
     let runs = args.runs.max(1);

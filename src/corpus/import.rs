@@ -247,7 +247,26 @@ impl Table {
                 return Ok(None);
             }
             self.line += 1;
-            if self.buf.len() > MAX_LINE_BYTES && self.buf.last() != Some(&b'\n') {
+            let cut = n > MAX_LINE_BYTES && self.buf.last() != Some(&b'\n');
+            if self.line == 1 && self.buf.starts_with("\u{feff}".as_bytes()) {
+                // A UTF-8 byte-order mark is not part of the first line.
+                self.buf.drain(..3);
+            }
+            if cut {
+                // A long comment is skipped to its end; any other long line is refused.
+                if self.buf.trim_ascii_start().starts_with(b"#") {
+                    loop {
+                        self.buf.clear();
+                        let n = (&mut self.reader)
+                            .take(MAX_LINE_BYTES as u64)
+                            .read_until(b'\n', &mut self.buf)
+                            .map_err(|e| FileError::new("reading", &self.path, e))?;
+                        if n == 0 || self.buf.last() == Some(&b'\n') {
+                            break;
+                        }
+                    }
+                    continue;
+                }
                 return Err(self.parse_error(format!(
                     "the line is longer than {} MiB (not a CSV file?)",
                     MAX_LINE_BYTES >> 20
@@ -536,6 +555,11 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("line 4") && e.contains("not UTF-8"), "{e}");
+        // A comment longer than the bound is skipped; a UTF-8 BOM before the header is dropped.
+        let long_comment = format!("\u{feff}# {}\n{text}", "c".repeat(2 * MAX_LINE_BYTES));
+        std::fs::write(&p, long_comment).unwrap();
+        let im = import_angles(&p, AngleFormat::OpenFace).unwrap();
+        assert_eq!(im.angles.deg.len(), 50);
         // A file with no line end within the bound.
         let endless = format!("{}{}", &text[..200], "7".repeat(MAX_LINE_BYTES + 10));
         std::fs::write(&p, endless).unwrap();

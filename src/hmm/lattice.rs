@@ -7,7 +7,7 @@
 //! each block of posteriors from [`backward_block`] straight to the M-step statistics. Only α (f64) and
 //! the exponentiated emissions b (f32, already single precision) are stored for the whole sequence, in
 //! rows of SP = S rounded up to a multiple of 8 (`Tables::sp`; padding states have no transitions and
-//! stay 0), so that the recursions run on whole vectors of 8 (AVX-512) or 4 lanes ([`super::simd`]).
+//! stay 0), so that the recursions run on whole vectors of 8 lanes on every CPU ([`super::simd`]).
 //!
 //! **Forward** (scaled): per frame the emission row is shifted by its maximum log-density `o_t` and
 //! exponentiated, α̃_t = pred(α̂_{t−1}) ⊙ b̂_t has the sum c_t and α̂_t = α̃_t / c_t, and

@@ -4,7 +4,10 @@
 //! `Portable<8>` is plain `[f64; 8]` arithmetic for every other CPU. Every backend computes the same
 //! IEEE operations lane by lane (`fma` is a fused multiply–add in all), and reductions combine lanes
 //! in the same pairwise order, so the three give identical results, bit for bit: a model trained on a
-//! laptop with AVX2 is the model a server with AVX-512 trains from the same data and seed.
+//! laptop with AVX2 is the model a server with AVX-512 trains from the same data and seed. (Outside
+//! these kernels, the pitch tracker and the features call libm's `exp` and `ln`, which glibc builds
+//! separately for FMA and non-FMA CPUs; those round differently, so a CPU without FMA can still
+//! differ in the last bits.)
 //!
 //! `HEADGESTURE_SIMD=avx2` or `=portable` caps the backend (and that of the emission kernels,
 //! [`super::kernels`]) below what the CPU offers, to time the slower paths on a fast machine; any other
@@ -152,7 +155,7 @@ impl<const L: usize> F64v for Portable<L> {
 /// operation is the lane-wise one, the shifts carry the lane that crosses the halves, and the
 /// reductions combine the halves last, which is the pairwise order of 2W lanes. So `Pair<Avx2>`
 /// computes bit for bit what [`Avx512`] and `Portable<8>` compute: the lattice kernels run at one
-/// width, eight lanes, on every CPU, and a model does not depend on the machine that trained it.
+/// width, eight lanes, on every CPU, and a model does not depend on the vector unit that trained it.
 #[derive(Clone, Copy)]
 pub(crate) struct Pair<V>(V, V);
 
