@@ -236,13 +236,8 @@ impl Table {
 
     /// The next line that is neither blank nor a comment, trimmed, with its 1-based number.
     fn next_line(&mut self) -> Result<Option<(usize, &str)>, ImportError> {
-        use std::io::{BufRead, Read};
         loop {
-            self.buf.clear();
-            let n = (&mut self.reader)
-                .take(MAX_LINE_BYTES as u64 + 1)
-                .read_until(b'\n', &mut self.buf)
-                .map_err(|e| FileError::new("reading", &self.path, e))?;
+            let n = self.read_piece(MAX_LINE_BYTES + 1)?;
             if n == 0 {
                 return Ok(None);
             }
@@ -255,16 +250,7 @@ impl Table {
             if cut {
                 // A long comment is skipped to its end; any other long line is refused.
                 if self.buf.trim_ascii_start().starts_with(b"#") {
-                    loop {
-                        self.buf.clear();
-                        let n = (&mut self.reader)
-                            .take(MAX_LINE_BYTES as u64)
-                            .read_until(b'\n', &mut self.buf)
-                            .map_err(|e| FileError::new("reading", &self.path, e))?;
-                        if n == 0 || self.buf.last() == Some(&b'\n') {
-                            break;
-                        }
-                    }
+                    while self.read_piece(MAX_LINE_BYTES)? > 0 && self.buf.last() != Some(&b'\n') {}
                     continue;
                 }
                 return Err(self.parse_error(format!(
@@ -286,6 +272,16 @@ impl Table {
                 return Ok(Some((self.line, text)));
             }
         }
+    }
+
+    /// Replaces `buf` with the rest of the current line, at most `max` bytes of it; returns the count.
+    fn read_piece(&mut self, max: usize) -> Result<usize, ImportError> {
+        use std::io::{BufRead, Read};
+        self.buf.clear();
+        Ok((&mut self.reader)
+            .take(max as u64)
+            .read_until(b'\n', &mut self.buf)
+            .map_err(|e| FileError::new("reading", &self.path, e))?)
     }
 
     fn parse_error(&self, reason: String) -> ImportError {
