@@ -21,6 +21,7 @@ use headgesture::app::workbench::Options;
 use headgesture::app::{Panel, Start, engine};
 use headgesture::corpus::{AngleFormat, Corpus, Motion};
 use headgesture::progress::Control;
+use headgesture::video::ffmpeg_available;
 
 const SIZE: [f32; 2] = [1280.0, 800.0];
 
@@ -196,6 +197,123 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
     assert_eq!(nods, expected);
 }
 
+/// ffprobe's summary of a video's streams, or None without ffprobe.
+fn probe(path: &std::path::Path) -> Option<String> {
+    let out = std::process::Command::new("ffprobe")
+        .args([
+            "-v",
+            "error",
+            "-show_entries",
+            "stream=codec_type,width,height,nb_frames",
+            "-of",
+            "compact",
+        ])
+        .arg(path)
+        .output()
+        .ok()?;
+    Some(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// The Synthesis panel's save buttons, with the dialog's answer given as the chosen file: the angle CSV,
+/// the BVH (Head joint = [θ, −φ, −ψ] per frame), the glTF (the bytes `export gltf` writes for the head
+/// the panel shows) and the video (recorded and synthesized heads side by side, one frame per synthesized
+/// frame, with the speech); a save over the speech file is refused and leaves it as it was.
+fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::path::Path) {
+    use headgesture::app::motion::MotionFormat;
+    use headgesture::app::panels::Pick;
+    use headgesture::app::workbench::Action;
+    for f in MotionFormat::ALL {
+        assert!(h.query_by_label(f.button()).is_some(), "{:?} button", f);
+    }
+    let out = ws.parent().unwrap().join("saved");
+    std::fs::create_dir(&out).unwrap();
+    let s = wb(h).state.analysis.synthesis.clone().expect("synthesized");
+    let n = s.synthesized.len();
+    wb(h).panels.synthesis.video_size = [160, 120];
+    let video = ffmpeg_available() && probe(std::path::Path::new("/dev/null")).is_some();
+    if !video {
+        eprintln!("not checking the video: ffmpeg/ffprobe are not installed");
+    }
+    for f in MotionFormat::ALL {
+        if f == MotionFormat::Video && !video {
+            continue;
+        }
+        wb(h).state.actions.push(Action::Picked(
+            Pick::SynthesisExport(f),
+            out.join(format!("motion_{:?}", f)),
+        ));
+    }
+    h.run_steps(2);
+    settle(h);
+    assert!(wb(h).jobs.errors().is_empty(), "{:?}", wb(h).jobs.errors());
+    // The CSV: the synthesized angles at the gesture rate (6 decimals).
+    let csv = headgesture::gesture::angles::HeadAngles::read_csv(&out.join("motion_AnglesCsv.csv"))
+        .unwrap();
+    assert_eq!(csv.rate_hz, s.synthesized.rate_hz);
+    assert_eq!(csv.len(), n);
+    for (a, b) in csv.deg.iter().zip(&s.synthesized.deg) {
+        for c in 0..3 {
+            assert!((a[c] - b[c]).abs() <= 5e-7, "{a:?} vs {b:?}");
+        }
+    }
+    // The BVH: one motion line per frame; the Head joint's channels are θ, −φ, −ψ.
+    let bvh = std::fs::read_to_string(out.join("motion_Bvh.bvh")).unwrap();
+    assert!(bvh.contains(&format!("Frames: {n}\n")), "frame count");
+    let motion: Vec<Vec<f64>> = bvh
+        .split("Frame Time:")
+        .nth(1)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(motion.len(), n);
+    for (m, e) in motion.iter().zip(&s.synthesized.deg) {
+        for (got, want) in m[6..9].iter().zip([e[0], -e[1], -e[2]]) {
+            assert!((got - want).abs() <= 5e-6, "{got} vs {want}");
+        }
+    }
+    // The glTF: what `export gltf` writes for the series and the panel's head.
+    let glb_path = out.join("motion_Gltf.glb");
+    let mesh = wb(h).heads.as_ref().expect("renderer").a.clone();
+    let want = headgesture::export::gltf::to_glb(&s.synthesized, mesh.mesh(), &glb_path).unwrap();
+    assert!(std::fs::read(&glb_path).unwrap() == want, "the glb bytes");
+    if video {
+        let p = probe(&out.join("motion_Video.mp4")).unwrap();
+        assert!(
+            p.contains(&format!(
+                "codec_type=video|width=320|height=120|nb_frames={n}"
+            )),
+            "{p}"
+        );
+        assert!(p.contains("codec_type=audio"), "{p}");
+    }
+    // Nothing else (no temporary file) is left in the folder.
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names.len(), if video { 4 } else { 3 }, "{names:?}");
+    // A save over the speech file is refused, and the file is as it was.
+    let before = std::fs::read(&s.wav).unwrap();
+    wb(h).state.actions.push(Action::Picked(
+        Pick::SynthesisExport(MotionFormat::AnglesCsv),
+        s.wav.clone(),
+    ));
+    h.run_steps(2);
+    settle(h);
+    let errors = wb(h).jobs.errors().to_vec();
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(
+        errors[0].message.contains("refusing")
+            && errors[0].message.contains(&*s.wav.display().to_string()),
+        "{errors:?}"
+    );
+    assert!(std::fs::read(&s.wav).unwrap() == before);
+    wb(h).jobs.clear_errors();
+}
+
 #[test]
 fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
     if gpu_or_skip().is_none() {
@@ -268,6 +386,7 @@ fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
     assert!(s.original.is_some(), "the test story's recorded motion");
     h.run_steps(3);
     assert!(h.query_by_label("synthesized").is_some());
+    saves_the_synthesized_motion_in_every_format(&mut h, &ws);
     // Another speech file (5.5 s of the test story's speech, written elsewhere): one frame per video
     // frame of it, and no recorded motion to compare with.
     let other_wav = ws.parent().unwrap().join("elsewhere.wav");

@@ -106,6 +106,140 @@ fn starting_a_transplant_plays_both_heads() {
     assert!(!wb(&mut h).player.is_playing());
 }
 
+/// Frame `k` of a video as RGB bytes (decoded by ffmpeg).
+fn decode_frame(path: &std::path::Path, k: usize) -> Vec<u8> {
+    let out = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-i"])
+        .arg(path)
+        .args(["-vf", &format!("select=eq(n\\,{k})"), "-vframes", "1"])
+        .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
+}
+
+/// Mean absolute difference of columns `x0..x1` of an RGB frame and an RGBA image of the same size.
+fn pane_difference(rgb: &[u8], img: &image::RgbaImage, x0: u32, x1: u32) -> f64 {
+    let w = img.width() as usize;
+    let (mut sum, mut n) = (0u64, 0u64);
+    for y in 0..img.height() {
+        for x in x0..x1 {
+            let p = img.get_pixel(x, y);
+            let i = (y as usize * w + x as usize) * 3;
+            for c in 0..3 {
+                sum += (rgb[i + c] as i64 - p[c] as i64).unsigned_abs();
+                n += 1;
+            }
+        }
+    }
+    sum as f64 / n as f64
+}
+
+#[test]
+fn the_transplant_renders_to_a_video_of_both_heads_with_the_speech() {
+    use headgesture::app::panels::Pick;
+    use headgesture::app::panels::transplant::Mode;
+    use headgesture::app::workbench::Action;
+    use headgesture::render::{Gpu, HeadView, OffscreenRenderer, side_by_side};
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    if !headgesture::video::ffmpeg_available() {
+        eprintln!("skipping: ffmpeg is not installed");
+        return;
+    }
+    let (dir, ws) = workspace_copy();
+    let mut h = harness(Start::File(ws), SIZE);
+    settle(&mut h);
+    nav(&mut h, Panel::Transplant);
+    h.run_steps(3);
+    assert!(h.query_by_label("Render video…").is_some());
+    // The button opens a save dialog; its answer (a name without extension) is given here.
+    {
+        let w = wb(&mut h);
+        w.panels.transplant.video_size = [160, 120];
+        w.panels.transplant.yaw_deg = 20.0;
+        w.panels.transplant.pending_video = Some((Mode::Gesture, "story1".into()));
+        w.state.actions.push(Action::Picked(
+            Pick::TransplantVideo,
+            dir.path().join("transplant"),
+        ));
+    }
+    h.run_steps(2);
+    settle(&mut h);
+    assert!(
+        wb(&mut h).jobs.errors().is_empty(),
+        "{:?}",
+        wb(&mut h).jobs.errors()
+    );
+    let clip = dir.path().join("transplant.mp4");
+    let (angles, a, b) = {
+        let w = wb(&mut h);
+        let story = &w.state.session.stories[w.state.session.index_of("story1").unwrap()];
+        let heads = w.heads.as_ref().unwrap();
+        (
+            story.angles.as_ref().unwrap().angles.clone(),
+            heads.a.clone(),
+            heads.b.clone(),
+        )
+    };
+    let out = std::process::Command::new("ffprobe")
+        .args([
+            "-v",
+            "error",
+            "-show_entries",
+            "stream=codec_type,width,height,nb_frames",
+        ])
+        .args(["-of", "compact"])
+        .arg(&clip)
+        .output()
+        .unwrap();
+    let p = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        p.contains(&format!(
+            "codec_type=video|width=320|height=120|nb_frames={}",
+            angles.len()
+        )),
+        "{p}"
+    );
+    assert!(p.contains("codec_type=audio"), "{p}");
+    // Head A on the left and head B on the right, both in the story's pose of that frame, seen from the
+    // panel's camera yaw: each half matches that render far better than the other head's.
+    let k = angles.len() / 2;
+    let frame = decode_frame(&clip, k);
+    let mut r = OffscreenRenderer::new(Gpu::headless().unwrap(), 320, 120).unwrap();
+    let rects = side_by_side(2, 320, 120);
+    let view = |m: &headgesture::render::MeshHandle| {
+        let mut v = HeadView::new(m.clone()).with_angles(angles.deg[k]);
+        v.camera = v.camera.orbit(20.0, 0.0);
+        v
+    };
+    let ab = r
+        .render_image(&[(view(&a), rects[0]), (view(&b), rects[1])])
+        .unwrap();
+    let ba = r
+        .render_image(&[(view(&b), rects[0]), (view(&a), rects[1])])
+        .unwrap();
+    let (l, l_wrong) = (
+        pane_difference(&frame, &ab, 0, 160),
+        pane_difference(&frame, &ba, 0, 160),
+    );
+    let (rr, r_wrong) = (
+        pane_difference(&frame, &ab, 160, 320),
+        pane_difference(&frame, &ba, 160, 320),
+    );
+    eprintln!("left {l:.2} (other head {l_wrong:.2}), right {rr:.2} ({r_wrong:.2})");
+    assert!(
+        l < 0.5 * l_wrong && rr < 0.5 * r_wrong,
+        "{l} {l_wrong} {rr} {r_wrong}"
+    );
+}
+
 #[test]
 fn split_edits_undo_and_save() {
     if gpu_or_skip().is_none() {

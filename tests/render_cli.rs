@@ -107,3 +107,143 @@ fn renders_a_clip_with_audio_and_a_side_by_side_clip() {
         .collect();
     assert_eq!(names.len(), 2, "{names:?}");
 }
+
+/// Frame `k` of a video as RGB bytes (decoded by ffmpeg).
+fn decode_frame(path: &std::path::Path, k: usize) -> Vec<u8> {
+    let out = Command::new("ffmpeg")
+        .args(["-v", "error", "-i"])
+        .arg(path)
+        .args([
+            "-vf",
+            &format!("select=eq(n\\,{k})"),
+            "-vframes",
+            "1",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
+}
+
+/// Mean absolute difference of the RGB pixels of columns `x0..x1` of an RGB frame and an RGBA image.
+fn pane_difference(rgb: &[u8], img: &image::RgbaImage, x0: u32, x1: u32) -> f64 {
+    let w = img.width() as usize;
+    let mut sum = 0u64;
+    let mut n = 0u64;
+    for y in 0..img.height() {
+        for x in x0..x1 {
+            let p = img.get_pixel(x, y);
+            let i = (y as usize * w + x as usize) * 3;
+            for c in 0..3 {
+                sum += (rgb[i + c] as i64 - p[c] as i64).unsigned_abs();
+                n += 1;
+            }
+        }
+    }
+    sum as f64 / n as f64
+}
+
+#[test]
+fn a_clip_shows_each_series_in_its_pane_on_the_clock_pane_and_a_cancel_leaves_nothing() {
+    use headgesture::progress::{Control, Progress};
+    use headgesture::render::clip::{ClipError, ClipPane, ClipSpec, render_clip};
+    use headgesture::render::{HeadView, MeshHandle, OffscreenRenderer, side_by_side};
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    if !ffmpeg_available() || probe(std::path::Path::new("/dev/null")).is_none() {
+        eprintln!("skipping: ffmpeg/ffprobe are not installed");
+        return;
+    }
+    if let Err(e @ RenderError::NoAdapter(_)) = Gpu::headless() {
+        eprintln!("skipping: {e}");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // Left: a turn at 15 Hz (8 frames); right, the clock: a nod at 30 Hz (15 frames).
+    let a = HeadAngles::new(15.0, (0..8).map(|k| [0.0, 6.0 * k as f64, 0.0]).collect());
+    let b = HeadAngles::new(
+        30.0,
+        (0..15).map(|k| [4.0 * k as f64 - 20.0, 0.0, 0.0]).collect(),
+    );
+    let view = HeadView::new(MeshHandle::new(headgesture::mesh::builtin::head()));
+    let (w, h) = (160u32, 120u32);
+    let spec = ClipSpec {
+        panes: vec![
+            ClipPane {
+                view: view.clone(),
+                angles: &a,
+            },
+            ClipPane {
+                view: view.clone(),
+                angles: &b,
+            },
+        ],
+        clock: 1,
+        pane_width: w,
+        pane_height: h,
+        msaa: None,
+        audio: None,
+        crf: 18,
+    };
+    let clip = dir.path().join("two.mp4");
+    let report = render_clip(&spec, &clip, &Control::none()).unwrap();
+    assert_eq!(report.frames, 15);
+    assert_eq!(report.rate_hz, 30.0);
+    let p = probe(&clip).unwrap();
+    assert!(p.contains("width=320|height=120|nb_frames=15"), "{p}");
+    // Frame 10 (t = 1/3 s): the turn's frame 5 on the left, the nod's frame 10 on the right. Each pane
+    // matches a render of those angles much better than one of the wrong frame.
+    let frame = decode_frame(&clip, 10);
+    assert_eq!(frame.len(), (2 * w * h * 3) as usize);
+    let mut r = OffscreenRenderer::new(Gpu::headless().unwrap(), 2 * w, h).unwrap();
+    let rects = side_by_side(2, 2 * w, h);
+    let render = |r: &mut OffscreenRenderer, left: [f64; 3], right: [f64; 3]| {
+        r.render_image(&[
+            (view.clone().with_angles(left), rects[0]),
+            (view.clone().with_angles(right), rects[1]),
+        ])
+        .unwrap()
+    };
+    let right_img = render(&mut r, a.deg[5], b.deg[10]);
+    let wrong_img = render(&mut r, a.deg[7], b.deg[5]);
+    let (good_l, bad_l) = (
+        pane_difference(&frame, &right_img, 0, w),
+        pane_difference(&frame, &wrong_img, 0, w),
+    );
+    let (good_r, bad_r) = (
+        pane_difference(&frame, &right_img, w, 2 * w),
+        pane_difference(&frame, &wrong_img, w, 2 * w),
+    );
+    eprintln!(
+        "pane differences: left {good_l:.2} (wrong frame {bad_l:.2}), right {good_r:.2} ({bad_r:.2})"
+    );
+    assert!(good_l < 0.5 * bad_l, "left pane: {good_l} vs {bad_l}");
+    assert!(good_r < 0.5 * bad_r, "right pane: {good_r} vs {bad_r}");
+    assert!(good_l < 3.0 && good_r < 3.0, "{good_l} {good_r}");
+
+    // Cancelled after the fourth frame: a cancellation, and neither the clip nor a temporary file.
+    let cancel = AtomicBool::new(false);
+    let sink = |p: Progress| {
+        if p.done >= 4 {
+            cancel.store(true, Ordering::Relaxed);
+        }
+    };
+    let ctl = Control::new(&sink, &cancel);
+    let stopped = dir.path().join("stopped.mp4");
+    let e = render_clip(&spec, &stopped, &ctl).unwrap_err();
+    assert!(matches!(e, ClipError::Cancelled(_)), "{e}");
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["two.mp4".to_string()], "{names:?}");
+}

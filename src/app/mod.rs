@@ -6,6 +6,7 @@
 //! - [`Workbench`] (in [`workbench`]): the `eframe::App`; top bar, panel list, status bar with the jobs.
 //! - [`panels`]: one file per panel.
 //! - [`jobs`]: named background tasks with progress, cancel and an error list; the UI never blocks.
+//! - [`motion`]: saving head motion (angle CSV, BVH, glTF, video) from the Synthesis and Transplant panels.
 //! - [`workspace`]: the workspace file (format_version, relative paths, atomic save, autosave, undo).
 //! - [`session`]: the loaded corpus; [`demo`]: the built-in demo speaker; [`playback`]: one transport
 //!   with sound; [`frames`]: video frames through ffmpeg; [`plots`], [`theme`]: shared drawing.
@@ -18,6 +19,7 @@ pub mod engine;
 pub mod frames;
 pub mod headless;
 pub mod jobs;
+pub mod motion;
 pub mod panels;
 pub mod playback;
 pub mod plots;

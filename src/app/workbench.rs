@@ -869,6 +869,7 @@ impl Workbench {
                                 &mut self.jobs,
                                 panels::Pick::SaveWorkspaceAs,
                                 "workspace.json",
+                                &[("Workspace", &["json"])],
                             );
                             ui.close();
                         }

@@ -7,11 +7,10 @@ use std::str::FromStr;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use headgesture::gesture::angles::HeadAngles;
 use headgesture::progress::Control;
-use headgesture::render::{Gpu, HeadView, MeshHandle, OffscreenRenderer, side_by_side};
-use headgesture::time::convert_index;
-use headgesture::video::{Codec, VideoWriter, ffmpeg_available};
+use headgesture::render::clip::{ClipPane, ClipSpec, render_clip};
+use headgesture::render::{Gpu, HeadView, MeshHandle, OffscreenRenderer};
+use headgesture::video::ffmpeg_available;
 
 use super::export::{MeshArgs, read_angles};
 
@@ -120,70 +119,46 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let mesh = MeshHandle::new(args.mesh.load()?);
-    let heads = if second.is_some() { 2 } else { 1 };
-    let frame_w = width * heads;
-    let gpu = Gpu::headless()?;
-    let adapter = gpu.describe();
-    let mut renderer = match args.msaa {
-        Some(samples) => OffscreenRenderer::with_samples(gpu, frame_w, height, samples)?,
-        None => OffscreenRenderer::new(gpu, frame_w, height)?,
-    };
-    let rects = side_by_side(heads as usize, frame_w, height);
     let base = HeadView::new(mesh.clone());
-    let mut writer = VideoWriter::create(
-        &args.out,
-        frame_w,
-        height,
-        first.rate_hz,
-        Codec::H264 { crf: 18 },
-        args.audio.as_deref(),
-    )?;
+    let mut panes = vec![ClipPane {
+        view: base.clone(),
+        angles: &first,
+    }];
+    if let Some(s) = &second {
+        panes.push(ClipPane {
+            view: base,
+            angles: s,
+        });
+    }
+    let spec = ClipSpec {
+        panes,
+        clock: 0,
+        pane_width: width,
+        pane_height: height,
+        msaa: args.msaa,
+        audio: args.audio.as_deref(),
+        crf: 18,
+    };
     let progress = super::TermProgress::new();
     let sink = |p| progress.report(p);
     let ctl = Control::new(&sink, super::cancel_flag());
-    let n = first.len();
-    let mut rgb = vec![0u8; frame_w as usize * height as usize * 3];
-    let started = Instant::now();
-    renderer.render_sequence(
-        n,
-        |k| {
-            ctl.check()?;
-            let mut panes = vec![(base.clone().with_angles(first.deg[k]), rects[0])];
-            if let Some(s) = &second {
-                panes.push((
-                    base.clone().with_angles(at_time_of(s, k, first.rate_hz)),
-                    rects[1],
-                ));
-            }
-            Ok::<_, anyhow::Error>(panes)
-        },
-        |k, rgba| {
-            for (dst, src) in rgb.chunks_exact_mut(3).zip(rgba.chunks_exact(4)) {
-                dst.copy_from_slice(&src[..3]);
-            }
-            writer.write_rgb(&rgb)?;
-            ctl.report("rendering", k as u64 + 1, n as u64);
-            Ok(())
-        },
-    )?;
-    let render_seconds = started.elapsed().as_secs_f64();
+    let report = render_clip(&spec, &args.out, &ctl)?;
     progress.finish();
-    let out = writer.finish()?;
     let summary = Summary {
-        out,
-        frames: n,
-        rate_hz: first.rate_hz,
-        width: frame_w,
-        height,
-        duration_s: first.duration_s(),
+        out: report.out,
+        frames: report.frames,
+        rate_hz: report.rate_hz,
+        width: report.width,
+        height: report.height,
+        duration_s: report.duration_s,
         audio: args.audio.clone(),
         audio_duration_s,
         side_by_side: args.side_by_side.clone(),
         mesh: mesh.mesh().name.clone(),
-        adapter,
-        msaa_samples: renderer.sample_count(),
-        render_seconds,
-        frames_per_second: n as f64 / render_seconds.max(1e-9),
+        adapter: report.adapter,
+        msaa_samples: report.msaa_samples,
+        render_seconds: report.render_seconds,
+        frames_per_second: report.frames_per_second,
     };
     if args.json {
         super::print_json(&summary)
@@ -191,19 +166,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eprintln!(
             "wrote {} ({} frames, {}x{}, {:.1} frames/s)",
             summary.out.display(),
-            n,
-            frame_w,
-            height,
+            summary.frames,
+            summary.width,
+            summary.height,
             summary.frames_per_second
         );
         Ok(())
     }
-}
-
-/// The angles of `s` at the time of frame `k` of a series at `rate_hz` (held at its last frame).
-fn at_time_of(s: &HeadAngles, k: usize, rate_hz: f64) -> [f64; 3] {
-    let j = convert_index(k, rate_hz, s.rate_hz).min(s.len().saturating_sub(1));
-    s.deg[j]
 }
 
 #[derive(clap::Args)]
@@ -328,13 +297,5 @@ mod tests {
         );
         assert!("640".parse::<Size>().is_err());
         assert!("0x10".parse::<Size>().is_err());
-    }
-
-    #[test]
-    fn second_series_follows_the_clock() {
-        let s = HeadAngles::new(15.0, (0..10).map(|k| [k as f64, 0.0, 0.0]).collect());
-        // Frame 4 at 30 Hz is t = 0.1333 s → frame 2 at 15 Hz; beyond the end, the last frame.
-        assert_eq!(at_time_of(&s, 4, 30.0)[0], 2.0);
-        assert_eq!(at_time_of(&s, 100, 30.0)[0], 9.0);
     }
 }

@@ -6,12 +6,14 @@
 //! [`HeadView`] in a pixel rectangle) into a [`pipeline::FrameTarget`]. It is used by
 //! - [`offscreen::OffscreenRenderer`]: frames to RGBA images with no window (tests, CI on Mesa's lavapipe,
 //!   the `headgesture render` clips, the benchmark), read back through double-buffered staging buffers;
+//! - [`clip`]: a video file of one or more heads moved by angle series, with the speech muxed in;
 //! - [`egui_view`]: the one `egui_wgpu::CallbackTrait` bridge into the workbench (pipeline built once in
 //!   the callback resources, per-frame uniforms only, any number of heads in one window).
 //!
 //! Shaders: `shaders/head.wgsl` (the head) and `shaders/composite.wgsl` (the view into egui's pass).
 
 pub mod camera;
+pub mod clip;
 pub mod egui_view;
 pub mod gpu;
 pub mod offscreen;

@@ -124,7 +124,12 @@ impl ImportPanel {
                         pick_file(cx.jobs, Pick::Corpus, &[("Corpus manifest", &["json"])]);
                     }
                     if ui.button("New…").clicked() {
-                        save_file(cx.jobs, Pick::NewCorpus, "corpus.json");
+                        save_file(
+                            cx.jobs,
+                            Pick::NewCorpus,
+                            "corpus.json",
+                            &[("Corpus manifest", &["json"])],
+                        );
                     }
                     let busy = cx.jobs.is_busy("load");
                     if ui

@@ -49,6 +49,10 @@ pub enum Pick {
     SynthesisWav,
     SecondMesh,
     Cascade,
+    /// Where to save the synthesized motion in a format (Synthesis panel).
+    SynthesisExport(super::motion::MotionFormat),
+    /// Where to save the video of the two heads (Transplant panel).
+    TransplantVideo,
 }
 
 /// Shows a file-open dialog on a worker thread; the choice arrives as [`Action::Picked`].
@@ -72,11 +76,24 @@ pub fn pick_file(jobs: &mut Jobs<State>, purpose: Pick, filters: &[(&str, &[&str
     });
 }
 
-/// Shows a file-save dialog on a worker thread.
-pub fn save_file(jobs: &mut Jobs<State>, purpose: Pick, default_name: &str) {
+/// Shows a file-save dialog on a worker thread (`filters` as for [`pick_file`]; none for any file).
+pub fn save_file(
+    jobs: &mut Jobs<State>,
+    purpose: Pick,
+    default_name: &str,
+    filters: &[(&str, &[&str])],
+) {
     let name = default_name.to_owned();
+    let filters: Vec<(String, Vec<String>)> = filters
+        .iter()
+        .map(|(n, e)| (n.to_string(), e.iter().map(|x| x.to_string()).collect()))
+        .collect();
     jobs.spawn("dialog", "Choosing a file", move |_| {
-        let chosen = rfd::FileDialog::new().set_file_name(&name).save_file();
+        let mut d = rfd::FileDialog::new().set_file_name(&name);
+        for (n, e) in &filters {
+            d = d.add_filter(n, e);
+        }
+        let chosen = d.save_file();
         Ok(apply(move |s: &mut State| {
             if let Some(p) = chosen {
                 s.actions.push(Action::Picked(purpose, p));
@@ -104,6 +121,8 @@ pub fn picked(panels: &mut Panels, cx: &mut AppCtx<'_>, purpose: Pick, path: Pat
         Pick::SynthesisWav => panels.synthesis.picked(cx, path),
         Pick::SecondMesh => panels.transplant.picked(cx, path),
         Pick::Cascade => panels.tracking.picked(cx, path),
+        Pick::SynthesisExport(format) => panels.synthesis.export_to(cx, format, path),
+        Pick::TransplantVideo => panels.transplant.export_to(cx, path),
     }
 }
 

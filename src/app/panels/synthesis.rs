@@ -7,19 +7,124 @@ use std::path::PathBuf;
 
 use egui::RichText;
 
+use super::super::analysis::SynthesisResult;
+
+use super::super::motion::{self, MotionExport, MotionFormat, MotionPane};
 use super::super::playback::Clip;
 use super::super::plots;
 use super::super::theme;
 use super::super::workbench::{Action, AppCtx};
 use super::prosody::clicked_time;
-use super::{Pick, empty, header, no_corpus, pick_file};
+use super::{Pick, empty, header, no_corpus, pick_file, save_file};
 
-#[derive(Default)]
 pub struct SynthesisPanel {
     pub wav_text: String,
+    /// A rendered video shows the recorded head beside the synthesized one, when the speech has
+    /// recorded motion.
+    pub video_beside_recorded: bool,
+    /// Size of one head's picture in a rendered video.
+    pub video_size: [u32; 2],
+}
+
+impl Default for SynthesisPanel {
+    fn default() -> Self {
+        Self {
+            wav_text: String::new(),
+            video_beside_recorded: true,
+            video_size: motion::DEFAULT_VIDEO_SIZE,
+        }
+    }
 }
 
 impl SynthesisPanel {
+    /// Saves the current synthesis in `format` to `path` (chosen in a save dialog), as a job.
+    pub fn export_to(&mut self, cx: &mut AppCtx<'_>, format: MotionFormat, path: PathBuf) {
+        let Some(s) = cx.state.analysis.synthesis.clone() else {
+            cx.jobs.report_error(
+                "Saving the synthesized motion",
+                "there is no synthesized motion yet: press Synthesize first",
+            );
+            return;
+        };
+        let mesh = cx
+            .heads
+            .map(|h| h.a.clone())
+            .unwrap_or_else(|| crate::render::MeshHandle::new(crate::mesh::builtin::head()));
+        let mut panes = vec![MotionPane {
+            angles: s.synthesized.clone(),
+            mesh: mesh.clone(),
+            yaw_deg: 0.0,
+        }];
+        let mut clock = 0;
+        if format == MotionFormat::Video
+            && self.video_beside_recorded
+            && let Some(o) = &s.original
+        {
+            panes.insert(
+                0,
+                MotionPane {
+                    angles: o.clone(),
+                    mesh,
+                    yaw_deg: 0.0,
+                },
+            );
+            clock = 1;
+        }
+        let mut inputs = vec![s.wav.clone()];
+        inputs.extend(cx.state.ws.path.clone());
+        inputs.extend(cx.state.ws.corpus_path());
+        inputs.extend(
+            cx.state
+                .session
+                .stories
+                .iter()
+                .map(|st| st.audio_path.clone()),
+        );
+        let export = MotionExport {
+            what: "the synthesized motion".into(),
+            format,
+            panes,
+            clock,
+            audio: Some(s.wav.clone()),
+            pane_size: self.video_size,
+            inputs,
+        };
+        motion::spawn(cx.jobs, export, path);
+    }
+
+    /// The buttons that save the synthesized motion.
+    fn export_row(&mut self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>, s: &SynthesisResult) {
+        ui.horizontal(|ui| {
+            ui.label("Save the synthesized motion:");
+            let stem = s
+                .wav
+                .file_stem()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "speech".into());
+            for f in MotionFormat::ALL {
+                if ui.button(f.button()).on_hover_text(f.hover()).clicked() {
+                    save_file(
+                        cx.jobs,
+                        Pick::SynthesisExport(f),
+                        &format!("{stem}.synth-seed{}.{}", s.seed, f.extension()),
+                        &[(f.kind(), f.extensions())],
+                    );
+                }
+            }
+            ui.label("video");
+            motion::video_size_combo(ui, "synthesis video size", &mut self.video_size);
+            if s.original.is_some() {
+                ui.checkbox(
+                    &mut self.video_beside_recorded,
+                    "recorded head beside it",
+                )
+                .on_hover_text(
+                    "The video shows the recorded motion on the left, the synthesized on the right",
+                );
+            }
+        });
+    }
+
     pub fn picked(&mut self, cx: &mut AppCtx<'_>, path: PathBuf) {
         self.wav_text = path.display().to_string();
         cx.state.ws.file.synthesis_wav = Some(cx.state.ws.store_path(&path));
@@ -210,6 +315,7 @@ impl SynthesisPanel {
                 }
             ));
         });
+        self.export_row(ui, cx, &s);
         cx.player.transport_ui(ui);
         let t = cx.player.position_s();
         let h = (ui.available_height() - 8.0).max(160.0);

@@ -10,15 +10,19 @@
 //! Full screen hides everything but the heads and the transport (Esc leaves it).
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use egui::RichText;
 
-use crate::render::HeadView;
+use crate::gesture::angles::HeadAngles;
 use crate::render::egui_view;
+use crate::render::{HeadView, MeshHandle};
+
+use super::super::motion::{self, MotionExport, MotionFormat, MotionPane};
 
 use super::super::theme;
 use super::super::workbench::AppCtx;
-use super::{Pick, empty, header, load_story_clip, no_corpus, pick_file, story_picker};
+use super::{Pick, empty, header, load_story_clip, no_corpus, pick_file, save_file, story_picker};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
@@ -42,6 +46,10 @@ pub struct TransplantPanel {
     pub mesh_b: Option<crate::render::MeshHandle>,
     pub mesh_b_error: Option<String>,
     pub yaw_deg: f32,
+    /// What "Render video…" was pressed for (mode and story), until the save dialog answers.
+    pub pending_video: Option<(Mode, String)>,
+    /// Size of one head's picture in a rendered video.
+    pub video_size: [u32; 2],
 }
 
 impl Default for TransplantPanel {
@@ -52,6 +60,8 @@ impl Default for TransplantPanel {
             mesh_b: None,
             mesh_b_error: None,
             yaw_deg: 0.0,
+            pending_video: None,
+            video_size: motion::DEFAULT_VIDEO_SIZE,
         }
     }
 }
@@ -66,6 +76,93 @@ impl TransplantPanel {
             }
             Err(e) => self.mesh_b_error = Some(e.to_string()),
         }
+    }
+
+    /// Renders the two heads of the transplant the "Render video…" button was pressed for into `path`
+    /// (chosen in a save dialog), with the story's speech, as a job.
+    pub fn export_to(&mut self, cx: &mut AppCtx<'_>, path: PathBuf) {
+        let source = "Rendering the transplant video";
+        let Some((mode, story_id)) = self.pending_video.take() else {
+            return;
+        };
+        let Some(story) = cx
+            .state
+            .session
+            .index_of(&story_id)
+            .map(|i| &cx.state.session.stories[i])
+        else {
+            cx.jobs
+                .report_error(source, format!("story {story_id} is no longer loaded"));
+            return;
+        };
+        let Some(recorded) = story.angles.as_ref().map(|a| Arc::new(a.angles.clone())) else {
+            cx.jobs.report_error(
+                source,
+                format!("story {story_id} has no head motion (track it first)"),
+            );
+            return;
+        };
+        let audio = story.audio_path.clone();
+        let a = cx
+            .heads
+            .map(|h| h.a.clone())
+            .unwrap_or_else(|| MeshHandle::new(crate::mesh::builtin::head()));
+        let b = self
+            .mesh_b
+            .clone()
+            .or_else(|| cx.heads.map(|h| h.b.clone()))
+            .unwrap_or_else(|| a.clone());
+        let yaw_deg = self.yaw_deg;
+        let pane = |angles: &Arc<HeadAngles>, mesh: &MeshHandle| MotionPane {
+            angles: angles.clone(),
+            mesh: mesh.clone(),
+            yaw_deg,
+        };
+        let (panes, clock, what) = match mode {
+            Mode::Gesture => (
+                vec![pane(&recorded, &a), pane(&recorded, &b)],
+                0,
+                format!("the gesture transplant of {story_id}"),
+            ),
+            Mode::Prosody => {
+                let Some(synth) = super::synthesis::synthesized_for(cx.state, &story_id) else {
+                    cx.jobs.report_error(
+                        source,
+                        format!(
+                            "no motion synthesized from {story_id}'s speech: synthesize it in the \
+                             Synthesis panel first"
+                        ),
+                    );
+                    return;
+                };
+                (
+                    vec![pane(&recorded, &a), pane(&Arc::new(synth), &a)],
+                    1,
+                    format!("the prosody transplant of {story_id}"),
+                )
+            }
+        };
+        let mut inputs = vec![audio.clone()];
+        inputs.extend(cx.state.ws.path.clone());
+        inputs.extend(cx.state.ws.corpus_path());
+        inputs.extend(
+            cx.state
+                .ws
+                .file
+                .second_mesh
+                .as_ref()
+                .map(|m| cx.state.ws.resolve(m)),
+        );
+        let export = MotionExport {
+            what,
+            format: MotionFormat::Video,
+            panes,
+            clock,
+            audio: Some(audio),
+            pane_size: self.video_size,
+            inputs,
+        };
+        motion::spawn(cx.jobs, export, path);
     }
 
     pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) {
@@ -173,6 +270,28 @@ impl TransplantPanel {
                     cx.player.seek(0.0);
                     cx.player.play();
                 }
+                if ui
+                    .button(MotionFormat::Video.button())
+                    .on_hover_text(
+                        "An MP4 of the two heads side by side with the story's speech, at the size chosen \
+                         beside this button and the camera yaw set here (as `headgesture render --side-by-side`); \
+                         needs ffmpeg",
+                    )
+                    .clicked()
+                {
+                    let kind = match self.mode {
+                        Mode::Gesture => "gesture",
+                        Mode::Prosody => "prosody",
+                    };
+                    self.pending_video = Some((self.mode, story_id.clone()));
+                    save_file(
+                        cx.jobs,
+                        Pick::TransplantVideo,
+                        &format!("{story_id}.{kind}-transplant.mp4"),
+                        &[("Video", MotionFormat::Video.extensions())],
+                    );
+                }
+                motion::video_size_combo(ui, "transplant video size", &mut self.video_size);
                 if ui.button("⛶ Full screen").clicked() {
                     *cx.presenter = true;
                     ui.ctx()

@@ -1,0 +1,281 @@
+//! Saving head motion from the workbench, as the CLI does: the synthesized angles as a CSV
+//! (`synthesize --out`), a BVH or an animated glTF head (`export bvh|gltf`), and a video clip of the
+//! rendered heads with the speech (`render`, [`crate::render::clip`]). Each runs as a job with progress
+//! and Cancel in the status bar, writes atomically, and never writes over one of its own inputs.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{Context, bail};
+
+use crate::gesture::angles::HeadAngles;
+use crate::render::clip::{ClipPane, ClipSpec, render_clip};
+use crate::render::{HeadView, MeshHandle};
+
+use super::jobs::{Jobs, apply};
+use super::workbench::State;
+
+/// A file format for head motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum MotionFormat {
+    /// `time_s,theta_deg,phi_deg,psi_deg` with the rate and convention in a header comment.
+    AnglesCsv,
+    /// Biovision hierarchy: a Neck root and an animated Head joint.
+    Bvh,
+    /// Binary glTF: the head mesh with a quaternion rotation animation.
+    Gltf,
+    /// H.264 video of the rendered heads with the speech (AAC).
+    Video,
+}
+
+impl MotionFormat {
+    pub const ALL: [MotionFormat; 4] = [Self::AnglesCsv, Self::Bvh, Self::Gltf, Self::Video];
+
+    pub fn extension(self) -> &'static str {
+        match self {
+            Self::AnglesCsv => "csv",
+            Self::Bvh => "bvh",
+            Self::Gltf => "glb",
+            Self::Video => "mp4",
+        }
+    }
+
+    /// The extensions a save dialog offers.
+    pub fn extensions(self) -> &'static [&'static str] {
+        match self {
+            Self::AnglesCsv => &["csv"],
+            Self::Bvh => &["bvh"],
+            Self::Gltf => &["glb"],
+            Self::Video => &["mp4", "mkv", "mov", "avi"],
+        }
+    }
+
+    /// The button that saves in this format.
+    pub fn button(self) -> &'static str {
+        match self {
+            Self::AnglesCsv => "Save angles (CSV)…",
+            Self::Bvh => "Export BVH…",
+            Self::Gltf => "Export glTF…",
+            Self::Video => "Render video…",
+        }
+    }
+
+    /// What the file dialog's filter is called.
+    pub fn kind(self) -> &'static str {
+        match self {
+            Self::AnglesCsv => "Angle CSV",
+            Self::Bvh => "BVH motion",
+            Self::Gltf => "Binary glTF",
+            Self::Video => "Video",
+        }
+    }
+
+    pub fn hover(self) -> &'static str {
+        match self {
+            Self::AnglesCsv => {
+                "The synthesized Euler angles, time_s,theta_deg,phi_deg,psi_deg at the gesture rate (as \
+                 `headgesture synthesize --out`)"
+            }
+            Self::Bvh => {
+                "A BVH skeleton (Neck root, Head joint, CHANNELS Xrotation Yrotation Zrotation) for Blender \
+                 and other animation tools (as `headgesture export bvh`)"
+            }
+            Self::Gltf => {
+                "The head mesh with the motion as a quaternion animation, for Blender and web viewers (as \
+                 `headgesture export gltf`)"
+            }
+            Self::Video => {
+                "An MP4 of the rendered head with the speech, to send to others (as `headgesture render`); \
+                 needs ffmpeg"
+            }
+        }
+    }
+}
+
+/// Picture sizes of one head in a rendered video.
+pub const VIDEO_SIZES: [[u32; 2]; 5] = [
+    [320, 240],
+    [640, 480],
+    [960, 720],
+    [1280, 720],
+    [1920, 1080],
+];
+
+/// The default size of one head in a rendered video.
+pub const DEFAULT_VIDEO_SIZE: [u32; 2] = [640, 480];
+
+/// A combo box choosing the size of one head's picture in a rendered video.
+pub fn video_size_combo(ui: &mut egui::Ui, id: &str, size: &mut [u32; 2]) {
+    egui::ComboBox::from_id_salt(id)
+        .selected_text(format!("{}×{}", size[0], size[1]))
+        .show_ui(ui, |ui| {
+            for s in VIDEO_SIZES {
+                ui.selectable_value(size, s, format!("{}×{}", s[0], s[1]));
+            }
+        })
+        .response
+        .on_hover_text("The size of one head's picture in a rendered video");
+}
+
+/// `path`, with the format's extension added when it has none.
+pub fn with_extension(path: &Path, format: MotionFormat) -> PathBuf {
+    if path.extension().is_some() {
+        path.to_path_buf()
+    } else {
+        path.with_extension(format.extension())
+    }
+}
+
+/// One head of an export: the series that moves it, its mesh, and the camera's yaw.
+#[derive(Clone)]
+pub struct MotionPane {
+    pub angles: Arc<HeadAngles>,
+    pub mesh: MeshHandle,
+    pub yaw_deg: f32,
+}
+
+/// What to save. CSV, BVH and glTF take the `clock` pane's series; a video shows every pane side by
+/// side, timed by the `clock` pane.
+#[derive(Clone)]
+pub struct MotionExport {
+    /// For the status bar and messages, e.g. "the synthesized motion".
+    pub what: String,
+    pub format: MotionFormat,
+    pub panes: Vec<MotionPane>,
+    pub clock: usize,
+    /// The speech muxed into a video.
+    pub audio: Option<PathBuf>,
+    /// Size of one head's picture in a video.
+    pub pane_size: [u32; 2],
+    /// Files the export reads (never written over).
+    pub inputs: Vec<PathBuf>,
+}
+
+/// Writes `export` to `out` (the format's extension added when it has none). Blocking; the job body.
+pub fn write(
+    export: &MotionExport,
+    out: &Path,
+    ctl: &crate::progress::Control,
+) -> anyhow::Result<PathBuf> {
+    let out = with_extension(out, export.format);
+    if let Some(input) = export
+        .inputs
+        .iter()
+        .find(|i| crate::fsutil::same_file(i, &out))
+    {
+        bail!(
+            "refusing to write {} over {}, which this export reads; choose another file",
+            export.format.kind(),
+            input.display()
+        );
+    }
+    let Some(main) = export.panes.get(export.clock) else {
+        bail!("nothing to export");
+    };
+    match export.format {
+        MotionFormat::AnglesCsv => main
+            .angles
+            .write_csv(&out)
+            .with_context(|| format!("saving {}", out.display()))?,
+        MotionFormat::Bvh => crate::export::bvh::write(&main.angles, &out)?,
+        MotionFormat::Gltf => crate::export::gltf::write(&main.angles, main.mesh.mesh(), &out)?,
+        MotionFormat::Video => {
+            let spec = ClipSpec {
+                panes: export
+                    .panes
+                    .iter()
+                    .map(|p| {
+                        let mut view = HeadView::new(p.mesh.clone());
+                        view.camera = view.camera.orbit(p.yaw_deg, 0.0);
+                        ClipPane {
+                            view,
+                            angles: &p.angles,
+                        }
+                    })
+                    .collect(),
+                clock: export.clock,
+                pane_width: export.pane_size[0],
+                pane_height: export.pane_size[1],
+                msaa: None,
+                audio: export.audio.as_deref(),
+                crf: 18,
+            };
+            render_clip(&spec, &out, ctl)?;
+        }
+    }
+    Ok(out)
+}
+
+/// Starts the export of `export` to `out` as a job; the status bar shows its progress and a Cancel
+/// button, and a message names the file written.
+pub fn spawn(jobs: &mut Jobs<State>, export: MotionExport, out: PathBuf) {
+    let target = with_extension(&out, export.format);
+    let key = format!("motion export {}", target.display());
+    let name = format!(
+        "Saving {} as {}",
+        export.what,
+        super::workbench::short(&target)
+    );
+    jobs.spawn(&key, name, move |ctl| {
+        let written = write(&export, &out, &ctl)?;
+        let message = format!("saved {} to {}", export.what, written.display());
+        Ok(apply(move |s: &mut State| {
+            s.messages.push(message);
+            Ok(())
+        }))
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_extension_is_the_formats() {
+        assert_eq!(
+            with_extension(Path::new("/tmp/a"), MotionFormat::Gltf),
+            PathBuf::from("/tmp/a.glb")
+        );
+        assert_eq!(
+            with_extension(Path::new("/tmp/a.mkv"), MotionFormat::Video),
+            PathBuf::from("/tmp/a.mkv")
+        );
+        for f in MotionFormat::ALL {
+            assert!(f.extensions().contains(&f.extension()));
+        }
+    }
+
+    #[test]
+    fn an_export_never_writes_over_its_inputs() {
+        let dir = tempfile::tempdir().unwrap();
+        let wav = dir.path().join("speech.wav");
+        std::fs::write(&wav, b"RIFF....").unwrap();
+        let export = MotionExport {
+            what: "the synthesized motion".into(),
+            format: MotionFormat::AnglesCsv,
+            panes: vec![MotionPane {
+                angles: Arc::new(HeadAngles::new(30.0, vec![[1.0, 2.0, 3.0]; 3])),
+                mesh: MeshHandle::new(crate::mesh::builtin::head()),
+                yaw_deg: 0.0,
+            }],
+            clock: 0,
+            audio: Some(wav.clone()),
+            pane_size: [160, 120],
+            inputs: vec![wav.clone()],
+        };
+        let e = write(&export, &wav, &crate::progress::Control::none()).unwrap_err();
+        assert!(e.to_string().contains("speech.wav"), "{e}");
+        assert_eq!(std::fs::read(&wav).unwrap(), b"RIFF....");
+        // Another name is written, with the extension added.
+        let out = write(
+            &export,
+            &dir.path().join("motion"),
+            &crate::progress::Control::none(),
+        )
+        .unwrap();
+        assert_eq!(out, dir.path().join("motion.csv"));
+        let back = HeadAngles::read_csv(&out).unwrap();
+        assert_eq!(back.deg, vec![[1.0, 2.0, 3.0]; 3]);
+        assert_eq!(back.rate_hz, 30.0);
+    }
+}
