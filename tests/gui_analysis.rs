@@ -11,6 +11,7 @@
 #![cfg(feature = "gui")]
 
 mod gui_support;
+mod render_support;
 
 use std::time::{Duration, Instant};
 
@@ -21,7 +22,7 @@ use headgesture::app::workbench::Options;
 use headgesture::app::{Panel, Start, engine};
 use headgesture::corpus::{AngleFormat, Corpus, Motion};
 use headgesture::progress::Control;
-use headgesture::video::ffmpeg_available;
+use render_support::video::{ffmpeg_tools_or_skip, probe};
 
 const SIZE: [f32; 2] = [1280.0, 800.0];
 
@@ -197,23 +198,6 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
     assert_eq!(nods, expected);
 }
 
-/// ffprobe's summary of a video's streams, or None without ffprobe.
-fn probe(path: &std::path::Path) -> Option<String> {
-    let out = std::process::Command::new("ffprobe")
-        .args([
-            "-v",
-            "error",
-            "-show_entries",
-            "stream=codec_type,width,height,nb_frames",
-            "-of",
-            "compact",
-        ])
-        .arg(path)
-        .output()
-        .ok()?;
-    Some(String::from_utf8_lossy(&out.stdout).into_owned())
-}
-
 /// The Synthesis panel's save buttons, with the dialog's answer given as the chosen file: the angle CSV,
 /// the BVH (Head joint = [θ, −φ, −ψ] per frame), the glTF (the bytes `export gltf` writes for the head
 /// the panel shows) and the video (recorded and synthesized heads side by side, one frame per synthesized
@@ -230,10 +214,7 @@ fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::pat
     let s = wb(h).state.analysis.synthesis.clone().expect("synthesized");
     let n = s.synthesized.len();
     wb(h).panels.synthesis.video_size = [160, 120];
-    let video = ffmpeg_available() && probe(std::path::Path::new("/dev/null")).is_some();
-    if !video {
-        eprintln!("not checking the video: ffmpeg/ffprobe are not installed");
-    }
+    let video = ffmpeg_tools_or_skip();
     for f in MotionFormat::ALL {
         if f == MotionFormat::Video && !video {
             continue;

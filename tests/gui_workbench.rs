@@ -6,6 +6,7 @@
 #![cfg(feature = "gui")]
 
 mod gui_support;
+mod render_support;
 
 use std::time::Duration;
 
@@ -14,6 +15,7 @@ use gui_support::*;
 use headgesture::app::workspace::WorkspaceFile;
 use headgesture::app::{Panel, Start};
 use headgesture::corpus::Split;
+use render_support::video::{decode_frame, ffmpeg_tools_or_skip, pane_difference, probe};
 
 const SIZE: [f32; 2] = [1280.0, 800.0];
 
@@ -106,40 +108,6 @@ fn starting_a_transplant_plays_both_heads() {
     assert!(!wb(&mut h).player.is_playing());
 }
 
-/// Frame `k` of a video as RGB bytes (decoded by ffmpeg).
-fn decode_frame(path: &std::path::Path, k: usize) -> Vec<u8> {
-    let out = std::process::Command::new("ffmpeg")
-        .args(["-v", "error", "-i"])
-        .arg(path)
-        .args(["-vf", &format!("select=eq(n\\,{k})"), "-vframes", "1"])
-        .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out.stdout
-}
-
-/// Mean absolute difference of columns `x0..x1` of an RGB frame and an RGBA image of the same size.
-fn pane_difference(rgb: &[u8], img: &image::RgbaImage, x0: u32, x1: u32) -> f64 {
-    let w = img.width() as usize;
-    let (mut sum, mut n) = (0u64, 0u64);
-    for y in 0..img.height() {
-        for x in x0..x1 {
-            let p = img.get_pixel(x, y);
-            let i = (y as usize * w + x as usize) * 3;
-            for c in 0..3 {
-                sum += (rgb[i + c] as i64 - p[c] as i64).unsigned_abs();
-                n += 1;
-            }
-        }
-    }
-    sum as f64 / n as f64
-}
-
 #[test]
 fn the_transplant_renders_to_a_video_of_both_heads_with_the_speech() {
     use headgesture::app::panels::Pick;
@@ -149,8 +117,7 @@ fn the_transplant_renders_to_a_video_of_both_heads_with_the_speech() {
     if gpu_or_skip().is_none() {
         return;
     }
-    if !headgesture::video::ffmpeg_available() {
-        eprintln!("skipping: ffmpeg is not installed");
+    if !ffmpeg_tools_or_skip() {
         return;
     }
     let (dir, ws) = workspace_copy();
@@ -188,18 +155,7 @@ fn the_transplant_renders_to_a_video_of_both_heads_with_the_speech() {
             heads.b.clone(),
         )
     };
-    let out = std::process::Command::new("ffprobe")
-        .args([
-            "-v",
-            "error",
-            "-show_entries",
-            "stream=codec_type,width,height,nb_frames",
-        ])
-        .args(["-of", "compact"])
-        .arg(&clip)
-        .output()
-        .unwrap();
-    let p = String::from_utf8_lossy(&out.stdout);
+    let p = probe(&clip).unwrap();
     assert!(
         p.contains(&format!(
             "codec_type=video|width=320|height=120|nb_frames={}",

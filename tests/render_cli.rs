@@ -8,28 +8,13 @@ use std::process::Command;
 use headgesture::audio::{Audio, write_wav};
 use headgesture::gesture::angles::HeadAngles;
 use headgesture::render::{Gpu, RenderError};
-use headgesture::video::ffmpeg_available;
 
-fn probe(path: &std::path::Path) -> Option<String> {
-    let out = Command::new("ffprobe")
-        .args([
-            "-v",
-            "error",
-            "-show_entries",
-            "stream=codec_type,width,height,nb_frames",
-            "-of",
-            "compact",
-        ])
-        .arg(path)
-        .output()
-        .ok()?;
-    Some(String::from_utf8_lossy(&out.stdout).into_owned())
-}
+mod render_support;
+use render_support::video::{decode_frame, ffmpeg_tools_or_skip, pane_difference, probe};
 
 #[test]
 fn renders_a_clip_with_audio_and_a_side_by_side_clip() {
-    if !ffmpeg_available() || probe(std::path::Path::new("/dev/null")).is_none() {
-        eprintln!("skipping: ffmpeg/ffprobe are not installed");
+    if !ffmpeg_tools_or_skip() {
         return;
     }
     if let Err(e @ RenderError::NoAdapter(_)) = Gpu::headless() {
@@ -108,50 +93,6 @@ fn renders_a_clip_with_audio_and_a_side_by_side_clip() {
     assert_eq!(names.len(), 2, "{names:?}");
 }
 
-/// Frame `k` of a video as RGB bytes (decoded by ffmpeg).
-fn decode_frame(path: &std::path::Path, k: usize) -> Vec<u8> {
-    let out = Command::new("ffmpeg")
-        .args(["-v", "error", "-i"])
-        .arg(path)
-        .args([
-            "-vf",
-            &format!("select=eq(n\\,{k})"),
-            "-vframes",
-            "1",
-            "-f",
-            "rawvideo",
-            "-pix_fmt",
-            "rgb24",
-            "-",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out.stdout
-}
-
-/// Mean absolute difference of the RGB pixels of columns `x0..x1` of an RGB frame and an RGBA image.
-fn pane_difference(rgb: &[u8], img: &image::RgbaImage, x0: u32, x1: u32) -> f64 {
-    let w = img.width() as usize;
-    let mut sum = 0u64;
-    let mut n = 0u64;
-    for y in 0..img.height() {
-        for x in x0..x1 {
-            let p = img.get_pixel(x, y);
-            let i = (y as usize * w + x as usize) * 3;
-            for c in 0..3 {
-                sum += (rgb[i + c] as i64 - p[c] as i64).unsigned_abs();
-                n += 1;
-            }
-        }
-    }
-    sum as f64 / n as f64
-}
-
 #[test]
 fn a_clip_shows_each_series_in_its_pane_on_the_clock_pane_and_a_cancel_leaves_nothing() {
     use headgesture::progress::{Control, Progress};
@@ -159,8 +100,7 @@ fn a_clip_shows_each_series_in_its_pane_on_the_clock_pane_and_a_cancel_leaves_no
     use headgesture::render::{HeadView, MeshHandle, OffscreenRenderer, side_by_side};
     use std::sync::atomic::{AtomicBool, Ordering};
 
-    if !ffmpeg_available() || probe(std::path::Path::new("/dev/null")).is_none() {
-        eprintln!("skipping: ffmpeg/ffprobe are not installed");
+    if !ffmpeg_tools_or_skip() {
         return;
     }
     if let Err(e @ RenderError::NoAdapter(_)) = Gpu::headless() {

@@ -3,6 +3,8 @@
 
 use std::path::PathBuf;
 
+pub mod video;
+
 use headgesture::mesh::{self, Mesh, Placement};
 use headgesture::render::{Gpu, OffscreenRenderer, RenderError};
 
