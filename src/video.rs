@@ -112,7 +112,10 @@ impl VideoWriter {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let tmp = dir.join(format!(".{name}.tmp-{}.{ext}", std::process::id()));
+        // Unique per writer, so two encoders of the same file in one process never share a temporary.
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let serial = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let tmp = dir.join(format!(".{name}.tmp-{}-{serial}.{ext}", std::process::id()));
         let format = match ext.as_str() {
             "mkv" => "matroska",
             "avi" => "avi",
@@ -224,7 +227,15 @@ impl VideoWriter {
     }
 
     /// Closes the stream, waits for ffmpeg and moves the finished file into place.
-    pub fn finish(mut self) -> Result<PathBuf, VideoError> {
+    pub fn finish(self) -> Result<PathBuf, VideoError> {
+        self.finish_if(|| true)
+            .map(|p| p.expect("kept when `keep` says so"))
+    }
+
+    /// As [`Self::finish`], but asks `keep` once ffmpeg has finished, just before the file is moved into
+    /// place: when it says no (the user cancelled while the encoder was flushing), the temporary file is
+    /// removed and `Ok(None)` returned.
+    pub fn finish_if(mut self, keep: impl FnOnce() -> bool) -> Result<Option<PathBuf>, VideoError> {
         drop(self.stdin.take());
         let status = self.child.wait().map_err(|e| self.failure(e.to_string()))?;
         let msg = self
@@ -236,9 +247,15 @@ impl VideoWriter {
             let _ = std::fs::remove_file(&self.tmp);
             return Err(self.failure(format!("exit status {status}: {}", msg.trim())));
         }
-        std::fs::rename(&self.tmp, &self.path)
-            .map_err(|e| self.failure(format!("renaming: {e}")))?;
-        Ok(self.path.clone())
+        if !keep() {
+            let _ = std::fs::remove_file(&self.tmp);
+            return Ok(None);
+        }
+        if let Err(e) = std::fs::rename(&self.tmp, &self.path) {
+            let _ = std::fs::remove_file(&self.tmp);
+            return Err(self.failure(format!("renaming: {e}")));
+        }
+        Ok(Some(self.path.clone()))
     }
 }
 

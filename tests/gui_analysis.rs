@@ -22,7 +22,7 @@ use headgesture::app::workbench::Options;
 use headgesture::app::{Panel, Start, engine};
 use headgesture::corpus::{AngleFormat, Corpus, Motion};
 use headgesture::progress::Control;
-use render_support::video::{ffmpeg_tools_or_skip, probe};
+use render_support::video::{decode_frame, ffmpeg_tools_or_skip, pane_difference, probe};
 
 const SIZE: [f32; 2] = [1280.0, 800.0];
 
@@ -198,6 +198,63 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
     assert_eq!(nods, expected);
 }
 
+/// Frame `k` (the middle frame, or the one where the two series differ most) of the side-by-side
+/// `clip` shows, left and right, head `mesh_l` / `mesh_r` in the poses of `series` at the clock of
+/// `series[clock]` (seen at camera `yaw_deg`): each pane is close to a reference render of that pose
+/// and much closer to it than to a render with the two series swapped.
+fn assert_heads_match(
+    clip: &std::path::Path,
+    series: [&headgesture::gesture::angles::HeadAngles; 2],
+    clock: usize,
+    mesh_l: &headgesture::render::MeshHandle,
+    mesh_r: &headgesture::render::MeshHandle,
+    yaw_deg: f32,
+) {
+    use headgesture::render::clip::at_time_of;
+    use headgesture::render::{Gpu, HeadView, OffscreenRenderer, side_by_side};
+    let c = series[clock];
+    let pose = |i: usize, k: usize| at_time_of(series[i], k, c.rate_hz);
+    let gap = |k: usize| {
+        let (a, b) = (pose(0, k), pose(1, k));
+        (0..3).map(|j| (a[j] - b[j]).abs()).fold(0.0, f64::max)
+    };
+    let k = (0..c.len())
+        .max_by(|&x, &y| gap(x).total_cmp(&gap(y)))
+        .unwrap();
+    assert!(gap(k) > 5.0, "the series differ somewhere ({}°)", gap(k));
+    let frame = decode_frame(clip, k);
+    let mut r = OffscreenRenderer::new(Gpu::headless().unwrap(), 320, 120).unwrap();
+    let rects = side_by_side(2, 320, 120);
+    let view = |m: &headgesture::render::MeshHandle, a: [f64; 3]| {
+        let mut v = HeadView::new(m.clone()).with_angles(a);
+        v.camera = v.camera.orbit(yaw_deg, 0.0);
+        v
+    };
+    let right = r
+        .render_image(&[
+            (view(mesh_l, pose(0, k)), rects[0]),
+            (view(mesh_r, pose(1, k)), rects[1]),
+        ])
+        .unwrap();
+    let swapped = r
+        .render_image(&[
+            (view(mesh_l, pose(1, k)), rects[0]),
+            (view(mesh_r, pose(0, k)), rects[1]),
+        ])
+        .unwrap();
+    for (x0, x1) in [(0, 160), (160, 320)] {
+        let (good, bad) = (
+            pane_difference(&frame, &right, x0, x1),
+            pane_difference(&frame, &swapped, x0, x1),
+        );
+        eprintln!(
+            "{}: frame {k}, columns {x0}..{x1}: {good:.2} (swapped {bad:.2})",
+            clip.display()
+        );
+        assert!(good < 3.0 && good < 0.5 * bad, "{good} vs {bad}");
+    }
+}
+
 /// The Synthesis panel's save buttons, with the dialog's answer given as the chosen file: the angle CSV,
 /// the BVH (Head joint = [θ, −φ, −ψ] per frame), the glTF (the bytes `export gltf` writes for the head
 /// the panel shows) and the video (recorded and synthesized heads side by side, one frame per synthesized
@@ -215,16 +272,21 @@ fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::pat
     let n = s.synthesized.len();
     wb(h).panels.synthesis.video_size = [160, 120];
     let video = ffmpeg_tools_or_skip();
+    // Each button captures the export and opens a save dialog (in the harness, one that answers
+    // "cancelled" at once); its answer is given as a dialog would, a name without extension.
     for f in MotionFormat::ALL {
         if f == MotionFormat::Video && !video {
             continue;
         }
+        h.get_by_label(f.button()).click();
+        h.run_steps(2);
+        assert!(wb(h).panels.synthesis.pending.is_some(), "{f:?} pressed");
         wb(h).state.actions.push(Action::Picked(
             Pick::SynthesisExport(f),
             out.join(format!("motion_{:?}", f)),
         ));
+        h.run_steps(2);
     }
-    h.run_steps(2);
     settle(h);
     assert!(wb(h).jobs.errors().is_empty(), "{:?}", wb(h).jobs.errors());
     // The CSV: the synthesized angles at the gesture rate (6 decimals).
@@ -260,7 +322,8 @@ fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::pat
     let want = headgesture::export::gltf::to_glb(&s.synthesized, mesh.mesh(), &glb_path).unwrap();
     assert!(std::fs::read(&glb_path).unwrap() == want, "the glb bytes");
     if video {
-        let p = probe(&out.join("motion_Video.mp4")).unwrap();
+        let clip = out.join("motion_Video.mp4");
+        let p = probe(&clip).unwrap();
         assert!(
             p.contains(&format!(
                 "codec_type=video|width=320|height=120|nb_frames={n}"
@@ -268,6 +331,9 @@ fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::pat
             "{p}"
         );
         assert!(p.contains("codec_type=audio"), "{p}");
+        // The recorded head on the left, the synthesized one on the right, at the synthesized clock.
+        let recorded = s.original.as_ref().unwrap();
+        assert_heads_match(&clip, [recorded, &s.synthesized], 1, &mesh, &mesh, 0.0);
     }
     // Nothing else (no temporary file) is left in the folder.
     let mut names: Vec<String> = std::fs::read_dir(&out)
@@ -276,11 +342,19 @@ fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::pat
         .collect();
     names.sort();
     assert_eq!(names.len(), if video { 4 } else { 3 }, "{names:?}");
-    // A save over the speech file is refused, and the file is as it was.
-    let before = std::fs::read(&s.wav).unwrap();
+    // A save over a file the workspace reads (the story's true angles) is refused, and the file is as
+    // it was. (A CSV saved as `audio.wav` becomes `audio.wav.csv`, so the speech cannot be hit.)
+    let story = s.story.clone().expect("the test story's speech");
+    let truth = ws
+        .parent()
+        .unwrap()
+        .join(format!("corpus/truth/{story}/angles.csv"));
+    let before = std::fs::read(&truth).unwrap();
+    h.get_by_label(MotionFormat::AnglesCsv.button()).click();
+    h.run_steps(2);
     wb(h).state.actions.push(Action::Picked(
         Pick::SynthesisExport(MotionFormat::AnglesCsv),
-        s.wav.clone(),
+        truth.clone(),
     ));
     h.run_steps(2);
     settle(h);
@@ -288,11 +362,47 @@ fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::pat
     assert_eq!(errors.len(), 1, "{errors:?}");
     assert!(
         errors[0].message.contains("refusing")
-            && errors[0].message.contains(&*s.wav.display().to_string()),
+            && errors[0].message.contains(&*truth.display().to_string()),
         "{errors:?}"
     );
-    assert!(std::fs::read(&s.wav).unwrap() == before);
+    assert!(std::fs::read(&truth).unwrap() == before);
     wb(h).jobs.clear_errors();
+
+    // The prosody transplant of the same story: its recorded motion and the motion synthesized from its
+    // speech, both on head A, timed by the synthesized series.
+    if video {
+        use headgesture::app::panels::transplant::Mode;
+        let story = s.story.clone().expect("the test story's speech");
+        {
+            let w = wb(h);
+            w.story = Some(story);
+            w.panels.transplant.mode = Mode::Prosody;
+            w.panels.transplant.video_size = [160, 120];
+        }
+        nav(h, Panel::Transplant);
+        h.run_steps(3);
+        h.get_by_label("Render video…").click();
+        h.run_steps(2);
+        let clip = out.join("prosody.mp4");
+        wb(h)
+            .state
+            .actions
+            .push(Action::Picked(Pick::TransplantVideo, clip.clone()));
+        h.run_steps(2);
+        settle(h);
+        assert!(wb(h).jobs.errors().is_empty(), "{:?}", wb(h).jobs.errors());
+        let p = probe(&clip).unwrap();
+        assert!(
+            p.contains(&format!(
+                "codec_type=video|width=320|height=120|nb_frames={n}"
+            )),
+            "{p}"
+        );
+        let recorded = s.original.as_ref().unwrap();
+        assert_heads_match(&clip, [recorded, &s.synthesized], 1, &mesh, &mesh, 0.0);
+        nav(h, Panel::Synthesis);
+        h.run_steps(3);
+    }
 }
 
 #[test]

@@ -111,7 +111,6 @@ fn starting_a_transplant_plays_both_heads() {
 #[test]
 fn the_transplant_renders_to_a_video_of_both_heads_with_the_speech() {
     use headgesture::app::panels::Pick;
-    use headgesture::app::panels::transplant::Mode;
     use headgesture::app::workbench::Action;
     use headgesture::render::{Gpu, HeadView, OffscreenRenderer, side_by_side};
     if gpu_or_skip().is_none() {
@@ -126,12 +125,25 @@ fn the_transplant_renders_to_a_video_of_both_heads_with_the_speech() {
     nav(&mut h, Panel::Transplant);
     h.run_steps(3);
     assert!(h.query_by_label("Render video…").is_some());
-    // The button opens a save dialog; its answer (a name without extension) is given here.
+    // The button captures what the panel shows and opens a save dialog (in the harness, one that
+    // answers "cancelled" at once); the answer, a name without extension, is given as a dialog would.
     {
         let w = wb(&mut h);
         w.panels.transplant.video_size = [160, 120];
         w.panels.transplant.yaw_deg = 20.0;
-        w.panels.transplant.pending_video = Some((Mode::Gesture, "story1".into()));
+    }
+    h.get_by_label("Render video…").click();
+    h.run_steps(2);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(
+            w.panels.transplant.pending_video.is_some(),
+            "the press captured the transplant"
+        );
+        // Settings changed while the dialog is open do not change what is rendered.
+        w.panels.transplant.yaw_deg = -40.0;
+        w.panels.transplant.video_size = [640, 480];
         w.state.actions.push(Action::Picked(
             Pick::TransplantVideo,
             dir.path().join("transplant"),
@@ -190,6 +202,10 @@ fn the_transplant_renders_to_a_video_of_both_heads_with_the_speech() {
         pane_difference(&frame, &ba, 160, 320),
     );
     eprintln!("left {l:.2} (other head {l_wrong:.2}), right {rr:.2} ({r_wrong:.2})");
+    assert!(
+        l < 3.0 && rr < 3.0,
+        "close to the reference renders: {l} {rr}"
+    );
     assert!(
         l < 0.5 * l_wrong && rr < 0.5 * r_wrong,
         "{l} {l_wrong} {rr} {r_wrong}"
@@ -662,4 +678,187 @@ fn workspace_without_story1_angles() -> (tempfile::TempDir, std::path::PathBuf) 
     assert!(file.tracked.remove("story1").is_some());
     file.save(&ws_path).unwrap();
     (dir, ws_path)
+}
+
+/// Every file under `dir` (relative path → bytes).
+fn tree(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().display().to_string();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_corpus_is_created_from_talking_heads_clips_and_from_a_synthetic_speaker() {
+    use headgesture::app::panels::Pick;
+    use headgesture::app::workbench::Action;
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let cli = |args: &[&std::ffi::OsStr]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_headgesture"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let (dir, ws) = workspace_copy();
+    let d = dir.path();
+    let mut h = harness(Start::File(ws), SIZE);
+    settle(&mut h);
+    nav(&mut h, Panel::Import);
+    h.get_by_label("Create a corpus").click();
+    h.run_steps(3);
+    assert!(h.query_by_label("Create corpus…").is_some());
+    assert!(h.query_by_label("Generate into a folder…").is_some());
+    let loaded_ids = |h: &mut Bench<'_>| -> Vec<String> {
+        wb(h)
+            .state
+            .session
+            .stories
+            .iter()
+            .map(|s| s.id.clone())
+            .collect()
+    };
+
+    // From the shared talking_heads clips: the manifest `corpus from-talking-heads` writes, opened.
+    let th = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/talking_heads");
+    if th.is_dir() {
+        {
+            let f = &mut wb(&mut h).panels.import.create;
+            f.th_dir = th.display().to_string();
+            f.th_speaker = "andrew".into();
+        }
+        h.run_steps(2);
+        let manifest = d.join("andrew.json");
+        wb(&mut h)
+            .state
+            .actions
+            .push(Action::Picked(Pick::TalkingHeadsManifest, manifest.clone()));
+        h.run_steps(2);
+        settle(&mut h);
+        assert!(
+            wb(&mut h).jobs.errors().is_empty(),
+            "{:?}",
+            wb(&mut h).jobs.errors()
+        );
+        assert_eq!(wb(&mut h).state.ws.corpus_path(), Some(manifest.clone()));
+        assert_eq!(loaded_ids(&mut h), ["andrew_clip_1", "andrew_clip_2"]);
+        let by_cli = d.join("andrew_cli.json");
+        cli(&[
+            "corpus".as_ref(),
+            "from-talking-heads".as_ref(),
+            th.as_os_str(),
+            "--speaker".as_ref(),
+            "andrew".as_ref(),
+            "--out".as_ref(),
+            by_cli.as_os_str(),
+        ]);
+        assert!(std::fs::read(&manifest).unwrap() == std::fs::read(&by_cli).unwrap());
+    } else {
+        eprintln!(
+            "skipping the talking_heads part: {} is absent",
+            th.display()
+        );
+    }
+
+    // A synthetic speaker: the files `corpus synth` writes with the same settings, opened.
+    {
+        let f = &mut wb(&mut h).panels.import.create;
+        f.synth.stories = 2;
+        f.synth.story_seconds = 6.0;
+        f.synth.seed = 5;
+        f.synth.video = false;
+    }
+    let syn = d.join("syn");
+    wb(&mut h)
+        .state
+        .actions
+        .push(Action::Picked(Pick::SynthFolder, syn.clone()));
+    h.run_steps(2);
+    settle(&mut h);
+    assert!(
+        wb(&mut h).jobs.errors().is_empty(),
+        "{:?}",
+        wb(&mut h).jobs.errors()
+    );
+    assert_eq!(
+        wb(&mut h).state.ws.corpus_path(),
+        Some(syn.join("corpus.json"))
+    );
+    assert_eq!(loaded_ids(&mut h), ["story1", "story2"]);
+    let by_cli = d.join("syn_cli");
+    cli(&[
+        "corpus".as_ref(),
+        "synth".as_ref(),
+        "--out".as_ref(),
+        by_cli.as_os_str(),
+        "--stories".as_ref(),
+        "2".as_ref(),
+        "--story-seconds".as_ref(),
+        "6".as_ref(),
+        "--seed".as_ref(),
+        "5".as_ref(),
+        "--no-video".as_ref(),
+    ]);
+    let (gui_files, cli_files) = (tree(&syn), tree(&by_cli));
+    assert_eq!(
+        gui_files.keys().collect::<Vec<_>>(),
+        cli_files.keys().collect::<Vec<_>>()
+    );
+    assert!(gui_files == cli_files, "the same bytes as `corpus synth`");
+
+    // Into a folder that is not empty: refused, and the folder and the open corpus stay as they were.
+    wb(&mut h)
+        .state
+        .actions
+        .push(Action::Picked(Pick::SynthFolder, syn.clone()));
+    h.run_steps(2);
+    settle(&mut h);
+    let errors = wb(&mut h).jobs.errors().to_vec();
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(errors[0].message.contains("is not empty"), "{errors:?}");
+    assert!(tree(&syn) == gui_files);
+    assert_eq!(loaded_ids(&mut h), ["story1", "story2"]);
+    wb(&mut h).jobs.clear_errors();
+
+    // Cancelled while generating: the new folder is gone again, and the open corpus stays.
+    {
+        let f = &mut wb(&mut h).panels.import.create;
+        f.synth.stories = 20;
+        f.synth.story_seconds = 30.0;
+    }
+    let cancelled = d.join("cancelled");
+    wb(&mut h)
+        .state
+        .actions
+        .push(Action::Picked(Pick::SynthFolder, cancelled.clone()));
+    h.run_steps(1);
+    assert!(wb(&mut h).jobs.is_busy("new corpus"));
+    wb(&mut h).jobs.cancel_key("new corpus");
+    settle(&mut h);
+    assert!(
+        wb(&mut h).jobs.errors().is_empty(),
+        "{:?}",
+        wb(&mut h).jobs.errors()
+    );
+    assert!(
+        !cancelled.exists(),
+        "the cancelled speaker's folder is removed"
+    );
+    assert_eq!(loaded_ids(&mut h), ["story1", "story2"]);
 }

@@ -186,4 +186,20 @@ fn a_clip_shows_each_series_in_its_pane_on_the_clock_pane_and_a_cancel_leaves_no
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert_eq!(names, vec!["two.mp4".to_string()], "{names:?}");
+
+    // Cancelled once the last frame is delivered (while the encoder flushes): still no file.
+    let cancel = AtomicBool::new(false);
+    let sink = |p: Progress| {
+        if p.done == p.total {
+            cancel.store(true, Ordering::Relaxed);
+        }
+    };
+    let ctl = Control::new(&sink, &cancel);
+    let e = render_clip(&spec, &stopped, &ctl).unwrap_err();
+    assert!(matches!(e, ClipError::Cancelled(_)), "{e}");
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["two.mp4".to_string()], "{names:?}");
 }

@@ -12,6 +12,8 @@ pub type HeadlessHarness = Harness<'static, Option<Workbench>>;
 
 /// The workbench in a harness of `size` points; sound is never opened.
 pub fn harness(opts: Options, size: [f32; 2]) -> (HeadlessHarness, egui_wgpu::RenderState) {
+    // No native file dialog pops up from a test or a benchmark: a dialog answers "cancelled" at once.
+    super::panels::set_native_dialogs(false);
     let render_state =
         create_render_state(default_wgpu_setup(), egui_wgpu::RendererOptions::default());
     let mut h = Harness::builder()

@@ -1,7 +1,9 @@
 //! Saving head motion from the workbench, as the CLI does: the synthesized angles as a CSV
 //! (`synthesize --out`), a BVH or an animated glTF head (`export bvh|gltf`), and a video clip of the
-//! rendered heads with the speech (`render`, [`crate::render::clip`]). Each runs as a job with progress
-//! and Cancel in the status bar, writes atomically, and never writes over one of its own inputs.
+//! rendered heads with the speech (`render`, [`crate::render::clip`]). Each runs as a job in the status
+//! bar and never writes over a file the workspace reads ([`protected_inputs`]). The CSV, BVH and glTF
+//! are written at once, atomically; a video reports progress per frame, and Cancel stops it leaving no
+//! file. What is saved is captured when the button is pressed, not when the save dialog answers.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -117,13 +119,41 @@ pub fn video_size_combo(ui: &mut egui::Ui, id: &str, size: &mut [u32; 2]) {
         .on_hover_text("The size of one head's picture in a rendered video");
 }
 
-/// `path`, with the format's extension added when it has none.
+/// `path` when its extension is one of the format's (any case); else `path` with the format's extension
+/// appended to the whole name (`speech.synth-seed3` → `speech.synth-seed3.csv`).
 pub fn with_extension(path: &Path, format: MotionFormat) -> PathBuf {
-    if path.extension().is_some() {
-        path.to_path_buf()
-    } else {
-        path.with_extension(format.extension())
+    let known = path.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+        format
+            .extensions()
+            .contains(&e.to_ascii_lowercase().as_str())
+    });
+    if known {
+        return path.to_path_buf();
     }
+    let mut name = path.as_os_str().to_owned();
+    if !name.to_string_lossy().ends_with('.') {
+        name.push(".");
+    }
+    name.push(format.extension());
+    PathBuf::from(name)
+}
+
+/// Every file the workbench reads for its workspace, which an export must never write over: the
+/// workspace file and every path it stores (corpus, models, speech, second mesh, tracked angles, Haar
+/// cascade), and every file of the loaded corpus ([`crate::corpus::manifest::manifest_input_files`]:
+/// speech, motion sources, tracked angles and details, truth folders).
+pub fn protected_inputs(state: &State) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = state.ws.path.iter().cloned().collect();
+    v.extend(state.ws.referenced_files().into_iter().map(|(_, p)| p));
+    if let (Some(path), Some(manifest)) = (state.ws.corpus_path(), &state.session.manifest) {
+        v.extend(
+            crate::corpus::manifest::manifest_input_files(&path, manifest, true)
+                .into_iter()
+                .map(|(_, p)| p),
+        );
+    }
+    v.extend(state.session.stories.iter().map(|s| s.audio_path.clone()));
+    v
 }
 
 /// One head of an export: the series that moves it, its mesh, and the camera's yaw.
@@ -158,6 +188,7 @@ pub fn write(
     ctl: &crate::progress::Control,
 ) -> anyhow::Result<PathBuf> {
     let out = with_extension(out, export.format);
+    ctl.check()?;
     if let Some(input) = export
         .inputs
         .iter()
@@ -170,9 +201,13 @@ pub fn write(
         );
     }
     let Some(main) = export.panes.get(export.clock) else {
-        bail!("nothing to export");
+        bail!(
+            "cannot write {}: there is no head motion to save",
+            out.display()
+        );
     };
     match export.format {
+        // Written atomically: a cancel before this point leaves nothing, after it the whole file.
         MotionFormat::AnglesCsv => main
             .angles
             .write_csv(&out)
@@ -239,6 +274,25 @@ mod tests {
         assert_eq!(
             with_extension(Path::new("/tmp/a.mkv"), MotionFormat::Video),
             PathBuf::from("/tmp/a.mkv")
+        );
+        assert_eq!(
+            with_extension(
+                Path::new("/tmp/speech.synth-seed3"),
+                MotionFormat::AnglesCsv
+            ),
+            PathBuf::from("/tmp/speech.synth-seed3.csv")
+        );
+        assert_eq!(
+            with_extension(Path::new("/tmp/a."), MotionFormat::Bvh),
+            PathBuf::from("/tmp/a.bvh")
+        );
+        assert_eq!(
+            with_extension(Path::new("/tmp/clip.MP4"), MotionFormat::Video),
+            PathBuf::from("/tmp/clip.MP4")
+        );
+        assert_eq!(
+            with_extension(Path::new("/tmp/x.csv"), MotionFormat::Video),
+            PathBuf::from("/tmp/x.csv.mp4")
         );
         for f in MotionFormat::ALL {
             assert!(f.extensions().contains(&f.extension()));

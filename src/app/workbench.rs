@@ -251,12 +251,9 @@ impl Workbench {
                 rs,
                 crate::render::egui_view::EguiTarget::from_render_state(rs),
             );
-            let a = builtin::head();
-            let mut b = a.clone();
-            recolor_second_head(&mut b);
             Heads {
-                a: MeshHandle::new(a),
-                b: MeshHandle::new(b),
+                a: MeshHandle::new(builtin::head()),
+                b: MeshHandle::new(second_builtin_head()),
             }
         });
         let c2 = ctx.clone();
@@ -1170,6 +1167,13 @@ fn median(xs: &[f64]) -> f64 {
 }
 
 /// The second head of the transplant view: the built-in head with another skin and hair colour.
+/// The built-in head in its second skin (head B of the transplant).
+pub fn second_builtin_head() -> crate::mesh::Mesh {
+    let mut b = builtin::head();
+    recolor_second_head(&mut b);
+    b
+}
+
 fn recolor_second_head(m: &mut crate::mesh::Mesh) {
     m.name = "built-in head (second skin)".into();
     for c in &mut m.colors {

@@ -6,7 +6,6 @@
 use std::path::{Path, PathBuf};
 
 use headgesture::corpus::Corpus;
-use headgesture::corpus::manifest::Motion;
 
 pub use headgesture::fsutil::same_file;
 
@@ -74,43 +73,18 @@ pub fn refuse_overwriting_any(
 /// tracked angles and their details of a video story (with `tracked`) and the files of its truth folder.
 pub fn corpus_inputs(corpus: &Corpus, option: &str, tracked: bool) -> Vec<(String, PathBuf)> {
     let manifest = corpus.path.display().to_string();
-    let mut v = vec![(option.to_owned(), corpus.path.clone())];
-    for story in &corpus.manifest.stories {
-        let label = |what: &str| format!("{option} {manifest} story `{}` {what}", story.id);
-        for (what, rel) in story.data_files() {
-            v.push((label(what), corpus.resolve(rel)));
-        }
-        if tracked && !matches!(story.motion, Motion::Angles { .. }) {
-            v.push((label("tracked angles"), corpus.tracked_angles_path(story)));
-            v.push((
-                label("tracking details"),
-                corpus.tracked_details_path(story),
-            ));
-        }
-        if let Some(dir) = corpus.truth_dir(story) {
-            let mut files = Vec::new();
-            collect_files(&dir, 3, &mut files);
-            v.extend(files.into_iter().map(|p| (label("truth"), p)));
-        }
-    }
-    v
-}
-
-/// The files under `dir`, `depth` folders deep at most.
-fn collect_files(dir: &Path, depth: usize, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            if depth > 0 {
-                collect_files(&p, depth - 1, out);
+    corpus
+        .input_files(tracked)
+        .into_iter()
+        .enumerate()
+        .map(|(i, (what, p))| {
+            if i == 0 {
+                (option.to_owned(), p)
+            } else {
+                (format!("{option} {manifest} {what}"), p)
             }
-        } else {
-            out.push(p);
-        }
-    }
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -406,6 +406,15 @@ impl Corpus {
         details_csv_path(&self.tracked_angles_path(story))
     }
 
+    /// Every file the corpus reads, each with what it is (`story `id` audio`, `… video`, `… angles`,
+    /// `… tracked angles`, `… tracking details`, `… truth`), the manifest first (labelled `manifest`):
+    /// per story the speech, the motion source, the tracked angles and their details of a video story
+    /// (with `tracked`), and the files of its truth folder. What a command that writes files must never
+    /// write over.
+    pub fn input_files(&self, tracked: bool) -> Vec<(String, PathBuf)> {
+        manifest_input_files(&self.path, &self.manifest, tracked)
+    }
+
     /// The video files of a story whose motion source is video (empty for an angles file).
     pub fn video_paths(&self, story: &Story) -> Vec<PathBuf> {
         story
@@ -1077,6 +1086,50 @@ fn check_calibration(cal: &StereoCalibration, story: Option<&str>, c: &mut Check
             None,
             format!("calibration: {m}"),
         );
+    }
+}
+
+/// [`Corpus::input_files`] of the manifest `manifest` saved at `path` (no check needed).
+pub fn manifest_input_files(
+    path: &Path,
+    manifest: &Manifest,
+    tracked: bool,
+) -> Vec<(String, PathBuf)> {
+    let dir = manifest_dir(path);
+    let mut v = vec![("manifest".to_owned(), path.to_path_buf())];
+    for story in &manifest.stories {
+        let label = |what: &str| format!("story `{}` {what}", story.id);
+        for (what, rel) in story.data_files() {
+            v.push((label(what), dir.join(rel)));
+        }
+        if tracked && !matches!(story.motion, Motion::Angles { .. }) {
+            let angles = dir.join(TRACKED_DIR).join(format!("{}.csv", story.id));
+            v.push((label("tracking details"), details_csv_path(&angles)));
+            v.push((label("tracked angles"), angles));
+        }
+        if let Some(t) = &story.truth {
+            let mut files = Vec::new();
+            collect_files(&dir.join(t), 3, &mut files);
+            v.extend(files.into_iter().map(|p| (label("truth"), p)));
+        }
+    }
+    v
+}
+
+/// The files under `dir`, `depth` folders deep at most.
+fn collect_files(dir: &Path, depth: usize, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            if depth > 0 {
+                collect_files(&p, depth - 1, out);
+            }
+        } else {
+            out.push(p);
+        }
     }
 }
 

@@ -43,7 +43,7 @@ pub enum TalkingHeadsError {
         dir: PathBuf,
         speaker: Option<String>,
     },
-    #[error("--test names `{0}`, which is not one of the clips found")]
+    #[error("the test clip `{0}` (--test) is not one of the clips found")]
     UnknownTestId(String),
     #[error("{}: clip `{clip}` has no {file}", dir.display())]
     MissingVideo {

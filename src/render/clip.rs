@@ -68,7 +68,7 @@ pub enum ClipError {
     #[error("cannot write {}: the angle series of head {pane} has no frames", out.display())]
     Empty { out: PathBuf, pane: usize },
     #[error(
-        "cannot write {}: the angle series of head {pane} has rate {rate_hz} Hz, not a positive frame rate",
+        "cannot write {}: the angle series of head {pane} has rate {rate_hz} Hz, not a usable frame rate",
         out.display()
     )]
     Rate {
@@ -83,7 +83,7 @@ pub enum ClipError {
         frame: usize,
     },
     #[error(
-        "cannot write {}: pane size {width}x{height} must be even (e.g. 640x480)",
+        "cannot write {}: pane size {width}x{height} must be positive and even (e.g. 640x480)",
         out.display()
     )]
     OddSize {
@@ -101,7 +101,7 @@ pub enum ClipError {
     Render(#[from] RenderError),
     #[error(transparent)]
     Video(#[from] VideoError),
-    #[error(transparent)]
+    #[error("{0}")]
     Cancelled(#[from] Cancelled),
 }
 
@@ -123,7 +123,7 @@ impl ClipSpec<'_> {
             if p.angles.is_empty() {
                 return Err(ClipError::Empty { out, pane });
             }
-            if !(p.angles.rate_hz.is_finite() && p.angles.rate_hz > 0.0) {
+            if !crate::gesture::angles::rate_is_valid(p.angles.rate_hz) {
                 return Err(ClipError::Rate {
                     out,
                     pane,
@@ -154,7 +154,8 @@ impl ClipSpec<'_> {
     }
 }
 
-/// Renders `spec` into the video file `out` (.mp4, .mkv, .mov or .avi by its extension), reporting
+/// Renders `spec` into the video file `out` (Matroska for .mkv, AVI for .avi, QuickTime for .mov, MP4 for
+/// any other name), reporting
 /// progress per frame and stopping at the next frame when `ctl` is cancelled (the partial file is removed).
 pub fn render_clip(
     spec: &ClipSpec<'_>,
@@ -214,7 +215,11 @@ pub fn render_clip(
         },
     )?;
     let render_seconds = started.elapsed().as_secs_f64();
-    let out = writer.finish()?;
+    // A cancel while the encoder flushes (after the last frame) still leaves no file.
+    ctl.check()?;
+    let Some(out) = writer.finish_if(|| !ctl.is_cancelled())? else {
+        return Err(Cancelled.into());
+    };
     Ok(ClipReport {
         out,
         frames: n,

@@ -36,6 +36,8 @@ pub struct ImportPanel {
     pub rate_hz: f64,
     pub split: Split,
     pub form_error: Option<String>,
+    /// The "Create a corpus" card (talking_heads folder, synthetic speaker).
+    pub create: super::new_corpus::NewCorpusForms,
 }
 
 impl Default for ImportPanel {
@@ -59,6 +61,7 @@ impl Default for ImportPanel {
             rate_hz: 30.0,
             split: Split::Train,
             form_error: None,
+            create: Default::default(),
         }
     }
 }
@@ -140,6 +143,8 @@ impl ImportPanel {
                     }
                 });
             });
+            ui.add_space(8.0);
+            self.create.ui(ui, cx);
             ui.add_space(8.0);
             self.report_ui(ui, cx);
             ui.add_space(8.0);

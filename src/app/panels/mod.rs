@@ -3,6 +3,7 @@
 
 pub mod import;
 pub mod joint;
+pub mod new_corpus;
 pub mod patterns;
 pub mod prosody;
 pub mod segments;
@@ -49,10 +50,29 @@ pub enum Pick {
     SynthesisWav,
     SecondMesh,
     Cascade,
+    /// The talking_heads folder of the Import panel's "Create a corpus" form.
+    TalkingHeadsFolder,
+    /// Where to write the manifest made from that folder.
+    TalkingHeadsManifest,
+    /// The (empty or new) folder a synthetic speaker is generated into.
+    SynthFolder,
     /// Where to save the synthesized motion in a format (Synthesis panel).
     SynthesisExport(super::motion::MotionFormat),
     /// Where to save the video of the two heads (Transplant panel).
     TransplantVideo,
+}
+
+static NATIVE_DIALOGS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
+
+/// Turns the native file dialogs on or off for this process. Off (the headless harness of the tests
+/// and benchmarks), every dialog answers "cancelled" at once, so a test can press a button that opens
+/// one and then give the answer itself as [`Action::Picked`].
+pub fn set_native_dialogs(on: bool) {
+    NATIVE_DIALOGS.store(on, std::sync::atomic::Ordering::Relaxed);
+}
+
+fn native_dialogs() -> bool {
+    NATIVE_DIALOGS.load(std::sync::atomic::Ordering::Relaxed)
 }
 
 /// Shows a file-open dialog on a worker thread; the choice arrives as [`Action::Picked`].
@@ -66,7 +86,28 @@ pub fn pick_file(jobs: &mut Jobs<State>, purpose: Pick, filters: &[(&str, &[&str
         for (n, e) in &filters {
             d = d.add_filter(n, e);
         }
-        let chosen = d.pick_file();
+        let chosen = if native_dialogs() {
+            d.pick_file()
+        } else {
+            None
+        };
+        Ok(apply(move |s: &mut State| {
+            if let Some(p) = chosen {
+                s.actions.push(Action::Picked(purpose, p));
+            }
+            Ok(())
+        }))
+    });
+}
+
+/// Shows a folder dialog on a worker thread; the choice arrives as [`Action::Picked`].
+pub fn pick_folder(jobs: &mut Jobs<State>, purpose: Pick) {
+    jobs.spawn("dialog", "Choosing a folder", move |_| {
+        let chosen = if native_dialogs() {
+            rfd::FileDialog::new().pick_folder()
+        } else {
+            None
+        };
         Ok(apply(move |s: &mut State| {
             if let Some(p) = chosen {
                 s.actions.push(Action::Picked(purpose, p));
@@ -93,7 +134,11 @@ pub fn save_file(
         for (n, e) in &filters {
             d = d.add_filter(n, e);
         }
-        let chosen = d.save_file();
+        let chosen = if native_dialogs() {
+            d.save_file()
+        } else {
+            None
+        };
         Ok(apply(move |s: &mut State| {
             if let Some(p) = chosen {
                 s.actions.push(Action::Picked(purpose, p));
@@ -118,6 +163,9 @@ pub fn picked(panels: &mut Panels, cx: &mut AppCtx<'_>, purpose: Pick, path: Pat
         | Pick::ImportRight
         | Pick::ImportVideo
         | Pick::ImportAngles => panels.import.picked(cx, purpose, path),
+        Pick::TalkingHeadsFolder | Pick::TalkingHeadsManifest | Pick::SynthFolder => {
+            panels.import.create.picked(cx, purpose, path)
+        }
         Pick::SynthesisWav => panels.synthesis.picked(cx, path),
         Pick::SecondMesh => panels.transplant.picked(cx, path),
         Pick::Cascade => panels.tracking.picked(cx, path),

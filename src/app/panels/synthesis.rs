@@ -24,6 +24,8 @@ pub struct SynthesisPanel {
     pub video_beside_recorded: bool,
     /// Size of one head's picture in a rendered video.
     pub video_size: [u32; 2],
+    /// What a save button captured when it was pressed, until its save dialog answers.
+    pub pending: Option<MotionExport>,
 }
 
 impl Default for SynthesisPanel {
@@ -32,20 +34,21 @@ impl Default for SynthesisPanel {
             wav_text: String::new(),
             video_beside_recorded: true,
             video_size: motion::DEFAULT_VIDEO_SIZE,
+            pending: None,
         }
     }
 }
 
 impl SynthesisPanel {
-    /// Saves the current synthesis in `format` to `path` (chosen in a save dialog), as a job.
-    pub fn export_to(&mut self, cx: &mut AppCtx<'_>, format: MotionFormat, path: PathBuf) {
-        let Some(s) = cx.state.analysis.synthesis.clone() else {
-            cx.jobs.report_error(
-                "Saving the synthesized motion",
-                "there is no synthesized motion yet: press Synthesize first",
-            );
-            return;
-        };
+    /// What saving the current synthesis in `format` writes: the synthesized series (with the recorded
+    /// one beside it in a video, when chosen and known), the panel's head, the video size and the
+    /// protected inputs, all as they are now.
+    fn export_of(
+        &self,
+        cx: &AppCtx<'_>,
+        s: &SynthesisResult,
+        format: MotionFormat,
+    ) -> MotionExport {
         let mesh = cx
             .heads
             .map(|h| h.a.clone())
@@ -71,16 +74,8 @@ impl SynthesisPanel {
             clock = 1;
         }
         let mut inputs = vec![s.wav.clone()];
-        inputs.extend(cx.state.ws.path.clone());
-        inputs.extend(cx.state.ws.corpus_path());
-        inputs.extend(
-            cx.state
-                .session
-                .stories
-                .iter()
-                .map(|st| st.audio_path.clone()),
-        );
-        let export = MotionExport {
+        inputs.extend(motion::protected_inputs(cx.state));
+        MotionExport {
             what: "the synthesized motion".into(),
             format,
             panes,
@@ -88,13 +83,27 @@ impl SynthesisPanel {
             audio: Some(s.wav.clone()),
             pane_size: self.video_size,
             inputs,
-        };
-        motion::spawn(cx.jobs, export, path);
+        }
+    }
+
+    /// Saves what the save button of `format` captured to `path` (the save dialog's answer), as a job.
+    pub fn export_to(&mut self, cx: &mut AppCtx<'_>, format: MotionFormat, path: PathBuf) {
+        match self.pending.take() {
+            Some(e) if e.format == format => motion::spawn(cx.jobs, e, path),
+            _ => cx.jobs.report_error(
+                "Saving the synthesized motion",
+                format!(
+                    "nothing was waiting to be saved as {}: press {} again",
+                    path.display(),
+                    format.button()
+                ),
+            ),
+        }
     }
 
     /// The buttons that save the synthesized motion.
     fn export_row(&mut self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>, s: &SynthesisResult) {
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             ui.label("Save the synthesized motion:");
             let stem = s
                 .wav
@@ -103,6 +112,7 @@ impl SynthesisPanel {
                 .unwrap_or_else(|| "speech".into());
             for f in MotionFormat::ALL {
                 if ui.button(f.button()).on_hover_text(f.hover()).clicked() {
+                    self.pending = Some(self.export_of(cx, s, f));
                     save_file(
                         cx.jobs,
                         Pick::SynthesisExport(f),

@@ -46,8 +46,8 @@ pub struct TransplantPanel {
     pub mesh_b: Option<crate::render::MeshHandle>,
     pub mesh_b_error: Option<String>,
     pub yaw_deg: f32,
-    /// What "Render video…" was pressed for (mode and story), until the save dialog answers.
-    pub pending_video: Option<(Mode, String)>,
+    /// What "Render video…" captured when it was pressed, until its save dialog answers.
+    pub pending_video: Option<MotionExport>,
     /// Size of one head's picture in a rendered video.
     pub video_size: [u32; 2],
 }
@@ -78,30 +78,26 @@ impl TransplantPanel {
         }
     }
 
-    /// Renders the two heads of the transplant the "Render video…" button was pressed for into `path`
-    /// (chosen in a save dialog), with the story's speech, as a job.
-    pub fn export_to(&mut self, cx: &mut AppCtx<'_>, path: PathBuf) {
-        let source = "Rendering the transplant video";
-        let Some((mode, story_id)) = self.pending_video.take() else {
-            return;
-        };
-        let Some(story) = cx
+    /// What "Render video…" renders for the transplant `mode` of story `story_id`, as the panel shows it
+    /// now: heads A and B (gesture) or the recorded and synthesized motion on head A (prosody), the
+    /// camera yaw, the video size, the story's speech and the protected inputs.
+    fn video_export(
+        &self,
+        cx: &AppCtx<'_>,
+        mode: Mode,
+        story_id: &str,
+    ) -> Result<MotionExport, String> {
+        let story = cx
             .state
             .session
-            .index_of(&story_id)
+            .index_of(story_id)
             .map(|i| &cx.state.session.stories[i])
-        else {
-            cx.jobs
-                .report_error(source, format!("story {story_id} is no longer loaded"));
-            return;
-        };
-        let Some(recorded) = story.angles.as_ref().map(|a| Arc::new(a.angles.clone())) else {
-            cx.jobs.report_error(
-                source,
-                format!("story {story_id} has no head motion (track it first)"),
-            );
-            return;
-        };
+            .ok_or_else(|| format!("story {story_id} is not loaded"))?;
+        let recorded = story
+            .angles
+            .as_ref()
+            .map(|a| Arc::new(a.angles.clone()))
+            .ok_or_else(|| format!("story {story_id} has no head motion (track it first)"))?;
         let audio = story.audio_path.clone();
         let a = cx
             .heads
@@ -111,7 +107,7 @@ impl TransplantPanel {
             .mesh_b
             .clone()
             .or_else(|| cx.heads.map(|h| h.b.clone()))
-            .unwrap_or_else(|| a.clone());
+            .unwrap_or_else(|| MeshHandle::new(super::super::workbench::second_builtin_head()));
         let yaw_deg = self.yaw_deg;
         let pane = |angles: &Arc<HeadAngles>, mesh: &MeshHandle| MotionPane {
             angles: angles.clone(),
@@ -125,16 +121,13 @@ impl TransplantPanel {
                 format!("the gesture transplant of {story_id}"),
             ),
             Mode::Prosody => {
-                let Some(synth) = super::synthesis::synthesized_for(cx.state, &story_id) else {
-                    cx.jobs.report_error(
-                        source,
+                let synth =
+                    super::synthesis::synthesized_for(cx.state, story_id).ok_or_else(|| {
                         format!(
                             "no motion synthesized from {story_id}'s speech: synthesize it in the \
-                             Synthesis panel first"
-                        ),
-                    );
-                    return;
-                };
+                         Synthesis panel first"
+                        )
+                    })?;
                 (
                     vec![pane(&recorded, &a), pane(&Arc::new(synth), &a)],
                     1,
@@ -143,17 +136,8 @@ impl TransplantPanel {
             }
         };
         let mut inputs = vec![audio.clone()];
-        inputs.extend(cx.state.ws.path.clone());
-        inputs.extend(cx.state.ws.corpus_path());
-        inputs.extend(
-            cx.state
-                .ws
-                .file
-                .second_mesh
-                .as_ref()
-                .map(|m| cx.state.ws.resolve(m)),
-        );
-        let export = MotionExport {
+        inputs.extend(motion::protected_inputs(cx.state));
+        Ok(MotionExport {
             what,
             format: MotionFormat::Video,
             panes,
@@ -161,8 +145,21 @@ impl TransplantPanel {
             audio: Some(audio),
             pane_size: self.video_size,
             inputs,
-        };
-        motion::spawn(cx.jobs, export, path);
+        })
+    }
+
+    /// Renders what "Render video…" captured into `path` (the save dialog's answer), as a job.
+    pub fn export_to(&mut self, cx: &mut AppCtx<'_>, path: PathBuf) {
+        match self.pending_video.take() {
+            Some(e) => motion::spawn(cx.jobs, e, path),
+            None => cx.jobs.report_error(
+                "Rendering the transplant video",
+                format!(
+                    "nothing was waiting to be rendered into {}: press Render video… again",
+                    path.display()
+                ),
+            ),
+        }
     }
 
     pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) {
@@ -274,8 +271,8 @@ impl TransplantPanel {
                     .button(MotionFormat::Video.button())
                     .on_hover_text(
                         "An MP4 of the two heads side by side with the story's speech, at the size chosen \
-                         beside this button and the camera yaw set here (as `headgesture render --side-by-side`); \
-                         needs ffmpeg",
+                         beside this button and the camera yaw set here, timed by the right head's motion in a \
+                         prosody transplant; needs ffmpeg",
                     )
                     .clicked()
                 {
@@ -283,13 +280,18 @@ impl TransplantPanel {
                         Mode::Gesture => "gesture",
                         Mode::Prosody => "prosody",
                     };
-                    self.pending_video = Some((self.mode, story_id.clone()));
-                    save_file(
-                        cx.jobs,
-                        Pick::TransplantVideo,
-                        &format!("{story_id}.{kind}-transplant.mp4"),
-                        &[("Video", MotionFormat::Video.extensions())],
-                    );
+                    match self.video_export(cx, self.mode, &story_id) {
+                        Ok(e) => {
+                            self.pending_video = Some(e);
+                            save_file(
+                                cx.jobs,
+                                Pick::TransplantVideo,
+                                &format!("{story_id}.{kind}-transplant.mp4"),
+                                &[("Video", MotionFormat::Video.extensions())],
+                            );
+                        }
+                        Err(e) => cx.jobs.report_error("Rendering the transplant video", e),
+                    }
                 }
                 motion::video_size_combo(ui, "transplant video size", &mut self.video_size);
                 if ui.button("⛶ Full screen").clicked() {
