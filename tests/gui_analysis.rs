@@ -173,13 +173,7 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
     assert_eq!(j.prosody_emissions[0].len(), mp);
     // Saving: the model file the CLI reads, with the name, and a TextGrid whose gesture tier has it.
     h.get_by_label("💾 Save model and TextGrids").click();
-    h.run_steps(2);
-    settle(&mut h);
-    assert!(
-        wb(&mut h).jobs.errors().is_empty(),
-        "{:?}",
-        wb(&mut h).jobs.errors()
-    );
+    settle_ok(&mut h);
     let dir = ws.parent().unwrap();
     let saved = AnalysisModel::load(&dir.join("models/analysis.json")).expect("saved model");
     assert_eq!(saved.names.gesture[0], "Nod");
@@ -388,9 +382,7 @@ fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::pat
             .state
             .actions
             .push(Action::Picked(Pick::TransplantVideo, clip.clone()));
-        h.run_steps(2);
-        settle(h);
-        assert!(wb(h).jobs.errors().is_empty(), "{:?}", wb(h).jobs.errors());
+        settle_ok(h);
         let p = probe(&clip).unwrap();
         assert!(
             p.contains(&format!(

@@ -149,13 +149,7 @@ fn the_transplant_renders_to_a_video_of_both_heads_with_the_speech() {
             dir.path().join("transplant"),
         ));
     }
-    h.run_steps(2);
-    settle(&mut h);
-    assert!(
-        wb(&mut h).jobs.errors().is_empty(),
-        "{:?}",
-        wb(&mut h).jobs.errors()
-    );
+    settle_ok(&mut h);
     let clip = dir.path().join("transplant.mp4");
     let (angles, a, b) = {
         let w = wb(&mut h);
@@ -789,13 +783,7 @@ fn a_corpus_is_created_from_talking_heads_clips_and_from_a_synthetic_speaker() {
         .state
         .actions
         .push(Action::Picked(Pick::SynthFolder, syn.clone()));
-    h.run_steps(2);
-    settle(&mut h);
-    assert!(
-        wb(&mut h).jobs.errors().is_empty(),
-        "{:?}",
-        wb(&mut h).jobs.errors()
-    );
+    settle_ok(&mut h);
     assert_eq!(
         wb(&mut h).state.ws.corpus_path(),
         Some(syn.join("corpus.json"))

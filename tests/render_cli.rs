@@ -7,18 +7,14 @@ use std::process::Command;
 
 use headgesture::audio::{Audio, write_wav};
 use headgesture::gesture::angles::HeadAngles;
-use headgesture::render::{Gpu, RenderError};
+use headgesture::render::Gpu;
 
 mod render_support;
-use render_support::video::{decode_frame, ffmpeg_tools_or_skip, pane_difference, probe};
+use render_support::video::{decode_frame, pane_difference, probe, video_and_gpu_or_skip};
 
 #[test]
 fn renders_a_clip_with_audio_and_a_side_by_side_clip() {
-    if !ffmpeg_tools_or_skip() {
-        return;
-    }
-    if let Err(e @ RenderError::NoAdapter(_)) = Gpu::headless() {
-        eprintln!("skipping: {e}");
+    if !video_and_gpu_or_skip() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -93,6 +89,14 @@ fn renders_a_clip_with_audio_and_a_side_by_side_clip() {
     assert_eq!(names.len(), 2, "{names:?}");
 }
 
+/// The names of the files in `dir`.
+fn names_in(dir: &std::path::Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect()
+}
+
 #[test]
 fn a_clip_shows_each_series_in_its_pane_on_the_clock_pane_and_a_cancel_leaves_nothing() {
     use headgesture::progress::{Control, Progress};
@@ -100,11 +104,7 @@ fn a_clip_shows_each_series_in_its_pane_on_the_clock_pane_and_a_cancel_leaves_no
     use headgesture::render::{HeadView, MeshHandle, OffscreenRenderer, side_by_side};
     use std::sync::atomic::{AtomicBool, Ordering};
 
-    if !ffmpeg_tools_or_skip() {
-        return;
-    }
-    if let Err(e @ RenderError::NoAdapter(_)) = Gpu::headless() {
-        eprintln!("skipping: {e}");
+    if !video_and_gpu_or_skip() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -181,11 +181,7 @@ fn a_clip_shows_each_series_in_its_pane_on_the_clock_pane_and_a_cancel_leaves_no
     let stopped = dir.path().join("stopped.mp4");
     let e = render_clip(&spec, &stopped, &ctl).unwrap_err();
     assert!(matches!(e, ClipError::Cancelled(_)), "{e}");
-    let names: Vec<String> = std::fs::read_dir(dir.path())
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    assert_eq!(names, vec!["two.mp4".to_string()], "{names:?}");
+    assert_eq!(names_in(dir.path()), ["two.mp4"]);
 
     // Cancelled once the last frame is delivered (while the encoder flushes): still no file.
     let cancel = AtomicBool::new(false);
@@ -197,9 +193,5 @@ fn a_clip_shows_each_series_in_its_pane_on_the_clock_pane_and_a_cancel_leaves_no
     let ctl = Control::new(&sink, &cancel);
     let e = render_clip(&spec, &stopped, &ctl).unwrap_err();
     assert!(matches!(e, ClipError::Cancelled(_)), "{e}");
-    let names: Vec<String> = std::fs::read_dir(dir.path())
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    assert_eq!(names, vec!["two.mp4".to_string()], "{names:?}");
+    assert_eq!(names_in(dir.path()), ["two.mp4"]);
 }

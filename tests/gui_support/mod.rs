@@ -114,3 +114,10 @@ pub fn settle(h: &mut Bench<'_>) {
         wb(h).jobs.errors()
     );
 }
+
+/// Steps twice (so queued actions start their jobs), settles, and checks that no job failed.
+pub fn settle_ok(h: &mut Bench<'_>) {
+    h.run_steps(2);
+    settle(h);
+    assert!(wb(h).jobs.errors().is_empty(), "{:?}", wb(h).jobs.errors());
+}

@@ -25,6 +25,20 @@ pub fn ffmpeg_tools_or_skip() -> bool {
     ok
 }
 
+/// True when ffmpeg, ffprobe and a GPU adapter are all there (else the missing one is printed).
+pub fn video_and_gpu_or_skip() -> bool {
+    if !ffmpeg_tools_or_skip() {
+        return false;
+    }
+    match headgesture::render::Gpu::headless() {
+        Err(e @ headgesture::render::RenderError::NoAdapter(_)) => {
+            eprintln!("skipping: {e}");
+            false
+        }
+        _ => true,
+    }
+}
+
 /// Frame `k` of a video as RGB bytes, decoded by ffmpeg.
 pub fn decode_frame(path: &Path, k: usize) -> Vec<u8> {
     let out = Command::new("ffmpeg")

@@ -75,22 +75,29 @@ fn native_dialogs() -> bool {
     NATIVE_DIALOGS.load(std::sync::atomic::Ordering::Relaxed)
 }
 
-/// Shows a file-open dialog on a worker thread; the choice arrives as [`Action::Picked`].
-pub fn pick_file(jobs: &mut Jobs<State>, purpose: Pick, filters: &[(&str, &[&str])]) {
-    let filters: Vec<(String, Vec<String>)> = filters
-        .iter()
-        .map(|(n, e)| (n.to_string(), e.iter().map(|x| x.to_string()).collect()))
-        .collect();
-    jobs.spawn("dialog", "Choosing a file", move |_| {
-        let mut d = rfd::FileDialog::new();
-        for (n, e) in &filters {
-            d = d.add_filter(n, e);
-        }
-        let chosen = if native_dialogs() {
-            d.pick_file()
-        } else {
-            None
-        };
+/// A dialog with `filters` (name, extensions) and, for a save dialog, a proposed file name.
+fn dialog(filters: &[(String, Vec<String>)], file_name: Option<&str>) -> rfd::FileDialog {
+    let mut d = rfd::FileDialog::new();
+    if let Some(n) = file_name {
+        d = d.set_file_name(n);
+    }
+    for (n, e) in filters {
+        d = d.add_filter(n, e);
+    }
+    d
+}
+
+/// Runs `show` (a blocking native dialog) on a worker thread; its choice arrives as
+/// [`Action::Picked`] for `purpose`, and nothing happens when it is cancelled. With the native dialogs
+/// off, `show` is not called and the dialog counts as cancelled.
+fn dialog_job(
+    jobs: &mut Jobs<State>,
+    purpose: Pick,
+    name: &str,
+    show: impl FnOnce() -> Option<PathBuf> + Send + 'static,
+) {
+    jobs.spawn("dialog", name, move |_| {
+        let chosen = if native_dialogs() { show() } else { None };
         Ok(apply(move |s: &mut State| {
             if let Some(p) = chosen {
                 s.actions.push(Action::Picked(purpose, p));
@@ -100,20 +107,25 @@ pub fn pick_file(jobs: &mut Jobs<State>, purpose: Pick, filters: &[(&str, &[&str
     });
 }
 
+fn owned_filters(filters: &[(&str, &[&str])]) -> Vec<(String, Vec<String>)> {
+    filters
+        .iter()
+        .map(|(n, e)| (n.to_string(), e.iter().map(|x| x.to_string()).collect()))
+        .collect()
+}
+
+/// Shows a file-open dialog on a worker thread; the choice arrives as [`Action::Picked`].
+pub fn pick_file(jobs: &mut Jobs<State>, purpose: Pick, filters: &[(&str, &[&str])]) {
+    let filters = owned_filters(filters);
+    dialog_job(jobs, purpose, "Choosing a file", move || {
+        dialog(&filters, None).pick_file()
+    });
+}
+
 /// Shows a folder dialog on a worker thread; the choice arrives as [`Action::Picked`].
 pub fn pick_folder(jobs: &mut Jobs<State>, purpose: Pick) {
-    jobs.spawn("dialog", "Choosing a folder", move |_| {
-        let chosen = if native_dialogs() {
-            rfd::FileDialog::new().pick_folder()
-        } else {
-            None
-        };
-        Ok(apply(move |s: &mut State| {
-            if let Some(p) = chosen {
-                s.actions.push(Action::Picked(purpose, p));
-            }
-            Ok(())
-        }))
+    dialog_job(jobs, purpose, "Choosing a folder", move || {
+        dialog(&[], None).pick_folder()
     });
 }
 
@@ -124,27 +136,9 @@ pub fn save_file(
     default_name: &str,
     filters: &[(&str, &[&str])],
 ) {
-    let name = default_name.to_owned();
-    let filters: Vec<(String, Vec<String>)> = filters
-        .iter()
-        .map(|(n, e)| (n.to_string(), e.iter().map(|x| x.to_string()).collect()))
-        .collect();
-    jobs.spawn("dialog", "Choosing a file", move |_| {
-        let mut d = rfd::FileDialog::new().set_file_name(&name);
-        for (n, e) in &filters {
-            d = d.add_filter(n, e);
-        }
-        let chosen = if native_dialogs() {
-            d.save_file()
-        } else {
-            None
-        };
-        Ok(apply(move |s: &mut State| {
-            if let Some(p) = chosen {
-                s.actions.push(Action::Picked(purpose, p));
-            }
-            Ok(())
-        }))
+    let (name, filters) = (default_name.to_owned(), owned_filters(filters));
+    dialog_job(jobs, purpose, "Choosing a file", move || {
+        dialog(&filters, Some(&name)).save_file()
     });
 }
 
