@@ -143,6 +143,16 @@ fn resolve_links(path: &Path) -> io::Result<(PathBuf, bool)> {
 
 /// Whether `a` and `b` name the same existing file. A path that does not exist is no file, so it is never
 /// the same as anything (an output that does not exist yet cannot be an input).
+/// True when writing `a` would write the file `b` names: the same file now ([`same_file`]), or, for
+/// paths that do not exist yet, the same place once links in their folders are resolved (what
+/// [`save_target`] writes).
+pub fn same_target(a: &Path, b: &Path) -> bool {
+    if same_file(a, b) {
+        return true;
+    }
+    resolved_file(&save_target(a)) == resolved_file(&save_target(b))
+}
+
 pub fn same_file(a: &Path, b: &Path) -> bool {
     let (Ok(ma), Ok(mb)) = (fs::metadata(a), fs::metadata(b)) else {
         return false;

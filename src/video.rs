@@ -228,8 +228,11 @@ impl VideoWriter {
 
     /// Closes the stream, waits for ffmpeg and moves the finished file into place.
     pub fn finish(self) -> Result<PathBuf, VideoError> {
-        self.finish_if(|| true)
-            .map(|p| p.expect("kept when `keep` says so"))
+        let path = self.path.clone();
+        self.finish_if(|| true)?.ok_or_else(|| VideoError::Ffmpeg {
+            path,
+            message: "the finished file was not kept".into(),
+        })
     }
 
     /// As [`Self::finish`], but asks `keep` once ffmpeg has finished, just before the file is moved into
@@ -237,7 +240,13 @@ impl VideoWriter {
     /// removed and `Ok(None)` returned.
     pub fn finish_if(mut self, keep: impl FnOnce() -> bool) -> Result<Option<PathBuf>, VideoError> {
         drop(self.stdin.take());
-        let status = self.child.wait().map_err(|e| self.failure(e.to_string()))?;
+        let status = match self.child.wait() {
+            Ok(s) => s,
+            Err(e) => {
+                let _ = std::fs::remove_file(&self.tmp);
+                return Err(self.failure(e.to_string()));
+            }
+        };
         let msg = self
             .stderr
             .take()

@@ -692,10 +692,34 @@ fn tree(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     out
 }
 
+/// Presses `button` (it opens a dialog, which in the harness answers "cancelled" at once), then gives
+/// the answer `path` for `pick` as a dialog would.
+fn press_and_answer(
+    h: &mut Bench<'_>,
+    button: &str,
+    pick: headgesture::app::panels::Pick,
+    path: std::path::PathBuf,
+) {
+    h.get_by_label(button).click();
+    h.run_steps(2);
+    wb(h)
+        .state
+        .actions
+        .push(headgesture::app::workbench::Action::Picked(pick, path));
+    h.run_steps(1);
+}
+
+/// The one error of the list, which must contain `text`; the list is cleared.
+fn the_error(h: &mut Bench<'_>, text: &str) {
+    let errors = wb(h).jobs.errors().to_vec();
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(errors[0].message.contains(text), "{errors:?}");
+    wb(h).jobs.clear_errors();
+}
+
 #[test]
 fn a_corpus_is_created_from_talking_heads_clips_and_from_a_synthetic_speaker() {
     use headgesture::app::panels::Pick;
-    use headgesture::app::workbench::Action;
     if gpu_or_skip().is_none() {
         return;
     }
@@ -738,18 +762,26 @@ fn a_corpus_is_created_from_talking_heads_clips_and_from_a_synthetic_speaker() {
             f.th_speaker = "andrew".into();
         }
         h.run_steps(2);
-        let manifest = d.join("andrew.json");
-        wb(&mut h)
-            .state
-            .actions
-            .push(Action::Picked(Pick::TalkingHeadsManifest, manifest.clone()));
-        h.run_steps(2);
-        settle(&mut h);
-        assert!(
-            wb(&mut h).jobs.errors().is_empty(),
-            "{:?}",
-            wb(&mut h).jobs.errors()
+        // Not over the corpus manifest the workspace reads.
+        let loaded = d.join("corpus/corpus.json");
+        let before = std::fs::read(&loaded).unwrap();
+        press_and_answer(
+            &mut h,
+            "Create corpus…",
+            Pick::TalkingHeadsManifest,
+            loaded.clone(),
         );
+        settle(&mut h);
+        the_error(&mut h, "refusing to write the manifest over");
+        assert!(std::fs::read(&loaded).unwrap() == before);
+        let manifest = d.join("andrew.json");
+        press_and_answer(
+            &mut h,
+            "Create corpus…",
+            Pick::TalkingHeadsManifest,
+            manifest.clone(),
+        );
+        settle_ok(&mut h);
         assert_eq!(wb(&mut h).state.ws.corpus_path(), Some(manifest.clone()));
         assert_eq!(loaded_ids(&mut h), ["andrew_clip_1", "andrew_clip_2"]);
         let by_cli = d.join("andrew_cli.json");
@@ -779,10 +811,12 @@ fn a_corpus_is_created_from_talking_heads_clips_and_from_a_synthetic_speaker() {
         f.synth.video = false;
     }
     let syn = d.join("syn");
-    wb(&mut h)
-        .state
-        .actions
-        .push(Action::Picked(Pick::SynthFolder, syn.clone()));
+    press_and_answer(
+        &mut h,
+        "Generate into a folder…",
+        Pick::SynthFolder,
+        syn.clone(),
+    );
     settle_ok(&mut h);
     assert_eq!(
         wb(&mut h).state.ws.corpus_path(),
@@ -810,43 +844,57 @@ fn a_corpus_is_created_from_talking_heads_clips_and_from_a_synthetic_speaker() {
     );
     assert!(gui_files == cli_files, "the same bytes as `corpus synth`");
 
-    // Into a folder that is not empty: refused, and the folder and the open corpus stay as they were.
-    wb(&mut h)
-        .state
-        .actions
-        .push(Action::Picked(Pick::SynthFolder, syn.clone()));
-    h.run_steps(2);
+    // Into a folder that is not empty, or a link to an empty one: refused, and the folders and the
+    // open corpus stay as they were.
+    press_and_answer(
+        &mut h,
+        "Generate into a folder…",
+        Pick::SynthFolder,
+        syn.clone(),
+    );
     settle(&mut h);
-    let errors = wb(&mut h).jobs.errors().to_vec();
-    assert_eq!(errors.len(), 1, "{errors:?}");
-    assert!(errors[0].message.contains("is not empty"), "{errors:?}");
+    the_error(&mut h, "is not empty");
     assert!(tree(&syn) == gui_files);
+    let (empty, link) = (d.join("empty"), d.join("link"));
+    std::fs::create_dir(&empty).unwrap();
+    std::os::unix::fs::symlink(&empty, &link).unwrap();
+    press_and_answer(
+        &mut h,
+        "Generate into a folder…",
+        Pick::SynthFolder,
+        link.clone(),
+    );
+    settle(&mut h);
+    the_error(&mut h, "is a symbolic link");
+    assert!(std::fs::read_link(&link).unwrap() == empty);
+    assert_eq!(std::fs::read_dir(&empty).unwrap().count(), 0);
     assert_eq!(loaded_ids(&mut h), ["story1", "story2"]);
-    wb(&mut h).jobs.clear_errors();
 
-    // Cancelled while generating: the new folder is gone again, and the open corpus stays.
+    // Cancelled while generating, into a new name and into an existing empty folder: afterwards the
+    // name is still free and the folder still empty, nothing is left beside them, and the open corpus
+    // stays.
     {
         let f = &mut wb(&mut h).panels.import.create;
         f.synth.stories = 20;
         f.synth.story_seconds = 30.0;
     }
-    let cancelled = d.join("cancelled");
-    wb(&mut h)
-        .state
-        .actions
-        .push(Action::Picked(Pick::SynthFolder, cancelled.clone()));
-    h.run_steps(1);
-    assert!(wb(&mut h).jobs.is_busy("new corpus"));
-    wb(&mut h).jobs.cancel_key("new corpus");
-    settle(&mut h);
-    assert!(
-        wb(&mut h).jobs.errors().is_empty(),
-        "{:?}",
-        wb(&mut h).jobs.errors()
-    );
-    assert!(
-        !cancelled.exists(),
-        "the cancelled speaker's folder is removed"
-    );
-    assert_eq!(loaded_ids(&mut h), ["story1", "story2"]);
+    let names_before = tree(d).len();
+    for target in [d.join("cancelled"), empty.clone()] {
+        press_and_answer(
+            &mut h,
+            "Generate into a folder…",
+            Pick::SynthFolder,
+            target.clone(),
+        );
+        assert!(wb(&mut h).jobs.is_busy("new corpus"));
+        wb(&mut h).jobs.cancel_key("new corpus");
+        settle_ok(&mut h);
+        if target == empty {
+            assert_eq!(std::fs::read_dir(&empty).unwrap().count(), 0);
+        } else {
+            assert!(!target.exists(), "nothing at {}", target.display());
+        }
+        assert_eq!(tree(d).len(), names_before, "no files left behind");
+        assert_eq!(loaded_ids(&mut h), ["story1", "story2"]);
+    }
 }

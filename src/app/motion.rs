@@ -130,12 +130,15 @@ pub fn with_extension(path: &Path, format: MotionFormat) -> PathBuf {
     if known {
         return path.to_path_buf();
     }
-    let mut name = path.as_os_str().to_owned();
+    let Some(name) = path.file_name() else {
+        return path.join(format!("motion.{}", format.extension()));
+    };
+    let mut name = name.to_owned();
     if !name.to_string_lossy().ends_with('.') {
         name.push(".");
     }
     name.push(format.extension());
-    PathBuf::from(name)
+    path.with_file_name(name)
 }
 
 /// Every file the workbench reads for its workspace, which an export must never write over: the
@@ -145,14 +148,19 @@ pub fn with_extension(path: &Path, format: MotionFormat) -> PathBuf {
 pub fn protected_inputs(state: &State) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = state.ws.path.iter().cloned().collect();
     v.extend(state.ws.referenced_files().into_iter().map(|(_, p)| p));
-    if let (Some(path), Some(manifest)) = (state.ws.corpus_path(), &state.session.manifest) {
+    // The manifest with the path it was loaded from (the workspace may already name another).
+    if let (Some(path), Some(manifest)) = (&state.session.corpus_path, &state.session.manifest) {
         v.extend(
-            crate::corpus::manifest::manifest_input_files(&path, manifest, true)
+            crate::corpus::manifest::manifest_input_files(path, manifest, true)
                 .into_iter()
                 .map(|(_, p)| p),
         );
     }
+    v.extend(state.ws.corpus_path());
     v.extend(state.session.stories.iter().map(|s| s.audio_path.clone()));
+    if let Some(ws) = &state.ws.path {
+        v.push(super::workspace::autosave_path(ws));
+    }
     v
 }
 
@@ -192,7 +200,7 @@ pub fn write(
     if let Some(input) = export
         .inputs
         .iter()
-        .find(|i| crate::fsutil::same_file(i, &out))
+        .find(|i| crate::fsutil::same_target(i, &out))
     {
         bail!(
             "refusing to write {} over {}, which this export reads; choose another file",
@@ -294,6 +302,10 @@ mod tests {
             with_extension(Path::new("/tmp/x.csv"), MotionFormat::Video),
             PathBuf::from("/tmp/x.csv.mp4")
         );
+        assert_eq!(
+            with_extension(Path::new("/tmp/dir/"), MotionFormat::AnglesCsv),
+            PathBuf::from("/tmp/dir.csv")
+        );
         for f in MotionFormat::ALL {
             assert!(f.extensions().contains(&f.extension()));
         }
@@ -302,8 +314,10 @@ mod tests {
     #[test]
     fn an_export_never_writes_over_its_inputs() {
         let dir = tempfile::tempdir().unwrap();
-        let wav = dir.path().join("speech.wav");
-        std::fs::write(&wav, b"RIFF....").unwrap();
+        let recorded = dir.path().join("recorded.csv");
+        std::fs::write(&recorded, b"time_s,theta_deg,phi_deg,psi_deg\n").unwrap();
+        // Read once it exists (the tracked angles of a story not tracked yet).
+        let later = dir.path().join("tracked").join("story1.csv");
         let export = MotionExport {
             what: "the synthesized motion".into(),
             format: MotionFormat::AnglesCsv,
@@ -313,13 +327,23 @@ mod tests {
                 yaw_deg: 0.0,
             }],
             clock: 0,
-            audio: Some(wav.clone()),
+            audio: None,
             pane_size: [160, 120],
-            inputs: vec![wav.clone()],
+            inputs: vec![recorded.clone(), later.clone()],
         };
-        let e = write(&export, &wav, &crate::progress::Control::none()).unwrap_err();
-        assert!(e.to_string().contains("speech.wav"), "{e}");
-        assert_eq!(std::fs::read(&wav).unwrap(), b"RIFF....");
+        let e = write(&export, &recorded, &crate::progress::Control::none()).unwrap_err();
+        assert!(e.to_string().contains("recorded.csv"), "{e}");
+        assert_eq!(
+            std::fs::read(&recorded).unwrap(),
+            b"time_s,theta_deg,phi_deg,psi_deg\n"
+        );
+        // Also through a detour, and for a file that does not exist yet.
+        let detour = dir.path().join("tracked").join("..").join("recorded.csv");
+        std::fs::create_dir(dir.path().join("tracked")).unwrap();
+        assert!(write(&export, &detour, &crate::progress::Control::none()).is_err());
+        let e = write(&export, &later, &crate::progress::Control::none()).unwrap_err();
+        assert!(e.to_string().contains("story1.csv"), "{e}");
+        assert!(!later.exists());
         // Another name is written, with the extension added.
         let out = write(
             &export,

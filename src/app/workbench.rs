@@ -1166,14 +1166,14 @@ fn median(xs: &[f64]) -> f64 {
     }
 }
 
-/// The second head of the transplant view: the built-in head with another skin and hair colour.
-/// The built-in head in its second skin (head B of the transplant).
+/// The second head of the transplant view (head B): the built-in head with another skin and hair colour.
 pub fn second_builtin_head() -> crate::mesh::Mesh {
     let mut b = builtin::head();
     recolor_second_head(&mut b);
     b
 }
 
+/// Renames `m` and gives it the second skin and hair colour.
 fn recolor_second_head(m: &mut crate::mesh::Mesh) {
     m.name = "built-in head (second skin)".into();
     for c in &mut m.colors {

@@ -244,27 +244,8 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The clip files under `dir`, in every clip folder there (also those the manifest leaves out, by
-/// `--speaker` or as incomplete): each folder's audio.wav, head_pose.csv and video.mp4.
 fn clip_inputs(dir: &Path) -> Vec<(String, PathBuf)> {
-    let mut v = Vec::new();
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return v;
-    };
-    for e in entries.flatten() {
-        let clip = e.path();
-        if !clip.is_dir() {
-            continue;
-        }
-        let name = e.file_name().to_string_lossy().into_owned();
-        for f in ["audio.wav", "head_pose.csv", "video.mp4"] {
-            v.push((
-                format!("clip `{name}` {f} of {}", dir.display()),
-                clip.join(f),
-            ));
-        }
-    }
-    v
+    headgesture::corpus::talking_heads::clip_files(dir)
 }
 
 fn synth(a: SynthArgs) -> anyhow::Result<()> {

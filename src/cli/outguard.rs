@@ -45,14 +45,7 @@ pub fn refuse_same_outputs(outputs: &[(&str, &Path)]) -> anyhow::Result<()> {
 
 /// Whether `a` and `b` name the same file, existing or still to be written.
 fn same_target(a: &Path, b: &Path) -> bool {
-    if same_file(a, b) {
-        return true;
-    }
-    let (a, b) = (
-        headgesture::fsutil::save_target(a),
-        headgesture::fsutil::save_target(b),
-    );
-    headgesture::fsutil::resolved_file(&a) == headgesture::fsutil::resolved_file(&b)
+    headgesture::fsutil::same_target(a, b)
 }
 
 /// [`refuse_overwriting`] with owned labels and paths (as [`corpus_inputs`] gives them).

@@ -53,6 +53,30 @@ pub enum TalkingHeadsError {
     },
 }
 
+/// The clip files under `dir`, in every clip folder there (also those a manifest leaves out, by speaker
+/// or as incomplete), each labelled: each folder's audio.wav, head_pose.csv and video.mp4. What a
+/// manifest written from `dir` must never replace.
+pub fn clip_files(dir: &Path) -> Vec<(String, PathBuf)> {
+    let mut v = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return v;
+    };
+    for e in entries.flatten() {
+        let clip = e.path();
+        if !clip.is_dir() {
+            continue;
+        }
+        let name = e.file_name().to_string_lossy().into_owned();
+        for f in ["audio.wav", "head_pose.csv", "video.mp4"] {
+            v.push((
+                format!("clip `{name}` {f} of {}", dir.display()),
+                clip.join(f),
+            ));
+        }
+    }
+    v
+}
+
 /// The speaker and clip number of a folder name such as `andrew_clip_1` or `feifeili_clip2_short`.
 pub fn parse_clip_name(name: &str) -> (String, Option<u32>) {
     match name.find("_clip") {

@@ -101,7 +101,7 @@ pub enum ClipError {
     Render(#[from] RenderError),
     #[error(transparent)]
     Video(#[from] VideoError),
-    #[error("{0}")]
+    #[error(transparent)]
     Cancelled(#[from] Cancelled),
 }
 
@@ -290,7 +290,9 @@ mod tests {
         assert!(msg(spec(&view, vec![&good, &empty], 0, 160)).contains("head 1 has no frames"));
         assert!(msg(spec(&view, vec![&nan], 0, 160)).contains("frame 1 of head 0"));
         assert!(msg(spec(&view, vec![&zero_rate], 0, 160)).contains("rate 0 Hz"));
-        assert!(msg(spec(&view, vec![&good], 0, 161)).contains("161x120 must be even"));
+        assert!(
+            msg(spec(&view, vec![&good], 0, 161)).contains("161x120 must be positive and even")
+        );
         spec(&view, vec![&good, &good], 1, 160).check(out).unwrap();
     }
 }

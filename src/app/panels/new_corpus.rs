@@ -26,8 +26,12 @@ pub struct NewCorpusForms {
     pub th_test: String,
     pub th_source: ClipSource,
     /// The speakers found in `th_dir` (scanned when the folder changes).
-    th_scanned: Option<(String, Vec<String>)>,
+    th_scanned: Option<(String, Result<Vec<String>, String>)>,
     pub synth: SynthParams,
+    /// What "Create corpus…" captured, until its save dialog answers.
+    pub pending_import: Option<PendingImport>,
+    /// The settings "Generate into a folder…" captured, until its folder dialog answers.
+    pub pending_synth: Option<SynthParams>,
 }
 
 impl Default for NewCorpusForms {
@@ -38,6 +42,8 @@ impl Default for NewCorpusForms {
             th_test: String::new(),
             th_source: ClipSource::Angles,
             th_scanned: None,
+            pending_import: None,
+            pending_synth: None,
             // A quick speaker by default (the CLI's default is 4 stories of 90 s with video).
             synth: SynthParams {
                 stories: 3,
@@ -49,18 +55,28 @@ impl Default for NewCorpusForms {
     }
 }
 
-/// The speakers of the clip folders in `dir` (sorted, each once).
-fn speakers_in(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .into_iter()
+/// The speakers of the clip folders in `dir` (folders with audio.wav and head_pose.csv; sorted, each
+/// once), or why there are none.
+fn speakers_in(dir: &Path) -> Result<Vec<String>, String> {
+    let entries =
+        std::fs::read_dir(dir).map_err(|e| format!("cannot list {}: {e}", dir.display()))?;
+    let mut v: Vec<String> = entries
         .flatten()
-        .flatten()
-        .filter(|e| e.path().is_dir())
+        .filter(|e| {
+            let p = e.path();
+            p.join("audio.wav").is_file() && p.join("head_pose.csv").is_file()
+        })
         .map(|e| parse_clip_name(&e.file_name().to_string_lossy()).0)
         .collect();
     v.sort();
     v.dedup();
-    v
+    if v.is_empty() {
+        return Err(format!(
+            "no clip folders (with audio.wav and head_pose.csv) in {}",
+            dir.display()
+        ));
+    }
+    Ok(v)
 }
 
 /// The options the talking_heads form describes.
@@ -77,97 +93,35 @@ fn th_options(speaker: &str, test: &str, source: ClipSource) -> TalkingHeadsOpti
     }
 }
 
+/// What "Create corpus…" captured when it was pressed.
+#[derive(Clone)]
+pub struct PendingImport {
+    pub dir: PathBuf,
+    pub options: TalkingHeadsOptions,
+    /// Files the new manifest must not replace: every file the workspace reads.
+    pub protected: Vec<PathBuf>,
+}
+
 impl NewCorpusForms {
     pub fn picked(&mut self, cx: &mut AppCtx<'_>, purpose: Pick, path: PathBuf) {
         match purpose {
             Pick::TalkingHeadsFolder => self.th_dir = path.display().to_string(),
-            Pick::TalkingHeadsManifest => self.create_from_talking_heads(cx, path),
-            Pick::SynthFolder => self.create_synthetic(cx, path),
+            Pick::TalkingHeadsManifest => match self.pending_import.take() {
+                Some(p) => create_from_talking_heads(cx, p, path),
+                None => cx.jobs.report_error(
+                    "Importing talking_heads clips",
+                    "nothing was waiting for this manifest: press Create corpus… again",
+                ),
+            },
+            Pick::SynthFolder => match self.pending_synth.take() {
+                Some(p) => create_synthetic(cx, p, path),
+                None => cx.jobs.report_error(
+                    "Generating a synthetic speaker",
+                    "nothing was waiting for this folder: press Generate into a folder… again",
+                ),
+            },
             _ => {}
         }
-    }
-
-    /// Writes the manifest of the talking_heads form to `out` (a job), then opens it.
-    pub fn create_from_talking_heads(&mut self, cx: &mut AppCtx<'_>, out: PathBuf) {
-        let dir = PathBuf::from(self.th_dir.trim());
-        let opts = th_options(&self.th_speaker, &self.th_test, self.th_source);
-        cx.jobs.spawn(
-            "new corpus",
-            format!("Importing the clips of {}", dir.display()),
-            move |_| {
-                let manifest = manifest_from_talking_heads(&dir, &out, &opts)?;
-                // The manifest never replaces one of the clip files it lists (paths relative to it).
-                let base = out.parent().unwrap_or(Path::new("."));
-                for s in &manifest.stories {
-                    for (_, rel) in s.data_files() {
-                        let input = base.join(rel);
-                        if crate::fsutil::same_file(&input, &out) {
-                            anyhow::bail!(
-                                "refusing to write the manifest over {}, a file of story {}; choose \
-                                 another name",
-                                input.display(),
-                                s.id
-                            );
-                        }
-                    }
-                }
-                manifest.save(&out)?;
-                Ok(apply(move |s: &mut State| {
-                    s.messages.push(format!(
-                        "wrote {} ({} stories)",
-                        out.display(),
-                        manifest.stories.len()
-                    ));
-                    s.actions.push(Action::Picked(Pick::Corpus, out));
-                    Ok(())
-                }))
-            },
-        );
-    }
-
-    /// Generates the synthetic speaker of the form into the folder `dir` (a job with progress and
-    /// Cancel), then opens its manifest. The folder must be empty or new; a cancelled or failed
-    /// generation leaves it empty (or absent) again.
-    pub fn create_synthetic(&mut self, cx: &mut AppCtx<'_>, dir: PathBuf) {
-        let params = self.synth.clone();
-        cx.jobs.spawn(
-            "new corpus",
-            format!("Generating a synthetic speaker in {}", dir.display()),
-            move |ctl| {
-                if let Ok(mut entries) = std::fs::read_dir(&dir)
-                    && entries.next().is_some()
-                {
-                    anyhow::bail!(
-                        "{} is not empty: a synthetic speaker is generated into an empty or new folder, \
-                         so that nothing there is written over",
-                        dir.display()
-                    );
-                }
-                let existed = dir.exists();
-                let report = match crate::corpus::synthetic::synthesize(&dir, &params, ctl) {
-                    Ok(r) => r,
-                    Err(e) => {
-                        // Cancelled or failed: no half-written speaker is left (the folder was empty).
-                        let _ = std::fs::remove_dir_all(&dir);
-                        if existed {
-                            let _ = std::fs::create_dir(&dir);
-                        }
-                        return Err(e.into());
-                    }
-                };
-                let manifest = report.manifest.clone();
-                Ok(apply(move |s: &mut State| {
-                    s.messages.push(format!(
-                        "generated {} stories in {} ({:.1} s)",
-                        report.stories.len(),
-                        dir.display(),
-                        report.total_s
-                    ));
-                    s.actions.push(Action::Picked(Pick::Corpus, manifest));
-                    Ok(())
-                }))
-            },
-        );
     }
 
     pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) {
@@ -205,17 +159,21 @@ impl NewCorpusForms {
         let dir = self.th_dir.trim().to_owned();
         if self.th_scanned.as_ref().map(|(d, _)| d.as_str()) != Some(dir.as_str()) {
             let found = if dir.is_empty() {
-                Vec::new()
+                Ok(Vec::new())
             } else {
                 speakers_in(Path::new(&dir))
             };
+            if !found.as_ref().is_ok_and(|v| v.contains(&self.th_speaker)) {
+                self.th_speaker.clear();
+            }
             self.th_scanned = Some((dir.clone(), found));
         }
-        let speakers = self
+        let scanned = self
             .th_scanned
             .as_ref()
             .map(|(_, v)| v.clone())
-            .unwrap_or_default();
+            .unwrap_or(Ok(Vec::new()));
+        let speakers = scanned.clone().unwrap_or_default();
         ui.horizontal(|ui| {
             ui.label("Speaker");
             egui::ComboBox::from_id_salt("talking heads speaker")
@@ -245,12 +203,17 @@ impl NewCorpusForms {
                 "The clip ids of the test split; empty: for each speaker with two or more clips, the one with the \
                  highest number (as the CLI does)",
             );
-            let ready = !dir.is_empty() && !busy;
+            let ready = !speakers.is_empty() && !busy;
             if ui
                 .add_enabled(ready, egui::Button::new("Create corpus…"))
-                .on_disabled_hover_text("Choose the folder first.")
+                .on_disabled_hover_text("Choose a folder of clips first.")
                 .clicked()
             {
+                self.pending_import = Some(PendingImport {
+                    dir: PathBuf::from(&dir),
+                    options: th_options(&self.th_speaker, &self.th_test, self.th_source),
+                    protected: super::super::motion::protected_inputs(cx.state),
+                });
                 let name = if self.th_speaker.is_empty() {
                     "corpus.json".to_owned()
                 } else {
@@ -264,8 +227,8 @@ impl NewCorpusForms {
                 );
             }
         });
-        if !dir.is_empty() && speakers.is_empty() {
-            ui.colored_label(theme::BAD, format!("no clip folders in {dir}"));
+        if let Err(e) = &scanned {
+            ui.colored_label(theme::BAD, e);
         }
     }
 
@@ -314,16 +277,146 @@ impl NewCorpusForms {
             ui.label("joint");
             ui.add(egui::DragValue::new(&mut p.joint_patterns).range(1..=20));
             let busy = cx.jobs.is_busy("new corpus");
+            let valid = p.validate();
             if ui
-                .add_enabled(!busy, egui::Button::new("Generate into a folder…"))
+                .add_enabled(
+                    !busy && valid.is_ok(),
+                    egui::Button::new("Generate into a folder…"),
+                )
                 .on_hover_text("Choose an empty or new folder")
                 .clicked()
             {
+                self.pending_synth = Some(p.clone());
                 pick_folder(cx.jobs, Pick::SynthFolder);
             }
+            if let Err(e) = valid {
+                ui.colored_label(theme::BAD, e.to_string());
+            }
         });
-        if let Err(e) = p.validate() {
-            ui.colored_label(theme::BAD, e.to_string());
-        }
     }
+}
+
+/// Writes the manifest of the clips `p` describes to `out` (a job), then opens it. Refuses to replace
+/// any clip file of the folder or any file the workspace reads.
+fn create_from_talking_heads(cx: &mut AppCtx<'_>, p: PendingImport, out: PathBuf) {
+    cx.jobs.spawn(
+        "new corpus",
+        format!("Importing the clips of {}", p.dir.display()),
+        move |_| {
+            let manifest = manifest_from_talking_heads(&p.dir, &out, &p.options)?;
+            let clips = crate::corpus::talking_heads::clip_files(&p.dir);
+            let inputs = clips
+                .iter()
+                .map(|(what, f)| (what.clone(), f.clone()))
+                .chain(
+                    p.protected
+                        .iter()
+                        .map(|f| ("a file the workspace reads".to_owned(), f.clone())),
+                );
+            for (what, input) in inputs {
+                if crate::fsutil::same_target(&input, &out) {
+                    anyhow::bail!(
+                        "refusing to write the manifest over {} ({what}); choose another name",
+                        input.display()
+                    );
+                }
+            }
+            manifest.save(&out)?;
+            Ok(apply(move |s: &mut State| {
+                s.messages.push(format!(
+                    "wrote {} ({} stories)",
+                    out.display(),
+                    manifest.stories.len()
+                ));
+                s.actions.push(Action::Picked(Pick::Corpus, out));
+                Ok(())
+            }))
+        },
+    );
+}
+
+/// Generates the synthetic speaker `params` into the folder `dir` (a job with progress and Cancel),
+/// then opens its manifest. `dir` must be a new name or an empty folder (not a link). The speaker is
+/// written into a hidden folder beside it and renamed into place when complete, so a cancelled or
+/// failed generation leaves `dir` as it was.
+fn create_synthetic(cx: &mut AppCtx<'_>, params: SynthParams, dir: PathBuf) {
+    cx.jobs.spawn(
+        "new corpus",
+        format!("Generating a synthetic speaker in {}", dir.display()),
+        move |ctl| {
+            match std::fs::symlink_metadata(&dir) {
+                Ok(m) if m.file_type().is_symlink() => anyhow::bail!(
+                    "{} is a symbolic link: choose the folder it points to, or a new name",
+                    dir.display()
+                ),
+                Ok(m) if !m.is_dir() => anyhow::bail!(
+                    "{} is a file, not a folder: choose an empty folder or a new name",
+                    dir.display()
+                ),
+                Ok(_) => {
+                    if std::fs::read_dir(&dir)
+                        .map(|mut e| e.next().is_some())
+                        .unwrap_or(true)
+                    {
+                        anyhow::bail!(
+                            "{} is not empty: a synthetic speaker is generated into an empty or new \
+                             folder, so that nothing there is written over",
+                            dir.display()
+                        );
+                    }
+                }
+                Err(_) => {}
+            }
+            let (Some(parent), Some(name)) = (dir.parent(), dir.file_name()) else {
+                anyhow::bail!("{} cannot hold a corpus: choose a folder", dir.display());
+            };
+            if !parent.as_os_str().is_empty() && !parent.is_dir() {
+                anyhow::bail!(
+                    "cannot generate into {}: the folder {} does not exist",
+                    dir.display(),
+                    parent.display()
+                );
+            }
+            static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+            let tmp = parent.join(format!(
+                ".{}.synth-{}-{}",
+                name.to_string_lossy(),
+                std::process::id(),
+                NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+            ));
+            let result = crate::corpus::synthetic::synthesize(&tmp, &params, ctl)
+                .map_err(anyhow::Error::from)
+                .and_then(|r| {
+                    // A cancel after the last story started still leaves nothing.
+                    ctl.check()?;
+                    // Replaces `dir` only while it is absent or still an empty folder.
+                    std::fs::rename(&tmp, &dir).map_err(|e| {
+                        anyhow::anyhow!(
+                            "cannot move the generated speaker into {} ({e}); was something saved \
+                             there meanwhile?",
+                            dir.display()
+                        )
+                    })?;
+                    Ok(r)
+                });
+            let report = match result {
+                Ok(r) => r,
+                Err(e) => {
+                    let _ = std::fs::remove_dir_all(&tmp);
+                    return Err(e);
+                }
+            };
+            let manifest = dir.join("corpus.json");
+            Ok(apply(move |s: &mut State| {
+                s.messages.push(format!(
+                    "generated {} stories in {} ({:.1} s)",
+                    report.stories.len(),
+                    dir.display(),
+                    report.total_s
+                ));
+                s.actions.push(Action::Picked(Pick::Corpus, manifest));
+                Ok(())
+            }))
+        },
+    );
 }
