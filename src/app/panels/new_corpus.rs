@@ -299,6 +299,11 @@ impl NewCorpusForms {
 /// Writes the manifest of the clips `p` describes to `out` (a job), then opens it. Refuses to replace
 /// any clip file of the folder or any file the workspace reads.
 fn create_from_talking_heads(cx: &mut AppCtx<'_>, p: PendingImport, out: PathBuf) {
+    let out = if out.extension().is_some() {
+        out
+    } else {
+        out.with_extension("json")
+    };
     cx.jobs.spawn(
         "new corpus",
         format!("Importing the clips of {}", p.dir.display()),
@@ -322,11 +327,20 @@ fn create_from_talking_heads(cx: &mut AppCtx<'_>, p: PendingImport, out: PathBuf
                 }
             }
             manifest.save(&out)?;
+            let skipped: Vec<String> = crate::corpus::talking_heads::incomplete_clips(&p.dir)
+                .into_iter()
+                .map(|(folder, missing)| format!("{} (no {missing})", folder.display()))
+                .collect();
             Ok(apply(move |s: &mut State| {
                 s.messages.push(format!(
-                    "wrote {} ({} stories)",
+                    "wrote {} ({} stories{})",
                     out.display(),
-                    manifest.stories.len()
+                    manifest.stories.len(),
+                    if skipped.is_empty() {
+                        String::new()
+                    } else {
+                        format!("; skipped {}", skipped.join(", "))
+                    }
                 ));
                 s.actions.push(Action::Picked(Pick::Corpus, out));
                 Ok(())
