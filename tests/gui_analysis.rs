@@ -257,12 +257,35 @@ fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::pat
     use headgesture::app::motion::MotionFormat;
     use headgesture::app::panels::Pick;
     use headgesture::app::workbench::Action;
+    // Without a dialog: a new name in the workspace's exports folder each time.
+    let s = wb(h).state.analysis.synthesis.clone().expect("synthesized");
+    let stem = s.wav.file_stem().unwrap().to_string_lossy().into_owned();
+    let exports = ws.parent().unwrap().join("exports");
+    for _ in 0..2 {
+        h.get_by_label(&MotionFormat::AnglesCsv.button(false))
+            .click();
+        h.run_steps(2);
+        settle_ok(h);
+    }
+    for name in [
+        format!("{stem}.synth-seed{}.csv", s.seed),
+        format!("{stem}.synth-seed{}-2.csv", s.seed),
+    ] {
+        let back = headgesture::gesture::angles::HeadAngles::read_csv(&exports.join(&name))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(back.len(), s.synthesized.len());
+    }
+    wb(h).panels.synthesis.choose_file = true;
+    h.run_steps(2);
     for f in MotionFormat::ALL {
-        assert!(h.query_by_label(f.button()).is_some(), "{:?} button", f);
+        assert!(
+            h.query_by_label(&f.button(true)).is_some(),
+            "{:?} button",
+            f
+        );
     }
     let out = ws.parent().unwrap().join("saved");
     std::fs::create_dir(&out).unwrap();
-    let s = wb(h).state.analysis.synthesis.clone().expect("synthesized");
     let n = s.synthesized.len();
     wb(h).panels.synthesis.video_size = [160, 120];
     let video = ffmpeg_tools_or_skip();
@@ -272,7 +295,7 @@ fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::pat
         if f == MotionFormat::Video && !video {
             continue;
         }
-        h.get_by_label(f.button()).click();
+        h.get_by_label(&f.button(true)).click();
         h.run_steps(2);
         assert!(wb(h).panels.synthesis.pending.is_some(), "{f:?} pressed");
         wb(h).state.actions.push(Action::Picked(
@@ -344,7 +367,8 @@ fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::pat
         .unwrap()
         .join(format!("corpus/truth/{story}/angles.csv"));
     let before = std::fs::read(&truth).unwrap();
-    h.get_by_label(MotionFormat::AnglesCsv.button()).click();
+    h.get_by_label(&MotionFormat::AnglesCsv.button(true))
+        .click();
     h.run_steps(2);
     wb(h).state.actions.push(Action::Picked(
         Pick::SynthesisExport(MotionFormat::AnglesCsv),
@@ -372,6 +396,7 @@ fn saves_the_synthesized_motion_in_every_format(h: &mut Bench<'_>, ws: &std::pat
             w.story = Some(story);
             w.panels.transplant.mode = Mode::Prosody;
             w.panels.transplant.video_size = [160, 120];
+            w.panels.transplant.choose_file = true;
         }
         nav(h, Panel::Transplant);
         h.run_steps(3);

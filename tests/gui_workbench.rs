@@ -124,14 +124,16 @@ fn the_transplant_renders_to_a_video_of_both_heads_with_the_speech() {
     settle(&mut h);
     nav(&mut h, Panel::Transplant);
     h.run_steps(3);
-    assert!(h.query_by_label("Render video…").is_some());
+    assert!(h.query_by_label("Render video").is_some());
     // The button captures what the panel shows and opens a save dialog (in the harness, one that
     // answers "cancelled" at once); the answer, a name without extension, is given as a dialog would.
     {
         let w = wb(&mut h);
         w.panels.transplant.video_size = [160, 120];
         w.panels.transplant.yaw_deg = 20.0;
+        w.panels.transplant.choose_file = true;
     }
+    h.run_steps(2);
     h.get_by_label("Render video…").click();
     h.run_steps(2);
     settle(&mut h);
@@ -203,6 +205,25 @@ fn the_transplant_renders_to_a_video_of_both_heads_with_the_speech() {
     assert!(
         l < 0.5 * l_wrong && rr < 0.5 * r_wrong,
         "{l} {l_wrong} {rr} {r_wrong}"
+    );
+    // Without a dialog: a new name in the workspace's exports folder.
+    {
+        let w = wb(&mut h);
+        w.panels.transplant.choose_file = false;
+        w.panels.transplant.video_size = [160, 120];
+    }
+    h.run_steps(2);
+    h.get_by_label("Render video").click();
+    h.run_steps(2);
+    settle_ok(&mut h);
+    let default = dir.path().join("exports/story1.gesture-transplant.mp4");
+    let p = probe(&default).unwrap();
+    assert!(
+        p.contains(&format!(
+            "codec_type=video|width=320|height=120|nb_frames={}",
+            angles.len()
+        )),
+        "{p}"
     );
 }
 
@@ -741,6 +762,8 @@ fn a_corpus_is_created_from_talking_heads_clips_and_from_a_synthetic_speaker() {
     nav(&mut h, Panel::Import);
     h.get_by_label("Create a corpus").click();
     h.run_steps(3);
+    wb(&mut h).panels.import.create.choose_file = true;
+    h.run_steps(2);
     assert!(h.query_by_label("Create corpus…").is_some());
     assert!(h.query_by_label("Generate into a folder…").is_some());
     let loaded_ids = |h: &mut Bench<'_>| -> Vec<String> {
@@ -843,6 +866,24 @@ fn a_corpus_is_created_from_talking_heads_clips_and_from_a_synthetic_speaker() {
         cli_files.keys().collect::<Vec<_>>()
     );
     assert!(gui_files == cli_files, "the same bytes as `corpus synth`");
+
+    // Without a dialog: a new folder in the workspace's corpora folder, opened.
+    wb(&mut h).panels.import.create.choose_file = false;
+    h.run_steps(2);
+    h.get_by_label("Generate").click();
+    h.run_steps(2);
+    settle_ok(&mut h);
+    let default = d.join("corpora/synthetic-seed5");
+    assert_eq!(
+        wb(&mut h).state.ws.corpus_path(),
+        Some(default.join("corpus.json"))
+    );
+    assert!(
+        tree(&default) == cli_files,
+        "the same bytes as `corpus synth`"
+    );
+    wb(&mut h).panels.import.create.choose_file = true;
+    h.run_steps(2);
 
     // Into a folder that is not empty, or a link to an empty one: refused, and the folders and the
     // open corpus stay as they were.

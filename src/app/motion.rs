@@ -52,13 +52,18 @@ impl MotionFormat {
         }
     }
 
-    /// The button that saves in this format.
-    pub fn button(self) -> &'static str {
-        match self {
-            Self::AnglesCsv => "Save angles (CSV)…",
-            Self::Bvh => "Export BVH…",
-            Self::Gltf => "Export glTF…",
-            Self::Video => "Render video…",
+    /// The button that saves in this format (with "…" when it opens a save dialog).
+    pub fn button(self, dialog: bool) -> String {
+        let base = match self {
+            Self::AnglesCsv => "Save angles (CSV)",
+            Self::Bvh => "Export BVH",
+            Self::Gltf => "Export glTF",
+            Self::Video => "Render video",
+        };
+        if dialog {
+            format!("{base}…")
+        } else {
+            base.to_owned()
         }
     }
 
@@ -92,6 +97,40 @@ impl MotionFormat {
             }
         }
     }
+}
+
+/// The folder, inside the workspace's, where saves go when no file is chosen.
+pub const EXPORTS_DIR: &str = "exports";
+
+/// `dir/name`, or, when that exists, `dir/<stem>-2.<ext>`, `-3`, … : a name no earlier save has, so a
+/// save without a dialog never replaces one.
+pub fn free_name(dir: &Path, name: &str) -> PathBuf {
+    let first = dir.join(name);
+    if std::fs::symlink_metadata(&first).is_err() {
+        return first;
+    }
+    let p = Path::new(name);
+    let stem = p
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| name.to_owned());
+    let ext = p
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    (2u64..)
+        .map(|k| dir.join(format!("{stem}-{k}{ext}")))
+        .find(|c| std::fs::symlink_metadata(c).is_err())
+        .unwrap_or(first)
+}
+
+/// The checkbox that chooses between a save dialog and a new name in `folder` (shown in its hover).
+pub fn choose_file_checkbox(ui: &mut egui::Ui, choose: &mut bool, folder: &Path) {
+    ui.checkbox(choose, "choose the file").on_hover_text(format!(
+        "On: a save dialog asks where. Off: saved in {} under a new name each time (the status bar \
+         names the file)",
+        folder.display()
+    ));
 }
 
 /// Picture sizes of one head in a rendered video.
@@ -309,6 +348,28 @@ mod tests {
         for f in MotionFormat::ALL {
             assert!(f.extensions().contains(&f.extension()));
         }
+    }
+
+    #[test]
+    fn a_free_name_is_never_an_existing_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        assert_eq!(
+            free_name(d, "a.synth-seed1.csv"),
+            d.join("a.synth-seed1.csv")
+        );
+        std::fs::write(d.join("a.synth-seed1.csv"), b"1").unwrap();
+        assert_eq!(
+            free_name(d, "a.synth-seed1.csv"),
+            d.join("a.synth-seed1-2.csv")
+        );
+        std::fs::write(d.join("a.synth-seed1-2.csv"), b"2").unwrap();
+        assert_eq!(
+            free_name(d, "a.synth-seed1.csv"),
+            d.join("a.synth-seed1-3.csv")
+        );
+        std::fs::create_dir(d.join("speaker")).unwrap();
+        assert_eq!(free_name(d, "speaker"), d.join("speaker-2"));
     }
 
     #[test]

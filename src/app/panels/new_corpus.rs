@@ -17,6 +17,9 @@ use super::super::theme;
 use super::super::workbench::{Action, AppCtx, State};
 use super::{Pick, pick_folder, save_file};
 
+/// The folder, inside the workspace's, where new corpora go when no place is chosen.
+pub const CORPORA_DIR: &str = "corpora";
+
 pub struct NewCorpusForms {
     /// The talking_heads folder.
     pub th_dir: String,
@@ -32,6 +35,10 @@ pub struct NewCorpusForms {
     pub pending_import: Option<PendingImport>,
     /// The settings "Generate into a folder…" captured, until its folder dialog answers.
     pub pending_synth: Option<SynthParams>,
+    /// Ask where (a dialog); otherwise a new name in the workspace's `corpora` folder.
+    pub choose_file: bool,
+    /// The folder "Generate" chose (no dialog), handled once the form is drawn.
+    generate_into: Option<PathBuf>,
 }
 
 impl Default for NewCorpusForms {
@@ -44,6 +51,8 @@ impl Default for NewCorpusForms {
             th_scanned: None,
             pending_import: None,
             pending_synth: None,
+            choose_file: false,
+            generate_into: None,
             // A quick speaker by default (the CLI's default is 4 stories of 90 s with video).
             synth: SynthParams {
                 stories: 3,
@@ -130,6 +139,13 @@ impl NewCorpusForms {
             egui::CollapsingHeader::new(RichText::new("Create a corpus").strong())
                 .id_salt("create a corpus")
                 .show(ui, |ui| {
+                    let corpora = cx.state.ws.dir().join(CORPORA_DIR);
+                    ui.checkbox(&mut self.choose_file, "choose where each corpus is written")
+                        .on_hover_text(format!(
+                            "On: a dialog asks for the manifest's file or the speaker's folder. \
+                             Off: written in {} under a new name each time",
+                            corpora.display()
+                        ));
                     self.talking_heads_ui(ui, cx);
                     ui.separator();
                     self.synthetic_ui(ui, cx);
@@ -205,7 +221,14 @@ impl NewCorpusForms {
             );
             let ready = !speakers.is_empty() && !busy;
             if ui
-                .add_enabled(ready, egui::Button::new("Create corpus…"))
+                .add_enabled(
+                    ready,
+                    egui::Button::new(if self.choose_file {
+                        "Create corpus…"
+                    } else {
+                        "Create corpus"
+                    }),
+                )
                 .on_disabled_hover_text("Choose a folder of clips first.")
                 .clicked()
             {
@@ -219,12 +242,18 @@ impl NewCorpusForms {
                 } else {
                     format!("{}_corpus.json", self.th_speaker)
                 };
-                save_file(
-                    cx.jobs,
-                    Pick::TalkingHeadsManifest,
-                    &name,
-                    &[("Corpus manifest", &["json"])],
-                );
+                if self.choose_file {
+                    save_file(
+                        cx.jobs,
+                        Pick::TalkingHeadsManifest,
+                        &name,
+                        &[("Corpus manifest", &["json"])],
+                    );
+                } else {
+                    let corpora = cx.state.ws.dir().join(CORPORA_DIR);
+                    let out = super::super::motion::free_name(&corpora, &name);
+                    self.picked(cx, Pick::TalkingHeadsManifest, out);
+                }
             }
         });
         if let Err(e) = &scanned {
@@ -281,18 +310,42 @@ impl NewCorpusForms {
             if ui
                 .add_enabled(
                     !busy && valid.is_ok(),
-                    egui::Button::new("Generate into a folder…"),
+                    egui::Button::new(if self.choose_file {
+                        "Generate into a folder…"
+                    } else {
+                        "Generate"
+                    }),
                 )
-                .on_hover_text("Choose an empty or new folder")
+                .on_hover_text(if self.choose_file {
+                    "Choose an empty or new folder"
+                } else {
+                    "Into a new folder of the workspace's corpora folder"
+                })
                 .clicked()
             {
                 self.pending_synth = Some(p.clone());
-                pick_folder(cx.jobs, Pick::SynthFolder);
+                if self.choose_file {
+                    pick_folder(cx.jobs, Pick::SynthFolder);
+                } else {
+                    let corpora = cx.state.ws.dir().join(CORPORA_DIR);
+                    let name = format!("synthetic-seed{}", p.seed);
+                    let out = super::super::motion::free_name(&corpora, &name);
+                    self.generate_into = Some(out);
+                }
             }
             if let Err(e) = valid {
                 ui.colored_label(theme::BAD, e.to_string());
             }
         });
+        if let Some(out) = self.generate_into.take() {
+            match out.parent().map(std::fs::create_dir_all) {
+                Some(Err(e)) => cx.jobs.report_error(
+                    "Generating a synthetic speaker",
+                    format!("cannot create the folder for {}: {e}", out.display()),
+                ),
+                _ => self.picked(cx, Pick::SynthFolder, out),
+            }
+        }
     }
 }
 

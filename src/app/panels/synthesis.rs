@@ -26,6 +26,8 @@ pub struct SynthesisPanel {
     pub video_size: [u32; 2],
     /// What a save button captured when it was pressed, until its save dialog answers.
     pub pending: Option<MotionExport>,
+    /// Save through a dialog; otherwise under a new name in the workspace's exports folder.
+    pub choose_file: bool,
 }
 
 impl Default for SynthesisPanel {
@@ -35,6 +37,7 @@ impl Default for SynthesisPanel {
             video_beside_recorded: true,
             video_size: motion::DEFAULT_VIDEO_SIZE,
             pending: None,
+            choose_file: false,
         }
     }
 }
@@ -95,7 +98,7 @@ impl SynthesisPanel {
                 format!(
                     "nothing was waiting to be saved as {}: press {} again",
                     path.display(),
-                    format.button()
+                    format.button(true)
                 ),
             ),
         }
@@ -110,17 +113,29 @@ impl SynthesisPanel {
                 .file_stem()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "speech".into());
+            let exports = cx.state.ws.dir().join(motion::EXPORTS_DIR);
             for f in MotionFormat::ALL {
-                if ui.button(f.button()).on_hover_text(f.hover()).clicked() {
-                    self.pending = Some(self.export_of(cx, s, f));
-                    save_file(
-                        cx.jobs,
-                        Pick::SynthesisExport(f),
-                        &format!("{stem}.synth-seed{}.{}", s.seed, f.extension()),
-                        &[(f.kind(), f.extensions())],
-                    );
+                if ui
+                    .button(f.button(self.choose_file))
+                    .on_hover_text(f.hover())
+                    .clicked()
+                {
+                    let export = self.export_of(cx, s, f);
+                    let name = format!("{stem}.synth-seed{}.{}", s.seed, f.extension());
+                    if self.choose_file {
+                        self.pending = Some(export);
+                        save_file(
+                            cx.jobs,
+                            Pick::SynthesisExport(f),
+                            &name,
+                            &[(f.kind(), f.extensions())],
+                        );
+                    } else {
+                        motion::spawn(cx.jobs, export, motion::free_name(&exports, &name));
+                    }
                 }
             }
+            motion::choose_file_checkbox(ui, &mut self.choose_file, &exports);
             ui.label("video");
             motion::video_size_combo(ui, "synthesis video size", &mut self.video_size);
             if s.original.is_some() {

@@ -50,6 +50,8 @@ pub struct TransplantPanel {
     pub pending_video: Option<MotionExport>,
     /// Size of one head's picture in a rendered video.
     pub video_size: [u32; 2],
+    /// Save the video through a dialog; otherwise under a new name in the workspace's exports folder.
+    pub choose_file: bool,
 }
 
 impl Default for TransplantPanel {
@@ -62,6 +64,7 @@ impl Default for TransplantPanel {
             yaw_deg: 0.0,
             pending_video: None,
             video_size: motion::DEFAULT_VIDEO_SIZE,
+            choose_file: false,
         }
     }
 }
@@ -155,7 +158,7 @@ impl TransplantPanel {
             None => cx.jobs.report_error(
                 "Rendering the transplant video",
                 format!(
-                    "nothing was waiting to be rendered into {}: press Render video… again",
+                    "nothing was waiting to be rendered into {}: press Render video again",
                     path.display()
                 ),
             ),
@@ -268,7 +271,7 @@ impl TransplantPanel {
                     cx.player.play();
                 }
                 if ui
-                    .button(MotionFormat::Video.button())
+                    .button(MotionFormat::Video.button(self.choose_file))
                     .on_hover_text(
                         "An MP4 of the two heads side by side with the story's speech, at the size chosen \
                          beside this button and the camera yaw set here, timed by the right head's motion in a \
@@ -280,20 +283,27 @@ impl TransplantPanel {
                         Mode::Gesture => "gesture",
                         Mode::Prosody => "prosody",
                     };
+                    let name = format!("{story_id}.{kind}-transplant.mp4");
                     match self.video_export(cx, self.mode, &story_id) {
-                        Ok(e) => {
+                        Ok(e) if self.choose_file => {
                             self.pending_video = Some(e);
                             save_file(
                                 cx.jobs,
                                 Pick::TransplantVideo,
-                                &format!("{story_id}.{kind}-transplant.mp4"),
+                                &name,
                                 &[("Video", MotionFormat::Video.extensions())],
                             );
+                        }
+                        Ok(e) => {
+                            let exports = cx.state.ws.dir().join(motion::EXPORTS_DIR);
+                            motion::spawn(cx.jobs, e, motion::free_name(&exports, &name));
                         }
                         Err(e) => cx.jobs.report_error("Rendering the transplant video", e),
                     }
                 }
                 motion::video_size_combo(ui, "transplant video size", &mut self.video_size);
+                let exports = cx.state.ws.dir().join(motion::EXPORTS_DIR);
+                motion::choose_file_checkbox(ui, &mut self.choose_file, &exports);
                 if ui.button("⛶ Full screen").clicked() {
                     *cx.presenter = true;
                     ui.ctx()
