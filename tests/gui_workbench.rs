@@ -213,18 +213,25 @@ fn the_transplant_renders_to_a_video_of_both_heads_with_the_speech() {
         w.panels.transplant.video_size = [160, 120];
     }
     h.run_steps(2);
+    // Pressed twice while the first still renders: two videos, neither cancelled.
+    h.get_by_label("Render video").click();
+    h.run_steps(2);
     h.get_by_label("Render video").click();
     h.run_steps(2);
     settle_ok(&mut h);
-    let default = dir.path().join("exports/story1.gesture-transplant.mp4");
-    let p = probe(&default).unwrap();
-    assert!(
-        p.contains(&format!(
-            "codec_type=video|width=320|height=120|nb_frames={}",
-            angles.len()
-        )),
-        "{p}"
-    );
+    for name in [
+        "story1.gesture-transplant.mp4",
+        "story1.gesture-transplant-2.mp4",
+    ] {
+        let p = probe(&dir.path().join("exports").join(name)).unwrap();
+        assert!(
+            p.contains(&format!(
+                "codec_type=video|width=320|height=120|nb_frames={}",
+                angles.len()
+            )),
+            "{name}: {p}"
+        );
+    }
 }
 
 #[test]
@@ -818,6 +825,20 @@ fn a_corpus_is_created_from_talking_heads_clips_and_from_a_synthetic_speaker() {
             by_cli.as_os_str(),
         ]);
         assert!(std::fs::read(&manifest).unwrap() == std::fs::read(&by_cli).unwrap());
+        // Without a dialog: a new name in the workspace's corpora folder each time, opened, its
+        // paths relative to that folder.
+        wb(&mut h).panels.import.create.choose_file = false;
+        h.run_steps(2);
+        for name in ["andrew_corpus.json", "andrew_corpus-2.json"] {
+            h.get_by_label("Create corpus").click();
+            h.run_steps(2);
+            settle_ok(&mut h);
+            let m = d.join("corpora").join(name);
+            assert_eq!(wb(&mut h).state.ws.corpus_path(), Some(m));
+            assert_eq!(loaded_ids(&mut h), ["andrew_clip_1", "andrew_clip_2"]);
+        }
+        wb(&mut h).panels.import.create.choose_file = true;
+        h.run_steps(2);
     } else {
         eprintln!(
             "skipping the talking_heads part: {} is absent",

@@ -102,26 +102,47 @@ impl MotionFormat {
 /// The folder, inside the workspace's, where saves go when no file is chosen.
 pub const EXPORTS_DIR: &str = "exports";
 
-/// `dir/name`, or, when that exists, `dir/<stem>-2.<ext>`, `-3`, … : a name no earlier save has, so a
-/// save without a dialog never replaces one.
-pub fn free_name(dir: &Path, name: &str) -> PathBuf {
-    let first = dir.join(name);
-    if std::fs::symlink_metadata(&first).is_err() {
-        return first;
+/// `dir/name`, or, when that exists or `taken` says it is being written, `dir/<stem>-2.<ext>`, `-3`, … :
+/// a name no earlier save has, so a save without a dialog never replaces one. Path separators in
+/// `name` become `_`. `None` after 10,000 taken names.
+pub fn free_name(dir: &Path, name: &str, taken: impl Fn(&Path) -> bool) -> Option<PathBuf> {
+    let name: String = name
+        .chars()
+        .map(|c| if c == '/' || c == '\\' { '_' } else { c })
+        .collect();
+    let free = |p: &Path| std::fs::symlink_metadata(p).is_err() && !taken(p);
+    let first = dir.join(&name);
+    if free(&first) {
+        return Some(first);
     }
-    let p = Path::new(name);
+    let p = Path::new(&name);
     let stem = p
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| name.to_owned());
+        .unwrap_or_else(|| name.clone());
     let ext = p
         .extension()
         .map(|e| format!(".{}", e.to_string_lossy()))
         .unwrap_or_default();
-    (2u64..)
+    (2u64..10_000)
         .map(|k| dir.join(format!("{stem}-{k}{ext}")))
-        .find(|c| std::fs::symlink_metadata(c).is_err())
-        .unwrap_or(first)
+        .find(|c| free(c))
+}
+
+/// The job key of an export to `target` (a second export to the same file replaces the first).
+pub fn job_key(target: &Path) -> String {
+    format!("motion export {}", target.display())
+}
+
+/// [`free_name`] in the exports folder `dir`, counting files that a running export is writing as taken;
+/// the error names the folder.
+pub fn export_name(jobs: &Jobs<State>, dir: &Path, name: &str) -> Result<PathBuf, String> {
+    free_name(dir, name, |p| jobs.is_busy(&job_key(p))).ok_or_else(|| {
+        format!(
+            "no free name for {name} in {}: tidy the folder, or tick \"choose the file\"",
+            dir.display()
+        )
+    })
 }
 
 /// The checkbox that chooses between a save dialog and a new name in `folder` (shown in its hover).
@@ -292,7 +313,7 @@ pub fn write(
 /// button, and a message names the file written.
 pub fn spawn(jobs: &mut Jobs<State>, export: MotionExport, out: PathBuf) {
     let target = with_extension(&out, export.format);
-    let key = format!("motion export {}", target.display());
+    let key = job_key(&target);
     let name = format!(
         "Saving {} as {}",
         export.what,
@@ -354,22 +375,34 @@ mod tests {
     fn a_free_name_is_never_an_existing_file() {
         let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
+        let none = |_: &Path| false;
         assert_eq!(
-            free_name(d, "a.synth-seed1.csv"),
-            d.join("a.synth-seed1.csv")
+            free_name(d, "a.synth-seed1.csv", none),
+            Some(d.join("a.synth-seed1.csv"))
         );
         std::fs::write(d.join("a.synth-seed1.csv"), b"1").unwrap();
         assert_eq!(
-            free_name(d, "a.synth-seed1.csv"),
-            d.join("a.synth-seed1-2.csv")
+            free_name(d, "a.synth-seed1.csv", none),
+            Some(d.join("a.synth-seed1-2.csv"))
         );
         std::fs::write(d.join("a.synth-seed1-2.csv"), b"2").unwrap();
         assert_eq!(
-            free_name(d, "a.synth-seed1.csv"),
-            d.join("a.synth-seed1-3.csv")
+            free_name(d, "a.synth-seed1.csv", none),
+            Some(d.join("a.synth-seed1-3.csv"))
         );
         std::fs::create_dir(d.join("speaker")).unwrap();
-        assert_eq!(free_name(d, "speaker"), d.join("speaker-2"));
+        assert_eq!(free_name(d, "speaker", none), Some(d.join("speaker-2")));
+        // A name being written by a running export is taken too; a dangling link is taken.
+        let busy = d.join("v.mp4");
+        assert_eq!(
+            free_name(d, "v.mp4", |p| p == busy),
+            Some(d.join("v-2.mp4"))
+        );
+        std::os::unix::fs::symlink(d.join("nowhere"), d.join("l.csv")).unwrap();
+        assert_eq!(free_name(d, "l.csv", none), Some(d.join("l-2.csv")));
+        // Separators do not leave the folder.
+        assert_eq!(free_name(d, "../x/y.csv", none), Some(d.join(".._x_y.csv")));
+        assert_eq!(free_name(d, "z.csv", |_| true), None);
     }
 
     #[test]

@@ -251,8 +251,13 @@ impl NewCorpusForms {
                     );
                 } else {
                     let corpora = cx.state.ws.dir().join(CORPORA_DIR);
-                    let out = super::super::motion::free_name(&corpora, &name);
-                    self.picked(cx, Pick::TalkingHeadsManifest, out);
+                    match super::super::motion::free_name(&corpora, &name, |_| false) {
+                        Some(out) => self.picked(cx, Pick::TalkingHeadsManifest, out),
+                        None => cx.jobs.report_error(
+                            "Importing talking_heads clips",
+                            format!("no free name for {name} in {}", corpora.display()),
+                        ),
+                    }
                 }
             }
         });
@@ -329,8 +334,8 @@ impl NewCorpusForms {
                 } else {
                     let corpora = cx.state.ws.dir().join(CORPORA_DIR);
                     let name = format!("synthetic-seed{}", p.seed);
-                    let out = super::super::motion::free_name(&corpora, &name);
-                    self.generate_into = Some(out);
+                    self.generate_into =
+                        super::super::motion::free_name(&corpora, &name, |_| false);
                 }
             }
             if let Err(e) = valid {
@@ -339,10 +344,17 @@ impl NewCorpusForms {
         });
         if let Some(out) = self.generate_into.take() {
             match out.parent().map(std::fs::create_dir_all) {
-                Some(Err(e)) => cx.jobs.report_error(
-                    "Generating a synthetic speaker",
-                    format!("cannot create the folder for {}: {e}", out.display()),
-                ),
+                Some(Err(e)) => {
+                    self.pending_synth = None;
+                    cx.jobs.report_error(
+                        "Generating a synthetic speaker",
+                        format!(
+                            "cannot create the folder for {} ({e}); tick \"choose where each corpus \
+                             is written\" to pick another place",
+                            out.display()
+                        ),
+                    )
+                }
                 _ => self.picked(cx, Pick::SynthFolder, out),
             }
         }

@@ -131,7 +131,10 @@ impl SynthesisPanel {
                             &[(f.kind(), f.extensions())],
                         );
                     } else {
-                        motion::spawn(cx.jobs, export, motion::free_name(&exports, &name));
+                        match motion::export_name(cx.jobs, &exports, &name) {
+                            Ok(out) => motion::spawn(cx.jobs, export, out),
+                            Err(e) => cx.jobs.report_error("Saving the synthesized motion", e),
+                        }
                     }
                 }
             }

@@ -158,8 +158,9 @@ impl TransplantPanel {
             None => cx.jobs.report_error(
                 "Rendering the transplant video",
                 format!(
-                    "nothing was waiting to be rendered into {}: press Render video again",
-                    path.display()
+                    "nothing was waiting to be rendered into {}: press {} again",
+                    path.display(),
+                    MotionFormat::Video.button(true)
                 ),
             ),
         }
@@ -296,7 +297,10 @@ impl TransplantPanel {
                         }
                         Ok(e) => {
                             let exports = cx.state.ws.dir().join(motion::EXPORTS_DIR);
-                            motion::spawn(cx.jobs, e, motion::free_name(&exports, &name));
+                            match motion::export_name(cx.jobs, &exports, &name) {
+                                Ok(out) => motion::spawn(cx.jobs, e, out),
+                                Err(e) => cx.jobs.report_error("Rendering the transplant video", e),
+                            }
                         }
                         Err(e) => cx.jobs.report_error("Rendering the transplant video", e),
                     }
