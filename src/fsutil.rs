@@ -141,8 +141,6 @@ fn resolve_links(path: &Path) -> io::Result<(PathBuf, bool)> {
     Err(io::Error::other("too many levels of symbolic links"))
 }
 
-/// Whether `a` and `b` name the same existing file. A path that does not exist is no file, so it is never
-/// the same as anything (an output that does not exist yet cannot be an input).
 /// True when writing `a` would write the file `b` names: the same file now ([`same_file`]), or, for
 /// paths that do not exist yet, the same place once links in their folders are resolved (what
 /// [`save_target`] writes).
@@ -153,6 +151,8 @@ pub fn same_target(a: &Path, b: &Path) -> bool {
     resolved_file(&save_target(a)) == resolved_file(&save_target(b))
 }
 
+/// Whether `a` and `b` name the same existing file. A path that does not exist is no file, so it is never
+/// the same as anything (an output that does not exist yet cannot be an input).
 pub fn same_file(a: &Path, b: &Path) -> bool {
     let (Ok(ma), Ok(mb)) = (fs::metadata(a), fs::metadata(b)) else {
         return false;

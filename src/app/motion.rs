@@ -202,8 +202,8 @@ pub fn with_extension(path: &Path, format: MotionFormat) -> PathBuf {
 }
 
 /// Every file the workbench reads for its workspace, which an export must never write over: the
-/// workspace file and every path it stores (corpus, models, speech, second mesh, tracked angles, Haar
-/// cascade), and every file of the loaded corpus ([`crate::corpus::manifest::manifest_input_files`]:
+/// workspace file, its autosave and every path it stores (corpus manifest, models, speech, second mesh,
+/// tracked angles, Haar cascade), the loaded stories' speech, and every file of the loaded corpus ([`crate::corpus::manifest::manifest_input_files`]:
 /// speech, motion sources, tracked angles and details, truth folders).
 pub fn protected_inputs(state: &State) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = state.ws.path.iter().cloned().collect();
@@ -216,7 +216,6 @@ pub fn protected_inputs(state: &State) -> Vec<PathBuf> {
                 .map(|(_, p)| p),
         );
     }
-    v.extend(state.ws.corpus_path());
     v.extend(state.session.stories.iter().map(|s| s.audio_path.clone()));
     if let Some(ws) = &state.ws.path {
         v.push(super::workspace::autosave_path(ws));

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use headgesture::corpus::Corpus;
 
 pub use headgesture::fsutil::same_file;
+use headgesture::fsutil::same_target;
 
 /// Fails when `out` (given as the option `what`, e.g. `--out`) is the same file as one of `inputs`
 /// (each a label such as `--wav` and its path); the error names both and says that nothing was written.
@@ -41,11 +42,6 @@ pub fn refuse_same_outputs(outputs: &[(&str, &Path)]) -> anyhow::Result<()> {
         }
     }
     Ok(())
-}
-
-/// Whether `a` and `b` name the same file, existing or still to be written.
-fn same_target(a: &Path, b: &Path) -> bool {
-    headgesture::fsutil::same_target(a, b)
 }
 
 /// [`refuse_overwriting`] with owned labels and paths (as [`corpus_inputs`] gives them).

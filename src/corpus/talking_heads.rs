@@ -53,6 +53,11 @@ pub enum TalkingHeadsError {
     },
 }
 
+/// Whether the folder `p` is a clip: it holds audio.wav and head_pose.csv.
+pub fn is_clip_folder(p: &Path) -> bool {
+    p.join("audio.wav").is_file() && p.join("head_pose.csv").is_file()
+}
+
 /// The clip files under `dir`, in every clip folder there (also those a manifest leaves out, by speaker
 /// or as incomplete), each labelled: each folder's audio.wav, head_pose.csv and video.mp4. What a
 /// manifest written from `dir` must never replace.
@@ -129,7 +134,7 @@ pub fn manifest_from_talking_heads(
     let mut clips: Vec<(String, String, Option<u32>, PathBuf)> = Vec::new();
     for e in entries.flatten() {
         let p = e.path();
-        if !p.is_dir() || !p.join("audio.wav").is_file() || !p.join("head_pose.csv").is_file() {
+        if !p.is_dir() || !is_clip_folder(&p) {
             continue;
         }
         let name = e.file_name().to_string_lossy().into_owned();

@@ -9,7 +9,7 @@ use egui::RichText;
 
 use crate::corpus::synthetic::{SynthParams, VoiceKind};
 use crate::corpus::talking_heads::{
-    ClipSource, TalkingHeadsOptions, manifest_from_talking_heads, parse_clip_name,
+    ClipSource, TalkingHeadsOptions, is_clip_folder, manifest_from_talking_heads, parse_clip_name,
 };
 
 use super::super::jobs::apply;
@@ -71,10 +71,7 @@ fn speakers_in(dir: &Path) -> Result<Vec<String>, String> {
         std::fs::read_dir(dir).map_err(|e| format!("cannot list {}: {e}", dir.display()))?;
     let mut v: Vec<String> = entries
         .flatten()
-        .filter(|e| {
-            let p = e.path();
-            p.join("audio.wav").is_file() && p.join("head_pose.csv").is_file()
-        })
+        .filter(|e| is_clip_folder(&e.path()))
         .map(|e| parse_clip_name(&e.file_name().to_string_lossy()).0)
         .collect();
     v.sort();

@@ -138,8 +138,8 @@ impl TransplantPanel {
                 )
             }
         };
-        let mut inputs = vec![audio.clone()];
-        inputs.extend(motion::protected_inputs(cx.state));
+        // The story's speech is among the loaded stories' files.
+        let inputs = motion::protected_inputs(cx.state);
         Ok(MotionExport {
             what,
             format: MotionFormat::Video,
