@@ -42,7 +42,23 @@ pub enum AudioError {
         path.display()
     )]
     SampleRate { path: PathBuf, rate_hz: u32 },
-    #[error("{}: unsupported WAV sample format ({bits} bits, {format})", path.display())]
+    #[error(
+        "{}: sample {sample} (at {:.3} s, channel {channel}) is not a finite number ({value}); a float WAV \
+         must hold finite samples",
+        path.display(), *.seconds
+    )]
+    NonFinite {
+        path: PathBuf,
+        sample: usize,
+        seconds: f64,
+        channel: usize,
+        value: f32,
+    },
+    #[error(
+        "{}: unsupported WAV sample format ({bits} bits, {format}); this reads integer PCM of 1 to 32 \
+         bits and 32-bit float",
+        path.display()
+    )]
     Unsupported {
         path: PathBuf,
         bits: u16,
@@ -227,6 +243,15 @@ fn decode<R: std::io::Read>(path: &Path, reader: hound::WavReader<R>) -> Result<
             });
         }
     };
+    if let Some(i) = interleaved.iter().position(|v| !v.is_finite()) {
+        return Err(AudioError::NonFinite {
+            path: path.to_path_buf(),
+            sample: i / channels,
+            seconds: (i / channels) as f64 / spec.sample_rate as f64,
+            channel: i % channels,
+            value: interleaved[i],
+        });
+    }
     let frames = interleaved.len() / channels;
     if frames == 0 {
         return Err(AudioError::Empty {
@@ -506,6 +531,41 @@ mod tests {
         std::fs::write(&path, &bytes).unwrap();
         let e = load_wav(&path).unwrap_err();
         assert!(matches!(e, AudioError::Empty { .. }), "{e}");
+    }
+
+    #[test]
+    fn a_float_wav_with_a_nan_or_infinite_sample_is_refused_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        for (bad, name) in [(f32::NAN, "nan.wav"), (f32::INFINITY, "inf.wav")] {
+            let path = dir.path().join(name);
+            let spec = hound::WavSpec {
+                channels: 2,
+                sample_rate: 16_000,
+                bits_per_sample: 32,
+                sample_format: hound::SampleFormat::Float,
+            };
+            let mut w = hound::WavWriter::create(&path, spec).unwrap();
+            for i in 0..8_000 {
+                w.write_sample(0.1f32).unwrap();
+                w.write_sample(if i == 4_000 { bad } else { -0.1f32 })
+                    .unwrap();
+            }
+            w.finalize().unwrap();
+            let e = load_wav(&path).unwrap_err();
+            let msg = e.to_string();
+            assert!(
+                matches!(
+                    e,
+                    AudioError::NonFinite {
+                        sample: 4_000,
+                        channel: 1,
+                        ..
+                    }
+                ),
+                "{msg}"
+            );
+            assert!(msg.contains(name) && msg.contains("0.250 s"), "{msg}");
+        }
     }
 
     #[test]

@@ -74,6 +74,10 @@ pub struct VideoWriter {
     child: Child,
     stdin: Option<ChildStdin>,
     stderr: Option<JoinHandle<String>>,
+    /// Speech is muxed in (with `-shortest`, so ffmpeg may stop reading frames when the speech ends).
+    has_audio: bool,
+    /// ffmpeg finished successfully before all frames were written: the speech was shorter.
+    ended: bool,
 }
 
 impl VideoWriter {
@@ -179,10 +183,18 @@ impl VideoWriter {
             child,
             stdin,
             stderr,
+            has_audio: audio.is_some(),
+            ended: false,
         })
     }
 
-    /// Number of frames written so far.
+    /// True when ffmpeg has stopped taking frames because the speech ended (the clip ends with the
+    /// shorter of video and audio): later frames are dropped, and [`Self::finish`] keeps the clip.
+    pub fn ended_early(&self) -> bool {
+        self.ended
+    }
+
+    /// Number of frames written so far (taken by the encoder).
     pub fn frames(&self) -> usize {
         self.frames
     }
@@ -200,20 +212,42 @@ impl VideoWriter {
                 height: self.height,
             });
         }
+        if self.ended {
+            return Ok(());
+        }
         let Some(stdin) = self.stdin.as_mut() else {
             return Err(self.failure("the encoder is already closed".into()));
         };
         if let Err(e) = stdin.write_all(rgb) {
-            // ffmpeg died; collect its message.
+            // ffmpeg stopped reading: it ended with the speech (`-shortest`), or it died.
             self.stdin = None;
-            let _ = self.child.wait();
+            let status = self.child.wait();
+            if self.has_audio
+                && e.kind() == std::io::ErrorKind::BrokenPipe
+                && status.as_ref().is_ok_and(|s| s.success())
+            {
+                self.ended = true;
+                return Ok(());
+            }
             let msg = self
                 .stderr
                 .take()
                 .and_then(|h| h.join().ok())
                 .unwrap_or_default();
             let _ = std::fs::remove_file(&self.tmp);
-            return Err(self.failure(format!("{e}; {}", msg.trim())));
+            let status = match status {
+                Ok(s) => format!("ffmpeg {s}"),
+                Err(w) => format!("waiting for ffmpeg: {w}"),
+            };
+            return Err(self.failure(format!(
+                "writing frame {}: {e} ({status}){}",
+                self.frames,
+                if msg.trim().is_empty() {
+                    String::new()
+                } else {
+                    format!(": {}", msg.trim())
+                }
+            )));
         }
         self.frames += 1;
         Ok(())
@@ -270,13 +304,14 @@ impl VideoWriter {
 
 impl Drop for VideoWriter {
     fn drop(&mut self) {
-        // Not finished (error or cancel): stop ffmpeg and remove the partial file.
+        // Not finished (error or cancel): stop ffmpeg and remove the partial file. (After a finish the
+        // temporary has been renamed or removed already; its name is this writer's own.)
         if self.stdin.is_some() {
             drop(self.stdin.take());
             let _ = self.child.kill();
             let _ = self.child.wait();
-            let _ = std::fs::remove_file(&self.tmp);
         }
+        let _ = std::fs::remove_file(&self.tmp);
     }
 }
 
@@ -303,6 +338,76 @@ mod tests {
         assert!(std::fs::metadata(&p).unwrap().len() > 0);
         // No temporary file left behind.
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    /// With speech shorter than the frames, ffmpeg (`-shortest`) stops reading and closes the pipe: the
+    /// clip is kept, as long as the speech, and the frames after it are dropped without an error.
+    #[test]
+    fn speech_shorter_than_the_frames_ends_the_clip_instead_of_failing() {
+        if !ffmpeg_available() {
+            eprintln!("skipping: ffmpeg is not installed");
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let wav = dir.path().join("short.wav");
+        crate::audio::write_wav(
+            &wav,
+            &crate::audio::Audio {
+                sample_rate_hz: 16_000,
+                samples: (0..3_200).map(|i| (i as f32 * 0.05).sin() * 0.2).collect(),
+            },
+        )
+        .unwrap();
+        let p = dir.path().join("clip.mp4");
+        // 20 s of large frames: far more than the pipe buffers after the 0.2 s of speech.
+        let mut w =
+            VideoWriter::create(&p, 640, 480, 30.0, Codec::H264 { crf: 30 }, Some(&wav)).unwrap();
+        let frame = vec![90u8; 640 * 480 * 3];
+        for k in 0..600 {
+            w.write_rgb(&frame)
+                .unwrap_or_else(|e| panic!("frame {k}: {e}"));
+        }
+        assert!(w.ended_early(), "ffmpeg took all 600 frames");
+        assert!(w.frames() < 600, "{}", w.frames());
+        w.finish().unwrap();
+        assert!(std::fs::metadata(&p).unwrap().len() > 0);
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 2, "{names:?}");
+    }
+
+    #[test]
+    fn a_dropped_writer_that_ended_early_leaves_no_file() {
+        if !ffmpeg_available() {
+            eprintln!("skipping: ffmpeg is not installed");
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let wav = dir.path().join("short.wav");
+        crate::audio::write_wav(
+            &wav,
+            &crate::audio::Audio {
+                sample_rate_hz: 16_000,
+                samples: vec![0.0; 1_600],
+            },
+        )
+        .unwrap();
+        let p = dir.path().join("clip.mkv");
+        let mut w =
+            VideoWriter::create(&p, 640, 480, 30.0, Codec::H264 { crf: 30 }, Some(&wav)).unwrap();
+        let frame = vec![10u8; 640 * 480 * 3];
+        for _ in 0..600 {
+            w.write_rgb(&frame).unwrap();
+        }
+        assert!(w.ended_early());
+        drop(w); // a cancel after the speech ended
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            1,
+            "only the speech"
+        );
     }
 
     #[test]

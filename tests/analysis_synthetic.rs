@@ -253,6 +253,25 @@ fn a_damaged_model_is_refused_with_the_field_named() {
             Box::new(move |m| m.joint.gesture_of_state[0] = mg),
             "gesture_of_state",
         ),
+        // `evaluate` failed on these with "no training data", naming no file or field.
+        (Box::new(|m| m.labels.clear()), "training_stories lists"),
+        (
+            Box::new(|m| {
+                m.labels.pop();
+            }),
+            "training_stories lists",
+        ),
+        (
+            Box::new(|m| m.labels[0].id = "someone else".into()),
+            "someone else",
+        ),
+        (
+            Box::new(|m| {
+                m.training_stories.clear();
+                m.labels.clear();
+            }),
+            "training_stories is empty",
+        ),
         (Box::new(|m| m.gesture_rate_hz = 1e12), "gesture rate"),
         (Box::new(|m| m.gesture_rate_hz = 1e-300), "gesture rate"),
         (Box::new(|m| m.labels[0].rate_hz = 0.0), "rate_hz"),

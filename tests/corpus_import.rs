@@ -292,3 +292,49 @@ fn from_talking_heads_builds_a_clean_manifest_with_a_test_clip_per_speaker() {
     .to_string();
     assert!(e.contains("nobody_clip_9"), "{e}");
 }
+
+#[test]
+fn an_angle_no_head_has_is_refused_with_its_line() {
+    // 9999° used to pass, wrapped to about -81° by the rotation round trip.
+    let tmp = tempfile::tempdir().unwrap();
+    let th = tmp.path().join("head_pose.csv");
+    let mut text = String::from(
+        "frame,time_s,rot_x_pitch_deg,rot_y_yaw_deg,rot_z_roll_deg,trans_x,trans_y,trans_z\n",
+    );
+    for k in 0..30 {
+        let pitch = if k == 7 { 9999.0 } else { 1.5 };
+        text.push_str(&format!(
+            "{k},{:.4},{pitch},-2.0,0.5,0.0,0.0,0.6\n",
+            k as f64 / 30.0
+        ));
+    }
+    std::fs::write(&th, text).unwrap();
+    let e = import_angles(&th, AngleFormat::TalkingHeads)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("head_pose.csv") && e.contains("line 9") && e.contains("rot_x_pitch_deg"),
+        "{e}"
+    );
+    // OpenFace is in radians: 7 rad is beyond a turn, 3 rad is a (strange) head pose.
+    let of = tmp.path().join("openface.csv");
+    let mut text = String::from(
+        "frame, timestamp, success, pose_Tx, pose_Ty, pose_Tz, pose_Rx, pose_Ry, pose_Rz\n",
+    );
+    for k in 0..30 {
+        let ry = if k == 3 { 7.0 } else { 3.0 };
+        text.push_str(&format!(
+            "{}, {:.4}, 1, 0, 0, 500, 0.1, {ry}, 0.0\n",
+            k + 1,
+            k as f64 / 30.0
+        ));
+    }
+    std::fs::write(&of, text).unwrap();
+    let e = import_angles(&of, AngleFormat::OpenFace)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("line 5") && e.contains("pose_Ry") && e.contains("radians"),
+        "{e}"
+    );
+}

@@ -397,3 +397,38 @@ fn stereo_pairs_are_probed_against_each_other_the_calibration_and_the_audio() {
         .to_string();
     assert!(e.contains("stereo") && e.contains("track"), "{e}");
 }
+
+#[test]
+fn an_id_that_is_not_a_plain_file_name_is_refused() {
+    // Ids name files (tracked/<id>.csv): `../x` would make `track --corpus` write beside the manifest's
+    // folder, over whatever `x.csv` is there.
+    let d = tempfile::tempdir().unwrap();
+    fixture(d.path());
+    for bad in ["../precious", "a/b", "..", ".", "a\\\\b", "tab\\there"] {
+        let r = check(
+            d.path(),
+            &manifest(&[
+                story("fine", "train", "a.wav", "a.csv", None),
+                story(bad, "test", "a.wav", "a.csv", None),
+            ]),
+        );
+        let m = only(&r, ProblemKind::BadField);
+        assert!(m.contains("plain file name"), "{bad}: {m}");
+        assert!(
+            matches!(
+                Corpus::load(&d.path().join("corpus.json")),
+                Err(CorpusError::Invalid(_))
+            ),
+            "{bad}"
+        );
+    }
+    // Dots, spaces and non-ASCII letters inside a name are fine.
+    let r = check(
+        d.path(),
+        &manifest(&[
+            story("clip.1 take two", "train", "a.wav", "a.csv", None),
+            story("çà", "test", "a.wav", "a.csv", None),
+        ]),
+    );
+    assert!(r.ok, "{r}");
+}

@@ -556,6 +556,21 @@ fn bad_parameters_are_named() {
         ),
         (
             SynthParams {
+                stories: 0,
+                ..params(1, 8.0, false)
+            },
+            "stories",
+        ),
+        (
+            // Would try to allocate hundreds of GB before writing anything.
+            SynthParams {
+                stories: 1_000_000_000,
+                ..params(1, 8.0, false)
+            },
+            "stories",
+        ),
+        (
+            SynthParams {
                 coupling: 0.45,
                 ..params(1, 8.0, false)
             },
@@ -583,10 +598,12 @@ fn bad_parameters_are_named() {
             "coupling",
         ),
     ] {
-        let e = synthetic::synthesize(dir.path(), &p, Control::none())
+        let out = dir.path().join("speaker");
+        let e = synthetic::synthesize(&out, &p, Control::none())
             .unwrap_err()
             .to_string();
         assert!(e.contains(word), "{e}");
+        assert!(!out.exists(), "{word}: refused, yet the folder was made");
     }
 }
 

@@ -28,6 +28,24 @@ fn an_iohmm_beyond_the_state_bound_is_refused_before_training() {
     }
 }
 
+#[test]
+fn a_trial_count_beyond_its_bounds_is_refused_before_any_work() {
+    // 10^9 trials tried to allocate 112 GB and aborted the process.
+    let f = fixture();
+    let stories = test_stories();
+    for n in [0, 100_001, 1_000_000_000] {
+        let p = EvaluateParams {
+            trials: n,
+            ..EvaluateParams::default()
+        };
+        let e = evaluate(&f.model, &stories, Split::Test, &p, &Control::none()).unwrap_err();
+        assert!(
+            e.to_string().contains("trials") && e.to_string().contains("100000"),
+            "{n}: {e}"
+        );
+    }
+}
+
 /// The error of an evaluation of the fixture's model on `stories`, as text.
 fn evaluation_error(stories: &[StoryData]) -> String {
     let p = EvaluateParams::default();

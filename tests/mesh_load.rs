@@ -230,3 +230,42 @@ fn gltf_with_a_stride_shorter_than_its_elements_is_refused() {
         "{e}"
     );
 }
+
+/// A unit-square glTF whose buffer is `bin` and which lists a texture image `image` (never read).
+fn square_gltf(dir: &std::path::Path, name: &str, bin: &str, image: &str) -> PathBuf {
+    let pos: [[f32; 3]; 3] = [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]];
+    let bytes: Vec<u8> = pos.iter().flatten().flat_map(|f| f.to_le_bytes()).collect();
+    std::fs::write(dir.join("sq.bin"), &bytes).unwrap();
+    let json = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                       "min": [0.0, 0.0, 0.0], "max": [1.0, 0.0, 1.0]}],
+        "bufferViews": [{"buffer": 0, "byteLength": bytes.len()}],
+        "buffers": [{"byteLength": bytes.len(), "uri": bin}],
+        "images": [{"uri": image}],
+        "textures": [{"source": 0}]
+    });
+    let p = dir.join(name);
+    std::fs::write(&p, serde_json::to_vec(&json).unwrap()).unwrap();
+    p
+}
+
+#[test]
+fn a_gltf_whose_buffer_file_is_missing_names_that_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = square_gltf(dir.path(), "head.gltf", "gone.bin", "skin.png");
+    let e = mesh::gltf_load::read(&p).unwrap_err().to_string();
+    // It used to say only "reading mesh head.gltf: No such file or directory", of a file that exists.
+    assert!(
+        e.contains("head.gltf") && e.contains("gone.bin") && e.contains("buffer 0"),
+        "{e}"
+    );
+    // A missing texture does not matter: only the geometry is read.
+    let p = square_gltf(dir.path(), "textured.gltf", "sq.bin", "no-such-skin.png");
+    let raw = mesh::gltf_load::read(&p).unwrap();
+    assert_eq!(raw.positions.len(), 3);
+}

@@ -87,6 +87,36 @@ fn renders_a_clip_with_audio_and_a_side_by_side_clip() {
         .filter(|n| n.ends_with(".mp4") || n.contains("tmp"))
         .collect();
     assert_eq!(names.len(), 2, "{names:?}");
+
+    // Speech shorter than the motion: the clip ends with the speech (it used to fail with a broken
+    // pipe when ffmpeg stopped reading at the end of the audio).
+    let long = dir.path().join("long.csv");
+    HeadAngles::new(30.0, (0..75).map(|k| [k as f64 * 0.2, 0.0, 0.0]).collect())
+        .write_csv(&long)
+        .unwrap();
+    let short = dir.path().join("short.mp4");
+    let out = Command::new(env!("CARGO_BIN_EXE_headgesture"))
+        .args(["render", "--json", "--size", "160x120", "--angles"])
+        .arg(&long)
+        .arg("--audio")
+        .arg(&wav)
+        .arg("--out")
+        .arg(&short)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["frames"], 30, "1 s of speech at 30 fps");
+    assert_eq!(j["duration_s"], 1.0);
+    let p = probe(&short).unwrap();
+    assert!(
+        p.contains("codec_type=video|width=160|height=120|nb_frames=30"),
+        "{p}"
+    );
 }
 
 /// The names of the files in `dir`.

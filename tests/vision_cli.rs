@@ -46,6 +46,44 @@ fn input_errors_are_reported() {
     assert!(!ok && e.contains("calib.json"), "{e}");
     let (ok, e) = track(&["--mono", "/nonexistent/video.mp4", "--out", out]);
     assert!(!ok && e.contains("/nonexistent/video.mp4"), "{e}");
+    // A folder where a video belongs.
+    let (ok, e) = track(&["--mono", dir.path().to_str().unwrap(), "--out", out]);
+    assert!(!ok && e.contains("is a folder"), "{e}");
+    // Monocular options that no lens or head has, named before any video is read.
+    for (opt, value, name) in [
+        ("--focal-px", "nan", "focal_px"),
+        ("--focal-px", "0", "focal_px"),
+        ("--focal-px", "-1", "focal_px"),
+        ("--head-depth-ratio", "0", "head_depth_ratio"),
+        ("--head-depth-ratio", "-1", "head_depth_ratio"),
+        ("--head-depth-ratio", "1e9", "head_depth_ratio"),
+    ] {
+        let (ok, e) = track(&["--mono", "/nonexistent/video.mp4", opt, value, "--out", out]);
+        assert!(!ok && e.contains(name), "{opt} {value}: {e}");
+    }
+    // The same file as both views of a stereo pair (it used to track, losing nearly every frame).
+    let good_calib = dir.path().join("good_calib.json");
+    std::fs::write(
+        &good_calib,
+        r#"{"focal_px": 500, "cx": 160, "cy": 120, "baseline_m": 0.1, "width": 320, "height": 240}"#,
+    )
+    .unwrap();
+    let view = dir.path().join("view.mkv");
+    std::fs::write(&view, b"not decoded: refused before opening").unwrap();
+    let view = view.to_str().unwrap();
+    let (ok, e) = track(&[
+        "--left",
+        view,
+        "--right",
+        &format!("{}/./view.mkv", dir.path().display()),
+        "--calib",
+        good_calib.to_str().unwrap(),
+        "--out",
+        out,
+    ]);
+    assert!(!ok && e.contains("same file as the left view"), "{e}");
+    std::fs::remove_file(&good_calib).unwrap();
+    std::fs::remove_file(view).unwrap();
     // Nothing half-written is left behind.
     assert!(std::fs::read_dir(dir.path()).unwrap().count() == 1);
 }

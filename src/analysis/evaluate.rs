@@ -196,6 +196,9 @@ struct Prepared<'a> {
 /// Most IOHMM states accepted.
 pub const MAX_IOHMM_STATES: usize = 1000;
 
+/// The most synthesis trials one evaluation runs (each trial synthesizes the whole test split).
+pub const MAX_TRIALS: usize = 100_000;
+
 fn trained_iohmm(model: &AnalysisModel, states: usize, seed: u64) -> Result<Iohmm, AnalysisError> {
     let [mg, mp, _] = model.pattern_counts();
     let mut p = IohmmParams::new(states, mp, mg);
@@ -369,10 +372,13 @@ pub fn evaluate(
             },
         });
     }
-    if params.trials == 0 {
+    if !(1..=MAX_TRIALS).contains(&params.trials) {
         return Err(AnalysisError::InvalidParameter {
             name: "trials",
-            reason: "at least one trial".into(),
+            reason: format!(
+                "{}: 1 to {MAX_TRIALS} (the paper's Table 1 uses 100)",
+                params.trials
+            ),
         });
     }
     if let Some(n) = params.iohmm_states

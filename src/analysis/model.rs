@@ -575,6 +575,30 @@ impl AnalysisModel {
             l.validate(mg, mp, mgp)
                 .map_err(|e| format!("labels of story `{}`: {e}", l.id))?;
         }
+        // One label record per training story (the IOHMM baseline, the segments and the TextGrid
+        // export read them by story).
+        if self.training_stories.is_empty() {
+            return Err(
+                "training_stories is empty (a model is trained on at least one story)".into(),
+            );
+        }
+        let ids = |v: Vec<&str>| v.join(", ");
+        let mut trained: Vec<&str> = self
+            .training_stories
+            .iter()
+            .map(|s| s.id.as_str())
+            .collect();
+        let mut labelled: Vec<&str> = self.labels.iter().map(|l| l.id.as_str()).collect();
+        trained.sort_unstable();
+        labelled.sort_unstable();
+        if trained != labelled {
+            return Err(format!(
+                "labels are for the stories [{}], but training_stories lists [{}]: each training story \
+                 needs its labels",
+                ids(labelled),
+                ids(trained)
+            ));
+        }
         // The swept fits are reused when M is chosen again after loading.
         for (name, swept, dim) in [
             ("gesture", &self.gesture.swept, GESTURE_DIM),

@@ -213,6 +213,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             cy: f64::NAN,
         });
     }
+    // Before any video is opened: a bad option is named at once.
+    params
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{e} (from the command-line options)"))?;
     let truth = match &args.truth {
         Some(p) => Some(HeadAngles::read_csv(p)?),
         None => None,

@@ -35,7 +35,7 @@ use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
 use crate::fsutil::FileError;
-use crate::gesture::angles::{AngleError, HeadAngles, rate_from_times};
+use crate::gesture::angles::{AngleError, HeadAngles, MAX_ABS_ANGLE_DEG, rate_from_times};
 use crate::gesture::euler::{euler_from_rotation, rot_x, rot_y, rot_z, rotation_from_euler};
 
 /// The layout of an angles CSV named in a corpus manifest.
@@ -333,6 +333,9 @@ fn number(
 struct Columns {
     time: &'static str,
     angles: [&'static str; 3],
+    /// The largest magnitude an angle may have in the file's unit ([`MAX_ABS_ANGLE_DEG`] in it), and the
+    /// unit's name: beyond it the value is a unit or parsing error, not a head pose.
+    max_abs_angle: (f64, &'static str),
     translation: [&'static str; 3],
     /// Optional 0/1 column marking frames tracked successfully.
     success: Option<&'static str>,
@@ -364,6 +367,17 @@ fn read_series(t: &mut Table, c: &Columns, fmt: AngleFormat) -> Result<Series, I
         let mut src = [0.0; 3];
         for a in 0..3 {
             src[a] = num(ca[a])?;
+            let (limit, unit) = c.max_abs_angle;
+            if src[a].abs() > limit {
+                return Err(ImportError::Parse {
+                    path: path.clone(),
+                    line,
+                    reason: format!(
+                        "{} {} is beyond ±{limit} {unit}: not a head angle (a unit or export error?)",
+                        header[ca[a]], src[a]
+                    ),
+                });
+            }
         }
         angles.push(ok.then_some(src));
         if let [Some(x), Some(y), Some(z)] = tcols {
@@ -404,6 +418,7 @@ fn import_talking_heads(path: &Path) -> Result<ImportedAngles, ImportError> {
     let columns = Columns {
         time: "time_s",
         angles: ["rot_x_pitch_deg", "rot_y_yaw_deg", "rot_z_roll_deg"],
+        max_abs_angle: (MAX_ABS_ANGLE_DEG, "degrees"),
         translation: ["trans_x", "trans_y", "trans_z"],
         success: None,
     };
@@ -419,6 +434,7 @@ fn import_openface(path: &Path) -> Result<ImportedAngles, ImportError> {
     let columns = Columns {
         time: "timestamp",
         angles: ["pose_Rx", "pose_Ry", "pose_Rz"],
+        max_abs_angle: (MAX_ABS_ANGLE_DEG.to_radians(), "radians"),
         translation: ["pose_Tx", "pose_Ty", "pose_Tz"],
         success: Some("success"),
     };

@@ -550,6 +550,19 @@ fn check_inner(path: &Path, opts: CheckOptions) -> (CheckReport, Option<Manifest
                     Some(path),
                     format!("story {} has an empty id", i + 1),
                 );
+            } else if let Some(why) = id_is_not_a_file_name(&s.id) {
+                // The id names files: `tracked/<id>.csv`, the workbench's `exports/<id>.TextGrid`.
+                c.problem(
+                    ProblemKind::BadField,
+                    Some(&s.id),
+                    Some(path),
+                    format!(
+                        "story {}: the id {:?} {why}; an id names files such as tracked/<id>.csv, so \
+                         it must be a plain file name",
+                        i + 1,
+                        s.id
+                    ),
+                );
             }
             if let Some(first) = seen.insert(s.id.as_str(), i) {
                 c.problem(
@@ -1130,6 +1143,20 @@ fn collect_files(dir: &Path, depth: usize, out: &mut Vec<PathBuf>) {
         } else {
             out.push(p);
         }
+    }
+}
+
+/// Why a story id cannot be used as a file name (`None` when it can): ids name files such as
+/// `tracked/<id>.csv`, so a separator or a `..` would write outside their folder.
+pub fn id_is_not_a_file_name(id: &str) -> Option<&'static str> {
+    if id == "." || id == ".." {
+        Some("is a folder name")
+    } else if id.contains('/') || id.contains('\\') {
+        Some("contains a path separator")
+    } else if id.chars().any(char::is_control) {
+        Some("contains a control character")
+    } else {
+        None
     }
 }
 

@@ -57,18 +57,61 @@ fn transform_normal(m: &Mat4, n: [f32; 3]) -> [f32; 3] {
     super::normalize(v)
 }
 
+/// The document and its buffers (images are not read: only the geometry is used, so a missing texture
+/// does not stop the mesh from loading). A buffer that cannot be read is named by its URI and file.
+fn import_geometry(path: &Path) -> Result<(gltf::Document, Vec<gltf::buffer::Data>), MeshError> {
+    let invalid = |message: String| MeshError::Gltf {
+        path: path.to_path_buf(),
+        message,
+    };
+    let file = std::fs::File::open(path).map_err(|source| MeshError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let gltf::Gltf { document, mut blob } = gltf::Gltf::from_reader(std::io::BufReader::new(file))
+        .map_err(|e| match e {
+            gltf::Error::Io(source) => MeshError::Io {
+                path: path.to_path_buf(),
+                source,
+            },
+            other => invalid(other.to_string()),
+        })?;
+    let base = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let mut buffers = Vec::new();
+    for buffer in document.buffers() {
+        let what = match buffer.source() {
+            gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => {
+                format!("buffer {} (embedded data URI)", buffer.index())
+            }
+            gltf::buffer::Source::Uri(uri) => format!(
+                "buffer {} ({uri}, looked for at {})",
+                buffer.index(),
+                base.join(uri).display()
+            ),
+            gltf::buffer::Source::Bin => {
+                format!("buffer {} (the GLB binary chunk)", buffer.index())
+            }
+        };
+        let data = gltf::buffer::Data::from_source_and_blob(buffer.source(), Some(base), &mut blob)
+            .map_err(|e| invalid(format!("{what} cannot be read: {e}")))?;
+        if data.len() < buffer.length() {
+            return Err(invalid(format!(
+                "{what} holds {} bytes, the file declares {}",
+                data.len(),
+                buffer.length()
+            )));
+        }
+        buffers.push(data);
+    }
+    Ok((document, buffers))
+}
+
 /// Reads the triangles of a glTF/GLB file.
 pub fn read(path: &Path) -> Result<RawMesh, MeshError> {
-    let (doc, buffers, _images) = gltf::import(path).map_err(|e| match e {
-        gltf::Error::Io(source) => MeshError::Io {
-            path: path.to_path_buf(),
-            source,
-        },
-        other => MeshError::Gltf {
-            path: path.to_path_buf(),
-            message: other.to_string(),
-        },
-    })?;
+    let (doc, buffers) = import_geometry(path)?;
     let mut out = RawMesh::default();
     let mut add = |mesh: gltf::Mesh<'_>, m: &Mat4| -> Result<(), MeshError> {
         for prim in mesh.primitives() {

@@ -187,7 +187,13 @@ pub fn render_clip(
         Codec::H264 { crf: spec.crf },
         spec.audio,
     )?;
-    let n = clock.len();
+    // The clip ends with the shorter of video and audio: frames past the speech are not rendered.
+    let n = match spec.audio.and_then(wav_seconds) {
+        Some(secs) => clock
+            .len()
+            .min(((secs * clock.rate_hz).ceil() as usize).max(1)),
+        None => clock.len(),
+    };
     let mut rgb = vec![0u8; frame_w as usize * height as usize * 3];
     let started = Instant::now();
     renderer.render_sequence(
@@ -215,6 +221,13 @@ pub fn render_clip(
         },
     )?;
     let render_seconds = started.elapsed().as_secs_f64();
+    // When ffmpeg ended with the speech before the last frames (audio it could not measure), the clip is
+    // as long as the frames it took.
+    let n = if writer.ended_early() {
+        writer.frames()
+    } else {
+        n
+    };
     // A cancel while the encoder flushes (after the last frame) still leaves no file.
     ctl.check()?;
     let Some(out) = writer.finish_if(|| !ctl.is_cancelled())? else {
@@ -226,12 +239,19 @@ pub fn render_clip(
         rate_hz: clock.rate_hz,
         width: frame_w,
         height,
-        duration_s: clock.duration_s(),
+        duration_s: n as f64 / clock.rate_hz,
         adapter,
         msaa_samples: renderer.sample_count(),
         render_seconds,
         frames_per_second: n as f64 / render_seconds.max(1e-9),
     })
+}
+
+/// The length of a WAV file from its header, when it can be read.
+fn wav_seconds(path: &Path) -> Option<f64> {
+    let r = hound::WavReader::open(path).ok()?;
+    let spec = r.spec();
+    (spec.sample_rate > 0).then(|| r.duration() as f64 / spec.sample_rate as f64)
 }
 
 /// The angles of `s` at the time of frame `k` of a series at `rate_hz` (held at its last frame).

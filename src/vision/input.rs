@@ -28,6 +28,12 @@ pub struct VideoSource {
 impl VideoSource {
     /// Opens a video file; a missing or undecodable file is an error naming it.
     pub fn open(path: &Path) -> Result<Self> {
+        if path.is_dir() {
+            return Err(VisionError::Open {
+                path: path.to_path_buf(),
+                reason: "it is a folder, not a video file".into(),
+            });
+        }
         if !path.is_file() {
             return Err(VisionError::Missing {
                 path: path.to_path_buf(),

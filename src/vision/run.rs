@@ -104,6 +104,16 @@ pub fn track_video(
 ) -> Result<TrackOutput> {
     let start = Instant::now();
     let source = match input {
+        TrackInput::Stereo { left, right } if crate::fsutil::same_file(left, right) => {
+            return Err(VisionError::Open {
+                path: right.clone(),
+                reason: format!(
+                    "the right view is the same file as the left view {}: a stereo pair needs the \
+                     two cameras' videos",
+                    left.display()
+                ),
+            });
+        }
         TrackInput::Stereo { left, right } => FrameSource::stereo_pair(left, right)?,
         TrackInput::SideBySide(p) => FrameSource::side_by_side(p)?,
         TrackInput::Mono(p) => FrameSource::mono(p)?,
@@ -163,6 +173,16 @@ pub fn track_video(
             frames: raw.len(),
         })??;
     let lost_frames = quality.iter().filter(|q| q.is_lost()).count();
+    if lost_frames * 2 > raw.len() {
+        warnings.push(format!(
+            "{}: the head was lost on {lost_frames} of {} frames ({:.0} %), so most angles are \
+             interpolated or held: check the calibration or intrinsics, the face rectangle and that the \
+             views are the right pair",
+            main_path.display(),
+            raw.len(),
+            100.0 * lost_frames as f64 / raw.len().max(1) as f64
+        ));
+    }
     let summary = TrackSummary {
         frames: raw.len(),
         lost_frames,

@@ -248,6 +248,31 @@ impl TrackerParams {
                 return bad(name, "must be between 0 and 1");
             }
         }
+        let depth = self.head_shape.depth_ratio;
+        if !(depth.is_finite() && (0.25..=4.0).contains(&depth)) {
+            return bad(
+                "head_depth_ratio",
+                "must be between 0.25 and 4 (the head's depth semi-axis over its half width; about 1 \
+                 for a human head)",
+            );
+        }
+        let width = self.head_shape.face_width_m;
+        if !(width.is_finite() && (0.05..=0.5).contains(&width)) {
+            return bad("face_width_m", "must be between 0.05 and 0.5 m");
+        }
+        if let Some(k) = &self.intrinsics {
+            if !(k.focal_px.is_finite() && k.focal_px > 0.0 && k.focal_px <= 1e6) {
+                return bad(
+                    "focal_px",
+                    "must be a positive number of pixels up to 1e6 (about the image width for a \
+                     normal lens)",
+                );
+            }
+            // NaN means "the image centre"; anything else must be a number.
+            if k.cx.is_infinite() || k.cy.is_infinite() {
+                return bad("principal point", "must be finite");
+            }
+        }
         if let Some(k) = &self.kalman {
             k.validate()?;
         }
@@ -1273,7 +1298,7 @@ mod tests {
     #[test]
     fn parameters_are_validated_with_the_field_named() {
         assert!(TrackerParams::default().validate().is_ok());
-        let cases: [(TrackerParams, &str); 5] = [
+        let cases: [(TrackerParams, &str); 10] = [
             (
                 TrackerParams {
                     min_points: 2,
@@ -1308,6 +1333,58 @@ mod tests {
                     ..TrackerParams::default()
                 },
                 "mono_reference_weight",
+            ),
+            (
+                TrackerParams {
+                    head_shape: HeadShapeParams {
+                        depth_ratio: 0.0,
+                        ..HeadShapeParams::default()
+                    },
+                    ..TrackerParams::default()
+                },
+                "head_depth_ratio",
+            ),
+            (
+                TrackerParams {
+                    head_shape: HeadShapeParams {
+                        depth_ratio: -1.0,
+                        ..HeadShapeParams::default()
+                    },
+                    ..TrackerParams::default()
+                },
+                "head_depth_ratio",
+            ),
+            (
+                TrackerParams {
+                    head_shape: HeadShapeParams {
+                        depth_ratio: 1e9,
+                        ..HeadShapeParams::default()
+                    },
+                    ..TrackerParams::default()
+                },
+                "head_depth_ratio",
+            ),
+            (
+                TrackerParams {
+                    intrinsics: Some(CameraIntrinsics {
+                        focal_px: f64::NAN,
+                        cx: f64::NAN,
+                        cy: f64::NAN,
+                    }),
+                    ..TrackerParams::default()
+                },
+                "focal_px",
+            ),
+            (
+                TrackerParams {
+                    intrinsics: Some(CameraIntrinsics {
+                        focal_px: -1.0,
+                        cx: 100.0,
+                        cy: 100.0,
+                    }),
+                    ..TrackerParams::default()
+                },
+                "focal_px",
             ),
         ];
         for (p, name) in cases {

@@ -454,6 +454,11 @@ impl ImportPanel {
         if id.is_empty() {
             return Err("The story needs an id.".into());
         }
+        if let Some(why) = crate::corpus::manifest::id_is_not_a_file_name(&id) {
+            return Err(format!(
+                "The id `{id}` {why}: it names files such as tracked/<id>.csv, so it must be a plain file name."
+            ));
+        }
         let mut manifest = match &cx.state.session.manifest {
             Some(m) => m.clone(),
             None => match crate::fsutil::read_to_string(&manifest_path)

@@ -98,11 +98,14 @@ pub enum SynthError {
     Cancelled(#[from] Cancelled),
 }
 
+/// The most stories one synthetic speaker has (the paper's 21-minute corpus is 14 stories of 90 s).
+pub const MAX_STORIES: usize = 1000;
+
 impl SynthParams {
     pub fn validate(&self) -> Result<(), SynthError> {
         let bad = |name, reason: String| Err(SynthError::BadParameter { name, reason });
-        if self.stories == 0 {
-            return bad("stories", "need at least one story".into());
+        if !(1..=MAX_STORIES).contains(&self.stories) {
+            return bad("stories", format!("{}: 1 to {MAX_STORIES}", self.stories));
         }
         if !(self.story_seconds.is_finite() && (5.0..=3600.0).contains(&self.story_seconds)) {
             return bad(
