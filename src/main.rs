@@ -29,7 +29,8 @@ enum Command {
     /// Render an angle series to a video clip of the head (offscreen; ffmpeg muxes the speech).
     #[cfg(feature = "gui")]
     Render(cli::render::Args),
-    /// Export an angle series: BVH skeleton animation or animated glTF head.
+    /// Export an angle series (BVH skeleton animation, animated glTF head) or a model's labels of a story
+    /// (Praat TextGrid).
     #[command(subcommand)]
     Export(cli::export::ExportTarget),
     /// Corpora: check a manifest, import talking-head clips, generate the synthetic speaker.

@@ -68,15 +68,46 @@ fn analyze_synthesize_evaluate_export() {
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["frames"], 600);
+    assert_eq!(v["speech_stats"], "own");
     let read = headgesture::gesture::angles::HeadAngles::read_csv(&angles).unwrap();
     assert_eq!(read.len(), 600);
     assert_eq!(read.rate_hz, 30.0);
+    // The training speaker's normalisation is one option away (and a typo is named).
+    let angles_m = dir.path().join("angles_model.csv");
+    let (ok, out, err) = run(&[
+        "synthesize",
+        "--model",
+        model_s,
+        "--wav",
+        wav.to_str().unwrap(),
+        "--out",
+        angles_m.to_str().unwrap(),
+        "--speech-stats",
+        "model",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["speech_stats"], "model");
+    let (ok, _, err) = run(&[
+        "synthesize",
+        "--model",
+        model_s,
+        "--wav",
+        wav.to_str().unwrap(),
+        "--out",
+        angles_m.to_str().unwrap(),
+        "--speech-stats",
+        "mine",
+    ]);
+    assert!(!ok && err.contains("`mine`: use `own` or `model`"), "{err}");
 
     let (ok, out, err) = run(&[
         "evaluate", "--model", model_s, "--corpus", m, "--trials", "3", "--json",
     ]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(v["warnings"].is_array(), "{v}");
     for method in ["gamma_gp", "iohmm", "random_segments", "mean_pose"] {
         for measure in ["eps_n", "eps_m", "eps_e"] {
             let pair = v[method][measure].as_array().unwrap();

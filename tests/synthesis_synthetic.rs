@@ -197,3 +197,56 @@ fn speech_too_short_is_a_clear_error() {
     let e = synthesize(&f.model, &test_audio(), &bad, &Control::none()).unwrap_err();
     assert!(e.to_string().contains("odd"), "{e}");
 }
+
+/// The speech's own normalisation (§4: features "extracted from the input speech signal") makes the
+/// synthesis blind to the recording level, as a transplant to another voice or microphone needs: the
+/// same speech 40 dB quieter gives the same prosody labels and angles. With the training speaker's
+/// statistics the quieter speech reads as one long quiet stretch.
+#[test]
+fn the_speech_own_normalisation_ignores_the_recording_level() {
+    use headgesture::synthesis::SpeechStats;
+    let f = fixture();
+    let audio = test_audio();
+    let quiet = Audio {
+        sample_rate_hz: audio.sample_rate_hz,
+        samples: audio.samples.iter().map(|s| s * 0.01).collect(),
+    };
+    let run = |a: &Audio, stats| {
+        let p = SynthesisParams {
+            speech_stats: stats,
+            ..SynthesisParams::default()
+        };
+        synthesize(&f.model, a, &p, &Control::none()).unwrap()
+    };
+    let agreement = |a: &[usize], b: &[usize]| {
+        a.iter().zip(b).filter(|(x, y)| x == y).count() as f64 / a.len() as f64
+    };
+    let loud = run(&audio, SpeechStats::Own);
+    let soft = run(&quiet, SpeechStats::Own);
+    let same = agreement(&loud.prosody_labels, &soft.prosody_labels);
+    assert!(
+        same > 0.99,
+        "own statistics: {same:.3} of the prosody labels agree"
+    );
+    let worst = loud
+        .angles
+        .deg
+        .iter()
+        .zip(&soft.angles.deg)
+        .flat_map(|(a, b)| (0..3).map(move |i| (a[i] - b[i]).abs()))
+        .fold(0.0f64, f64::max);
+    eprintln!(
+        "own statistics: labels agree on {same:.4}, angles differ by at most {worst:.2e} deg"
+    );
+    let loud_m = run(&audio, SpeechStats::Model);
+    let soft_m = run(&quiet, SpeechStats::Model);
+    let same_m = agreement(&loud_m.prosody_labels, &soft_m.prosody_labels);
+    eprintln!("model statistics: labels agree on {same_m:.4}");
+    assert!(
+        same_m < 0.8,
+        "the training speaker's statistics should be fooled by the level: {same_m:.3}"
+    );
+    // On the speaker's own recording the two normalisations read nearly the same labels.
+    let both = agreement(&loud.prosody_labels, &loud_m.prosody_labels);
+    assert!(both > 0.7, "{both:.3}");
+}

@@ -131,8 +131,9 @@ pub struct Evaluation {
     #[serde(default)]
     pub label_shares: LabelShares,
     /// What in the test stories evaluated without error but deserves a look (silent speech, a still
-    /// head): [`super::data::story_warnings`].
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    /// head): [`super::data::story_warnings`]. Always in the JSON (an empty list when there are none), as
+    /// in `analyze --json`.
+    #[serde(default)]
     pub warnings: Vec<String>,
 }
 

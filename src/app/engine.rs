@@ -116,7 +116,12 @@ pub fn analysis_params(f: &WorkspaceFile) -> AnalysisParams {
         seed: p.stage1.seed,
         stream_weights: [p.stage2.kappa_gesture, p.stage2.kappa_prosody],
         prosody: p.prosody.clone(),
-        synthesis: synthesis_params(f),
+        // The speech normalisation only concerns new speech (Stage II scores its held-out ε_n on
+        // features made with the model's statistics): it is not an analysis input.
+        synthesis: crate::synthesis::SynthesisParams {
+            speech_stats: Default::default(),
+            ..synthesis_params(f)
+        },
         ..AnalysisParams::default()
     }
 }
@@ -130,6 +135,7 @@ pub fn synthesis_params(f: &WorkspaceFile) -> crate::synthesis::SynthesisParams 
         median_width: s.median_frames,
         gaussian_width: s.gaussian_frames,
         label_decoding: s.label_decoding,
+        speech_stats: s.speech_stats,
         ..Default::default()
     }
 }

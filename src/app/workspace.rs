@@ -120,6 +120,8 @@ pub struct SynthesisParams {
     pub seed: u64,
     /// How ℓ^g is read off Γgp (the paper's Viterbi, or frame-wise posteriors).
     pub label_decoding: crate::synthesis::LabelDecoding,
+    /// Whose statistics normalise the speech of a synthesis (its own, or the training speaker's).
+    pub speech_stats: crate::synthesis::SpeechStats,
 }
 
 impl Default for SynthesisParams {
@@ -131,6 +133,7 @@ impl Default for SynthesisParams {
             trials: 100,
             seed: 1,
             label_decoding: Default::default(),
+            speech_stats: Default::default(),
         }
     }
 }

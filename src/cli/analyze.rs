@@ -18,7 +18,9 @@ use super::{TermProgress, cancel_flag, outguard, print_json};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The corpus manifest (corpus.json); its `train` stories are analysed.
+    /// The corpus manifest (corpus.json); its `train` stories are analysed. Every story is read, the
+    /// test stories too (their prosody is normalised with the training statistics), so a video story
+    /// needs its tracked angles (`headgesture track --corpus`) whatever its split.
     #[arg(long)]
     pub corpus: PathBuf,
     /// Output model (JSON).

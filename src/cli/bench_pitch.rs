@@ -25,6 +25,7 @@ pub struct Args {
     /// Repeats per file (the median is reported).
     #[arg(long, default_value_t = 5)]
     pub repeats: usize,
+    /// Print machine-readable JSON on stdout.
     #[arg(long)]
     pub json: bool,
 }

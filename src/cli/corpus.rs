@@ -58,12 +58,14 @@ pub struct FromTalkingHeadsArgs {
     /// Keep only this speaker's clips (folder name before `_clip`).
     #[arg(long)]
     pub speaker: Option<String>,
-    /// Put this clip in the test split (repeatable); default: each speaker's highest-numbered clip.
+    /// Put this clip in the test split (repeatable); default: each speaker's highest-numbered clip (a
+    /// speaker with a single clip keeps it in train).
     #[arg(long = "test")]
     pub test: Vec<String>,
     /// Which file becomes the head-motion source.
     #[arg(long, value_enum, default_value_t = SourceArg::Angles)]
     pub source: SourceArg,
+    /// Print a JSON summary (the manifest written, its stories, the incomplete clips skipped).
     #[arg(long)]
     pub json: bool,
 }
@@ -89,18 +91,24 @@ pub struct SynthArgs {
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
+    /// Number of stories (1 to 1000); the last is the test split.
     #[arg(long, default_value_t = 4)]
     pub stories: usize,
+    /// Length of each story in seconds (5 to 3600).
     #[arg(long, default_value_t = 90.0, allow_negative_numbers = true)]
     pub story_seconds: f64,
+    /// Seed of everything drawn; the same seed gives byte-identical audio, angles and video.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Video size WIDTHxHEIGHT (even numbers).
     #[arg(long, default_value = "640x480", value_parser = parse_size)]
     pub size: [u32; 2],
-    /// No video: the manifest's motion source is the true angles CSV.
+    /// No video: the manifest's motion source is the true angles CSV. (With video, the default
+    /// lossless codec takes about 145 MB per camera per 90-s story at 640x480: 1.2 GB for the default
+    /// four stories; `--codec h264` is far smaller.)
     #[arg(long)]
     pub no_video: bool,
+    /// The voice's pitch range.
     #[arg(long, value_enum, default_value_t = VoiceArg::Male)]
     pub voice: VoiceArg,
     #[arg(long, value_enum, default_value_t = CodecArg::Lossless)]
@@ -121,6 +129,7 @@ pub struct SynthArgs {
     /// Stereo baseline in metres.
     #[arg(long, default_value_t = 0.09, allow_negative_numbers = true)]
     pub baseline_m: f64,
+    /// Print a JSON summary (the folder, the planted counts, the timing).
     #[arg(long)]
     pub json: bool,
 }

@@ -32,14 +32,19 @@ pub struct PitchArgs {
     /// Gaussian window of 6 periods instead of Hanning of 3.
     #[arg(long)]
     pub very_accurate: bool,
+    /// Praat's silence threshold: frames whose peak is below this fraction of the file's are unvoiced.
     #[arg(long, default_value_t = 0.03, allow_negative_numbers = true)]
     pub silence_threshold: f64,
+    /// Praat's voicing threshold: the autocorrelation strength a candidate needs to count as voiced.
     #[arg(long, default_value_t = 0.45, allow_negative_numbers = true)]
     pub voicing_threshold: f64,
+    /// Praat's octave cost (per octave): favours higher candidates.
     #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     pub octave_cost: f64,
+    /// Praat's octave-jump cost of the path finder: penalises jumps between frames.
     #[arg(long, default_value_t = 0.35, allow_negative_numbers = true)]
     pub octave_jump_cost: f64,
+    /// Praat's voiced/unvoiced cost of the path finder: penalises voicing changes.
     #[arg(long, default_value_t = 0.14, allow_negative_numbers = true)]
     pub voiced_unvoiced_cost: f64,
 }

@@ -188,7 +188,7 @@ pub struct BenchArgs {
     pub runs: usize,
     #[command(flatten)]
     pub mesh: MeshArgs,
-    /// MSAA sample count (default: 4 where the adapter supports it, else 1).
+    /// MSAA sample count (default: 4 on GPUs, 1 on software rasterisers such as lavapipe).
     #[arg(long)]
     pub msaa: Option<u32>,
     /// Print JSON on stdout.

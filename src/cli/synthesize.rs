@@ -9,7 +9,9 @@ use anyhow::Context;
 use headgesture::analysis::AnalysisModel;
 use headgesture::audio::load_wav;
 use headgesture::progress::Control;
-use headgesture::synthesis::{DurationRule, LabelDecoding, SynthesisParams, synthesize};
+use headgesture::synthesis::{
+    DurationRule, LabelDecoding, SpeechStats, SynthesisParams, synthesize,
+};
 
 use super::{TermProgress, cancel_flag, print_json};
 
@@ -39,6 +41,12 @@ pub struct Args {
     /// Default: the model's own setting (Viterbi unless it was trained with another).
     #[arg(long, value_parser = parse_label_decoding)]
     pub label_decoding: Option<LabelDecoding>,
+    /// Whose mean and spread normalise the speech's pitch and intensity (§2.2): `own` (the speech's
+    /// own, as §4 does; needed for another speaker's voice or another recording level: the prosody
+    /// transplant) or `model` (the training speaker's, stored in the model; what `evaluate` uses on the
+    /// test split).
+    #[arg(long, value_parser = parse_speech_stats, default_value = "own")]
+    pub speech_stats: SpeechStats,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
@@ -54,6 +62,15 @@ pub fn parse_label_decoding(s: &str) -> Result<LabelDecoding, String> {
     }
 }
 
+/// `own` or `model`.
+pub fn parse_speech_stats(s: &str) -> Result<SpeechStats, String> {
+    match s {
+        "own" => Ok(SpeechStats::Own),
+        "model" => Ok(SpeechStats::Model),
+        _ => Err(format!("`{s}`: use `own` or `model`")),
+    }
+}
+
 #[derive(serde::Serialize)]
 struct Summary {
     model: PathBuf,
@@ -63,6 +80,8 @@ struct Summary {
     frames: usize,
     rate_hz: f64,
     seed: u64,
+    /// Whose statistics normalised the speech (`own` or `model`).
+    speech_stats: SpeechStats,
     gesture_segments: usize,
     /// Frames per gesture pattern.
     gesture_frames: Vec<usize>,
@@ -93,6 +112,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         label_decoding: args
             .label_decoding
             .unwrap_or(model.params.synthesis.label_decoding),
+        speech_stats: args.speech_stats,
         ..SynthesisParams::default()
     };
     let bar = TermProgress::new();
@@ -130,6 +150,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         frames: s.angles.len(),
         rate_hz: s.angles.rate_hz,
         seed: args.seed,
+        speech_stats: args.speech_stats,
         gesture_segments: s.generated.segments.len(),
         gesture_frames: count(&s.gesture_labels, mg),
         prosody_frames: count(&s.prosody_labels, mp),

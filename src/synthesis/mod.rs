@@ -96,6 +96,33 @@ impl LabelDecoding {
     }
 }
 
+/// Whose statistics normalise the prosody features of the speech that drives a synthesis (§2.2 removes
+/// the mean pitch and intensity "over all active utterances", and the features are scaled by their
+/// spread).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpeechStats {
+    /// The speech's own (§4 extracts the features "from the input speech signal, as described in
+    /// Section 2.2"). Right for any speech: another speaker's voice or another microphone gain shifts
+    /// the mean pitch and intensity, which the training speaker's means would leave in the features.
+    /// Measured (seed-1 synthetic speaker, `synthesize --wav ../shared/data/praat_reference/
+    /// espeak_60s.wav`): with the training speaker's statistics 95 % of the eSpeak frames fell in one
+    /// prosody pattern and the head made 4 gestures in 61 s; with its own, 61 gesture segments. On the
+    /// speaker's own test story the two give nearly the same labels (largest prosody pattern 41 % vs 42 %
+    /// of the frames).
+    #[default]
+    Own,
+    /// The training speaker's pooled statistics, stored in the model (what `evaluate` uses on the test
+    /// split, recorded with the training speaker's voice and set-up).
+    Model,
+}
+
+impl SpeechStats {
+    fn is_own(&self) -> bool {
+        *self == SpeechStats::Own
+    }
+}
+
 /// Settings of synthesis (defaults in brackets).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SynthesisParams {
@@ -111,6 +138,9 @@ pub struct SynthesisParams {
     /// How ℓ^g is found from ℓ^p [Viterbi, the paper's].
     #[serde(default, skip_serializing_if = "LabelDecoding::is_viterbi")]
     pub label_decoding: LabelDecoding,
+    /// Whose statistics normalise the speech's prosody features [the speech's own].
+    #[serde(default, skip_serializing_if = "SpeechStats::is_own")]
+    pub speech_stats: SpeechStats,
 }
 
 impl Default for SynthesisParams {
@@ -122,6 +152,7 @@ impl Default for SynthesisParams {
             gaussian_width: 15,
             durations: DurationRule::ExpectedOccupancy,
             label_decoding: LabelDecoding::Viterbi,
+            speech_stats: SpeechStats::Own,
         }
     }
 }
@@ -598,7 +629,14 @@ pub fn synthesize(
     ctl: &Control,
 ) -> Result<Synthesis, AnalysisError> {
     check_params(params)?;
-    let prosody = prosody_for_speech(audio, &model.prosody_params, model.prosody_params.seed, ctl)?;
+    let prosody_params = match params.speech_stats {
+        SpeechStats::Model => model.prosody_params.clone(),
+        SpeechStats::Own => crate::prosody::ProsodyParams {
+            fixed_stats: None,
+            ..model.prosody_params.clone()
+        },
+    };
+    let prosody = prosody_for_speech(audio, &prosody_params, model.prosody_params.seed, ctl)?;
     ctl.check()?;
     let frames = (audio.duration_s() * model.gesture_rate_hz).round() as usize;
     synthesize_features(model, &prosody, frames, params)

@@ -175,7 +175,7 @@ impl SynthesisPanel {
         let trained = cx.state.analysis.joint.is_some();
         theme::card(ui, |ui| {
             ui.set_width(ui.available_width());
-            ui.horizontal(|ui| {
+            ui.horizontal_wrapped(|ui| {
                 ui.label("Speech");
                 ui.add(
                     egui::TextEdit::singleline(&mut self.wav_text)
@@ -219,6 +219,33 @@ impl SynthesisPanel {
                         .on_hover_text(
                             "How the gesture labels are read off Γgp for new speech; changing it \
                              re-runs Stage II's held-out ε_n",
+                        );
+                }
+                {
+                    use crate::synthesis::SpeechStats;
+                    let d = &mut cx.state.ws.file.params.synthesis.speech_stats;
+                    egui::ComboBox::from_id_salt("speech stats")
+                        .selected_text(match d {
+                            SpeechStats::Own => "speech: own normalisation",
+                            SpeechStats::Model => "speech: speaker's normalisation",
+                        })
+                        .show_ui(ui, |ui| {
+                            ui.selectable_value(
+                                d,
+                                SpeechStats::Own,
+                                "the speech's own mean and spread (§4; any voice)",
+                            );
+                            ui.selectable_value(
+                                d,
+                                SpeechStats::Model,
+                                "the training speaker's (as evaluate scores the test split)",
+                            );
+                        })
+                        .response
+                        .on_hover_text(
+                            "Whose mean pitch and intensity are removed from the speech (§2.2). \
+                             Another speaker's voice or recording level needs its own (prosody \
+                             transplant); the training speaker's recordings work with either",
                         );
                 }
                 let busy = cx.jobs.is_busy("synthesis");
