@@ -194,7 +194,8 @@ impl VideoWriter {
         self.ended
     }
 
-    /// Number of frames written so far (taken by the encoder).
+    /// Number of frames written to the encoder so far (after [`Self::ended_early`], ffmpeg may have
+    /// dropped the last few it had buffered).
     pub fn frames(&self) -> usize {
         self.frames
     }

@@ -108,6 +108,24 @@ fn analyze_synthesize_evaluate_export() {
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert!(v["warnings"].is_array(), "{v}");
+    // The test speech normalised by the training speaker's statistics instead of its own.
+    let (ok, out_model, err) = run(&[
+        "evaluate",
+        "--model",
+        model_s,
+        "--corpus",
+        m,
+        "--trials",
+        "3",
+        "--speech-stats",
+        "model",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let by_model: serde_json::Value = serde_json::from_str(&out_model).unwrap();
+    // The still head does not hear the speech; Γgp does.
+    assert_eq!(by_model["mean_pose"], v["mean_pose"]);
+    assert_ne!(by_model["gamma_gp"], v["gamma_gp"]);
     for method in ["gamma_gp", "iohmm", "random_segments", "mean_pose"] {
         for measure in ["eps_n", "eps_m", "eps_e"] {
             let pair = v[method][measure].as_array().unwrap();

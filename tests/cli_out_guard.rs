@@ -292,3 +292,79 @@ fn from_talking_heads_guards_clips_the_manifest_leaves_out() {
         &input,
     );
 }
+
+/// `corpus synth` into a folder that already holds a speaker (or anything) refuses unless `--force`:
+/// it used to overwrite the manifest and speech silently and leave the old model beside them.
+#[test]
+fn corpus_synth_refuses_a_folder_with_files_unless_forced() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("speaker");
+    let synth = |extra: &[&str]| {
+        let mut c = bin();
+        c.args([
+            "corpus",
+            "synth",
+            "--no-video",
+            "--stories",
+            "2",
+            "--story-seconds",
+            "5",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .args(extra)
+        .env("RUST_BACKTRACE", "0");
+        c.output().unwrap()
+    };
+    assert!(synth(&[]).status.success(), "a new folder is fine");
+    let model = out.join("model.json");
+    std::fs::write(&model, b"the model of the first speaker").unwrap();
+    let manifest = std::fs::read(out.join("corpus.json")).unwrap();
+    let again = synth(&["--seed", "9"]);
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(!again.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("already holds")
+            && stderr.contains("--force")
+            && stderr.contains("corpus.json"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(out.join("corpus.json")).unwrap(), manifest);
+    assert_eq!(
+        std::fs::read(&model).unwrap(),
+        b"the model of the first speaker"
+    );
+    // With --force it writes (the new seed gives another speech).
+    let audio = std::fs::read(out.join("story1/audio.wav")).unwrap();
+    assert!(synth(&["--seed", "9", "--force"]).status.success());
+    assert_ne!(std::fs::read(out.join("story1/audio.wav")).unwrap(), audio);
+    // A file where the folder belongs.
+    let file = d.path().join("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    let o = bin()
+        .args(["corpus", "synth", "--no-video", "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is a file"));
+    assert_eq!(std::fs::read(&file).unwrap(), b"x");
+    // An empty folder is fine.
+    let empty = d.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let o = bin()
+        .args([
+            "corpus",
+            "synth",
+            "--no-video",
+            "--stories",
+            "1",
+            "--story-seconds",
+            "5",
+            "--out",
+        ])
+        .arg(&empty)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

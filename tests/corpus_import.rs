@@ -337,4 +337,20 @@ fn an_angle_no_head_has_is_refused_with_its_line() {
         e.contains("line 5") && e.contains("pose_Ry") && e.contains("radians"),
         "{e}"
     );
+    // On a frame the tracker marked as failed the angles are dropped, so their size does not matter.
+    let failed = tmp.path().join("openface_failed.csv");
+    let mut text = String::from(
+        "frame, timestamp, success, pose_Tx, pose_Ty, pose_Tz, pose_Rx, pose_Ry, pose_Rz\n",
+    );
+    for k in 0..30 {
+        let (ok, ry) = if k == 3 { (0, 99.0) } else { (1, 0.2) };
+        text.push_str(&format!(
+            "{}, {:.4}, {ok}, 0, 0, 500, 0.1, {ry}, 0.0\n",
+            k + 1,
+            k as f64 / 30.0
+        ));
+    }
+    std::fs::write(&failed, text).unwrap();
+    let im = import_angles(&failed, AngleFormat::OpenFace).unwrap();
+    assert_eq!(im.interpolated_frames, 1);
 }

@@ -1,7 +1,8 @@
 //! The objective evaluation of §5.3 (Table 1) and the measures modern work adds.
 //!
 //! For every story of the evaluated split (the test split by default) the speech is turned into ℓ^p by
-//! the model's Λp (normalised with the training speaker's statistics), and four ways of producing the head
+//! the model's Λp (normalised with the story's own statistics, or the training speaker's:
+//! [`EvaluateParams::speech_stats`]), and four ways of producing the head
 //! motion are compared with the original angles:
 //! - **`gamma_gp`** — the paper's synthesis (§4): Γp Viterbi → eq. 19 → Λg generation → smoothing;
 //! - **`iohmm`** — the baseline of §5.3: a fully connected discrete IOHMM (Bengio–Frasconi, EM;
@@ -44,7 +45,9 @@ use crate::corpus::{Corpus, Split};
 use crate::hmm::iohmm::{Iohmm, IohmmParams};
 use crate::metrics::{self, MeanStd};
 use crate::progress::Control;
-use crate::synthesis::{SynthesisParams, generate_angles, predict_gesture_labels, prosody_labels};
+use crate::synthesis::{
+    SpeechStats, SynthesisParams, generate_angles, predict_gesture_labels, prosody_labels,
+};
 use crate::time::{PROSODY_RATE_HZ, resample_nearest};
 
 /// Settings of the evaluation (defaults in brackets).
@@ -62,6 +65,14 @@ pub struct EvaluateParams {
     pub max_lag_s: f64,
     /// Keep probabilities of the degraded-oracle rows (module docs) [0.75, 0.5, 0.25]; empty = none.
     pub oracle_keep: Vec<f64>,
+    /// Whose statistics normalise each test story's speech [its own, as [`crate::synthesis::synthesize`]
+    /// does, so `synthesize` of a test story's speech is what is scored here; `Model` = the training
+    /// speaker's pooled statistics]. Measured (`evaluate --speech-stats own|model`): on the synthetic
+    /// speaker, seeds 1–6, Γgp's mean ε_n is 0.582 either way and its mean ε_e 9.42° (own) against
+    /// 9.63°; on talking_heads andrew (clip 1 → clip 2) Γgp's label agreement is 37 % against 16 %.
+    /// (`synthesis.speech_stats` is not read here.)
+    #[serde(default)]
+    pub speech_stats: SpeechStats,
 }
 
 impl Default for EvaluateParams {
@@ -73,6 +84,7 @@ impl Default for EvaluateParams {
             iohmm_states: None,
             max_lag_s: 1.0,
             oracle_keep: vec![0.75, 0.5, 0.25],
+            speech_stats: SpeechStats::Own,
         }
     }
 }
@@ -170,8 +182,8 @@ pub struct LabelAgreement {
     pub majority: f64,
 }
 
-/// Evaluates a model on a split of a corpus (the stories are read with the model's prosody
-/// normalisation).
+/// Evaluates a model on a split of a corpus (the stories' speech normalised as
+/// [`EvaluateParams::speech_stats`] says).
 pub fn evaluate_corpus(
     model: &AnalysisModel,
     corpus: &Corpus,
@@ -179,7 +191,14 @@ pub fn evaluate_corpus(
     params: &EvaluateParams,
     ctl: &Control,
 ) -> Result<Evaluation, AnalysisError> {
-    let stories = load_split(corpus, split, &model.prosody_params, ctl)?;
+    let prosody = match params.speech_stats {
+        SpeechStats::Model => model.prosody_params.clone(),
+        SpeechStats::Own => crate::prosody::ProsodyParams {
+            fixed_stats: None,
+            ..model.prosody_params.clone()
+        },
+    };
+    let stories = load_split(corpus, split, &prosody, ctl)?;
     evaluate(model, &stories, split, params, ctl)
 }
 

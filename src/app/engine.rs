@@ -805,6 +805,7 @@ pub fn evaluate(state: &mut State, jobs: &mut Jobs<State>) {
         trials: s.trials.max(1),
         seed: s.seed,
         synthesis: synthesis_params(&state.ws.file),
+        speech_stats: s.speech_stats,
         ..EvaluateParams::default()
     };
     jobs.spawn(

@@ -129,6 +129,10 @@ pub struct SynthArgs {
     /// Stereo baseline in metres.
     #[arg(long, default_value_t = 0.09, allow_negative_numbers = true)]
     pub baseline_m: f64,
+    /// Write into `--out` even when it already holds files (they are replaced where the new speaker has
+    /// a file of the same name; any others stay as they were).
+    #[arg(long)]
+    pub force: bool,
     /// Print a JSON summary (the folder, the planted counts, the timing).
     #[arg(long)]
     pub json: bool,
@@ -258,6 +262,34 @@ fn clip_inputs(dir: &Path) -> Vec<(String, PathBuf)> {
 }
 
 fn synth(a: SynthArgs) -> anyhow::Result<()> {
+    // Nothing already saved is lost by accident: a folder with files (an earlier speaker, its model) is
+    // written over only when asked.
+    if a.out.exists() && !a.out.is_dir() {
+        anyhow::bail!(
+            "--out {} is a file, not a folder (nothing was written)",
+            a.out.display()
+        );
+    }
+    if !a.force
+        && let Ok(entries) = std::fs::read_dir(&a.out)
+    {
+        let mut names: Vec<String> = entries
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        if !names.is_empty() {
+            names.sort();
+            let shown = names.iter().take(3).cloned().collect::<Vec<_>>().join(", ");
+            anyhow::bail!(
+                "--out {} already holds {} entries ({shown}{}): a new speaker would replace some of \
+                 them and leave the others stale. Give a new or empty folder, or --force to write over \
+                 it (nothing was written)",
+                a.out.display(),
+                names.len(),
+                if names.len() > 3 { ", …" } else { "" }
+            );
+        }
+    }
     let params = SynthParams {
         stories: a.stories,
         story_seconds: a.story_seconds,

@@ -45,6 +45,11 @@ pub struct Args {
     /// probability, otherwise relabelled (comma-separated; `none` for no rows).
     #[arg(long, default_value = "0.75,0.5,0.25", value_parser = parse_keep)]
     pub oracle_keep: Keep,
+    /// Whose mean and spread normalise each test story's pitch and intensity: `own` (the story's own,
+    /// as `synthesize` does, so a story's synthesis is what is scored) or `model` (the training
+    /// speaker's pooled statistics, stored in the model).
+    #[arg(long, value_parser = super::synthesize::parse_speech_stats, default_value = "own")]
+    pub speech_stats: headgesture::synthesis::SpeechStats,
     /// Print the evaluation as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -97,6 +102,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         synthesis,
         iohmm_states: args.iohmm_states,
         oracle_keep: args.oracle_keep.0.clone(),
+        speech_stats: args.speech_stats,
         ..EvaluateParams::default()
     };
     let bar = TermProgress::new();

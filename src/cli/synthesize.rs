@@ -43,8 +43,8 @@ pub struct Args {
     pub label_decoding: Option<LabelDecoding>,
     /// Whose mean and spread normalise the speech's pitch and intensity (§2.2): `own` (the speech's
     /// own, as §4 does; needed for another speaker's voice or another recording level: the prosody
-    /// transplant) or `model` (the training speaker's, stored in the model; what `evaluate` uses on the
-    /// test split).
+    /// transplant) or `model` (the training speaker's pooled statistics, stored in the model). `evaluate`
+    /// takes the same option, with the same default.
     #[arg(long, value_parser = parse_speech_stats, default_value = "own")]
     pub speech_stats: SpeechStats,
     /// Print a JSON summary on stdout.

@@ -368,7 +368,8 @@ fn read_series(t: &mut Table, c: &Columns, fmt: AngleFormat) -> Result<Series, I
         for a in 0..3 {
             src[a] = num(ca[a])?;
             let (limit, unit) = c.max_abs_angle;
-            if src[a].abs() > limit {
+            // A frame the tracker marked as failed is dropped (and filled), whatever its angles.
+            if ok && src[a].abs() > limit {
                 return Err(ImportError::Parse {
                     path: path.clone(),
                     line,

@@ -85,48 +85,52 @@ fn check_lines(text: &str) -> Result<(), (usize, String)> {
         let mut words = line.split_whitespace();
         let Some(key) = words.next() else { continue };
         let values: Vec<&str> = words.collect();
-        let numbers = |need: usize, what: &str| -> Result<(), (usize, String)> {
+        // Positions must be finite; texture coordinates and normals only numbers (some exporters write
+        // `vn nan nan nan` for degenerate faces, and the loader recomputes bad normals).
+        let numbers = |need: usize, what: &str, finite: bool| -> Result<(), (usize, String)> {
             if values.len() < need {
                 return Err((
                     no,
                     format!("{what} needs {need} numbers, the line has {}", values.len()),
                 ));
             }
-            if let Some(v) = values
-                .iter()
-                .find(|v| !v.parse::<f32>().is_ok_and(f32::is_finite))
-            {
-                return Err((no, format!("{what} value `{v}` is not a finite number")));
+            let bad = |v: &&&str| match v.parse::<f32>() {
+                Ok(x) => finite && !x.is_finite(),
+                Err(_) => true,
+            };
+            if let Some(v) = values.iter().find(bad) {
+                let kind = if finite {
+                    "a finite number"
+                } else {
+                    "a number"
+                };
+                return Err((no, format!("{what} value `{v}` is not {kind}")));
             }
             Ok(())
         };
         match key {
             "v" => {
-                numbers(3, "a vertex position (v)")?;
+                numbers(3, "a vertex position (v)", true)?;
                 seen[0] += 1;
             }
             "vt" => {
-                numbers(1, "a texture coordinate (vt)")?;
+                numbers(1, "a texture coordinate (vt)", false)?;
                 seen[1] += 1;
             }
             "vn" => {
-                numbers(3, "a normal (vn)")?;
+                numbers(3, "a normal (vn)", false)?;
                 seen[2] += 1;
             }
             "f" => {
-                if values.len() < 3 {
-                    return Err((
-                        no,
-                        format!(
-                            "a face needs at least 3 vertices, this one has {}",
-                            values.len()
-                        ),
-                    ));
-                }
+                // Faces of one or two corners are off-spec but were always read (as degenerate
+                // triangles): they are not refused here.
                 for corner in &values {
                     for (k, part) in corner.split('/').enumerate().take(3) {
                         if part.is_empty() && k > 0 {
                             continue; // `1//3`: no texture coordinate
+                        }
+                        if k > 0 && total[k] == 0 {
+                            continue; // tobj ignores vt/vn indices of a file without vt/vn lines
                         }
                         let Ok(idx) = part.parse::<i64>() else {
                             return Err((
@@ -166,17 +170,26 @@ mod tests {
     fn bad_lines_are_found_by_number() {
         let ok = "# a square\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\nf -4 -2 -1\n";
         assert_eq!(check_lines(ok), Ok(()));
+        // What tobj reads and the check must let through: vt/vn indices in a file without vt/vn lines,
+        // faces of two corners, non-finite normals, w components, colours, tabs, other line kinds.
+        for fine in [
+            "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1/1/1 2/2/2 3/3/3\n",
+            "v 0 0 0\nv 1 0 0\nf 1 2\n",
+            "v 0 0 0\nv 1 0 0\nv 1 1 0\nvn nan nan nan\nf 1//1 2//1 3//1\n",
+            "v 0 0 0 1.0\nv 1 0 0 0.5 0.5 0.5\nv\t1 1 0\nl 1 2\np 3\nvp 0.5\nf 1 2 3\n",
+        ] {
+            assert_eq!(check_lines(fine), Ok(()), "{fine:?}");
+        }
         let cases = [
             ("v 0 0 0\nv 1 0\n", 2, "needs 3 numbers"),
             ("v 0 0 0\nv a b c\n", 2, "`a`"),
             ("v 0 0 nan\n", 1, "`nan`"),
             ("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 4\n", 4, "index 4"),
             ("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 0 1 2\n", 4, "index 0"),
-            ("v 0 0 0\nv 1 0 0\nf 1 2\n", 3, "at least 3 vertices"),
             ("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 x\n", 4, "`x`"),
             (
-                "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1/5 2/5 3/5\n",
-                4,
+                "v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf 1/5 2/1 3/1\n",
+                5,
                 "texture coordinate index 5",
             ),
             ("v 0 0 0\nf -1 -2 -3\nv 1 0 0\nv 1 1 0\n", 2, "index -2"),

@@ -1,7 +1,8 @@
 //! Prosody-driven gesture synthesis (§4, Fig. 4), step by step:
 //!
-//! 1. **Prosody features** (§4.1.1): f^p of the new speech by §2.2, centred and scaled with the *training
-//!    speaker's* pooled statistics stored in the model ([`crate::analysis::prosody_for_speech`]).
+//! 1. **Prosody features** (§4.1.1): f^p of the new speech by §2.2, centred and scaled with the speech's
+//!    own statistics ([`SpeechStats::Own`], the default), or with the *training speaker's* pooled
+//!    statistics stored in the model ([`SpeechStats::Model`]; [`crate::analysis::prosody_for_speech`]).
 //! 2. **Prosody segmentation** (§4.1.2): Viterbi with Λp → ℓ^p at 100 Hz, downsampled to the video rate
 //!    with [`crate::time::resample_nearest`]; the output has the audio's length at the video rate,
 //!    round(duration · rate) frames.
@@ -112,8 +113,8 @@ pub enum SpeechStats {
     /// of the frames).
     #[default]
     Own,
-    /// The training speaker's pooled statistics, stored in the model (what `evaluate` uses on the test
-    /// split, recorded with the training speaker's voice and set-up).
+    /// The training speaker's pooled statistics, stored in the model (what the analysis itself uses for
+    /// the training stories, and Stage II for its held-out ε_n).
     Model,
 }
 

@@ -238,14 +238,14 @@ impl SynthesisPanel {
                             ui.selectable_value(
                                 d,
                                 SpeechStats::Model,
-                                "the training speaker's (as evaluate scores the test split)",
+                                "the training speaker's (stored in the model)",
                             );
                         })
                         .response
                         .on_hover_text(
-                            "Whose mean pitch and intensity are removed from the speech (§2.2). \
-                             Another speaker's voice or recording level needs its own (prosody \
-                             transplant); the training speaker's recordings work with either",
+                            "Whose mean pitch and intensity are removed from the speech (§2.2), for \
+                             Synthesize and for Evaluate. Another speaker's voice or recording level \
+                             needs its own (prosody transplant)",
                         );
                 }
                 let busy = cx.jobs.is_busy("synthesis");
