@@ -385,9 +385,13 @@ fn textgrid_export_reads_back_with_the_pattern_names() {
 fn settings_beyond_their_bounds_are_refused_before_any_fit() {
     let f = fixture();
     type Damage = fn(&mut headgesture::analysis::AnalysisParams);
-    let damaged: [(&str, Damage); 2] = [
+    let damaged: [(&str, Damage); 5] = [
         ("Gaussian width", |p| p.synthesis.gaussian_width = 14),
         ("restarts", |p| p.restarts = 1001),
+        // 1e308 failed with "raise the emission pseudocount", naming no κ.
+        ("stream weights", |p| p.stream_weights = [1.0, 1e308]),
+        ("stream weights", |p| p.stream_weights = [0.0, 1.0]),
+        ("stream weights", |p| p.stream_weights = [f64::NAN, 1.0]),
     ];
     for (field, damage) in damaged {
         let mut p = params();

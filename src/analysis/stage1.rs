@@ -213,6 +213,9 @@ fn check_range(name: &'static str, r: MRange) -> Result<(), AnalysisError> {
 /// Most seeded restarts per fit accepted (the default is 4; every restart is a full Baum–Welch run).
 pub const MAX_RESTARTS: usize = 1000;
 
+/// The largest stream weight κ of eq. 18 accepted.
+pub const MAX_STREAM_WEIGHT: f64 = 100.0;
+
 pub(crate) fn check_params(p: &AnalysisParams) -> Result<(), AnalysisError> {
     check_range("gesture range", p.gesture_range)?;
     check_range("prosody range", p.prosody_range)?;
@@ -233,6 +236,21 @@ pub(crate) fn check_params(p: &AnalysisParams) -> Result<(), AnalysisError> {
         return Err(AnalysisError::InvalidParameter {
             name: "restarts",
             reason: format!("{}: 1 to {MAX_RESTARTS}", p.restarts),
+        });
+    }
+    // The exponents of eq. 18: a huge one turns every emission probability into 0 (underflow), which
+    // the fit would then blame on the pseudocount.
+    if let Some(k) = p
+        .stream_weights
+        .iter()
+        .find(|k| !(k.is_finite() && **k > 0.0 && **k <= MAX_STREAM_WEIGHT))
+    {
+        return Err(AnalysisError::InvalidParameter {
+            name: "stream weights",
+            reason: format!(
+                "κ = {k}: each must be above 0 and at most {MAX_STREAM_WEIGHT} (eq. 18; the paper's \
+                 are 1)"
+            ),
         });
     }
     // Stage II's held-out ε_n synthesizes with these, and the saved model keeps them for the
