@@ -272,6 +272,8 @@ fn a_damaged_model_is_refused_with_the_field_named() {
             }),
             "training_stories is empty",
         ),
+        (Box::new(|m| m.prosody.chosen.m += 1), "prosody.chosen.m"),
+        (Box::new(|m| m.joint.m += 1), "joint.m is"),
         (Box::new(|m| m.gesture_rate_hz = 1e12), "gesture rate"),
         (Box::new(|m| m.gesture_rate_hz = 1e-300), "gesture rate"),
         (Box::new(|m| m.labels[0].rate_hz = 0.0), "rate_hz"),

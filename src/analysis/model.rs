@@ -497,11 +497,16 @@ impl AnalysisModel {
             let e = h.emissions();
             e.n_streams() == 2 && e.alphabet_size(0) == mg && e.alphabet_size(1) == mp
         };
-        if self.lambda_g().n_branches() != mg || self.lambda_p().n_branches() != mp {
-            return Err("Stage I models do not have the stored numbers of patterns".into());
-        }
-        if self.gamma_gp().n_branches() != mgp {
-            return Err("Gamma_gp does not have the stored number of patterns".into());
+        for (field, hmm, stored) in [
+            ("gesture.chosen.m", self.lambda_g().n_branches(), mg),
+            ("prosody.chosen.m", self.lambda_p().n_branches(), mp),
+            ("joint.m", self.gamma_gp().n_branches(), mgp),
+        ] {
+            if hmm != stored {
+                return Err(format!(
+                    "{field} is {stored}, but the model's HMM for it has {hmm} branches"
+                ));
+            }
         }
         if !joint_streams_fit(self.gamma_gp()) {
             return Err(format!(
