@@ -50,7 +50,31 @@ enum Command {
     Evaluate(cli::evaluate::Args),
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("Error: {}", error_text(&e));
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// The error and its causes on one line, each cause only when the text before does not already say
+/// it (our file errors carry their I/O cause in the message, and anyhow would print it again).
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text.push_str(": ");
+            text.push_str(&c);
+        }
+    }
+    text
+}
+
+fn run() -> anyhow::Result<()> {
     // `--opt -1e-3` and `--rect -5,0,10,10` reach the option (and its range check), see negatives.rs.
     let cli = Cli::parse_from(cli::negatives::join(&Cli::command(), std::env::args_os()));
     match cli.command {

@@ -239,3 +239,34 @@ fn analyze_writes_the_same_model_on_every_simd_backend_and_thread_count() {
         );
     }
 }
+
+/// An error is one line that says each cause once: the file errors carry their I/O cause, which
+/// anyhow's report printed a second time under "Caused by", followed by a backtrace when
+/// RUST_BACKTRACE was set.
+#[test]
+fn an_error_says_its_cause_once_without_a_backtrace() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_headgesture"))
+        .args([
+            "synthesize",
+            "--model",
+            "/nonexistent/model.json",
+            "--wav",
+            "x.wav",
+            "--out",
+        ])
+        .arg(std::env::temp_dir().join("never-written.csv"))
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    assert!(
+        err.starts_with("Error: ") && err.contains("/nonexistent/model.json"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("backtrace") && err.trim_end().lines().count() == 1,
+        "{err}"
+    );
+}
