@@ -124,6 +124,8 @@ fn analyze_synthesize_evaluate_export() {
     assert!(ok, "{err}");
     let by_model: serde_json::Value = serde_json::from_str(&out_model).unwrap();
     // The still head does not hear the speech; Γgp does.
+    assert_eq!(v["speech_stats"], "own");
+    assert_eq!(by_model["speech_stats"], "model");
     assert_eq!(by_model["mean_pose"], v["mean_pose"]);
     assert_ne!(by_model["gamma_gp"], v["gamma_gp"]);
     for method in ["gamma_gp", "iohmm", "random_segments", "mean_pose"] {

@@ -12,7 +12,8 @@
 //! ε_m, ε_e and the label agreement as means over the seeds, since a single seed's EM optimum can land
 //! close to a baseline. Measured with these settings over seeds 1–6 (release build, `corpus synth
 //! --coupling 1 --story-seconds 60`, `analyze --gesture-range 5..5 --prosody-range 5..5 --joint-range
-//! 6..6`, `evaluate --trials 20`): Γgp's ε_n is below every baseline's on every seed by at least 0.12;
+//! 6..6`, `evaluate --trials 20 --speech-stats model`, the pooled statistics this test's stories are read
+//! with): Γgp's ε_n is below every baseline's on every seed by at least 0.12;
 //! it beats the mean pose on ε_e on 5 of 6 seeds and the IOHMM on 5 of 6, and their means over the
 //! six seeds by 7 % and 15 %.
 

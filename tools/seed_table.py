@@ -62,7 +62,8 @@ def main():
         d = pathlib.Path(a.out) / f"{tag}seed{s}"
         corpus, model = d / "corpus.json", d / "model.json"
         if not corpus.exists():
-            synth = [hg, "corpus", "synth", "--out", d, "--no-video", "--seed", str(s)]
+            # --force: an interrupted run leaves the folder without its corpus.json (written last).
+            synth = [hg, "corpus", "synth", "--out", d, "--no-video", "--seed", str(s), "--force"]
             if a.coupling is not None:
                 synth += ["--coupling", str(a.coupling)]
             run(synth)

@@ -65,9 +65,9 @@ pub struct EvaluateParams {
     pub max_lag_s: f64,
     /// Keep probabilities of the degraded-oracle rows (module docs) [0.75, 0.5, 0.25]; empty = none.
     pub oracle_keep: Vec<f64>,
-    /// Whose statistics normalise each test story's speech [its own, as [`crate::synthesis::synthesize`]
-    /// does, so `synthesize` of a test story's speech is what is scored here; `Model` = the training
-    /// speaker's pooled statistics]. Measured (`evaluate --speech-stats own|model`): on the synthetic
+    /// Whose statistics normalise each test story's speech in [`evaluate_corpus`] [its own, as
+    /// [`crate::synthesis::synthesize`] normalises it; `Model` = the training speaker's pooled
+    /// statistics]; [`evaluate`] scores the stories as they were read. Measured (`evaluate --speech-stats own|model`): on the synthetic
     /// speaker, seeds 1–6, Γgp's mean ε_n is 0.582 either way and its mean ε_e 9.42° (own) against
     /// 9.63°; on talking_heads andrew (clip 1 → clip 2) Γgp's label agreement is 37 % against 16 %.
     /// (`synthesis.speech_stats` is not read here.)
@@ -147,6 +147,9 @@ pub struct Evaluation {
     /// in `analyze --json`.
     #[serde(default)]
     pub warnings: Vec<String>,
+    /// How the test speech was normalised, when [`evaluate_corpus`] read it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speech_stats: Option<SpeechStats>,
 }
 
 /// Share of frames per gesture label (index = Λg pattern), each summing to 1 over the patterns.
@@ -199,7 +202,9 @@ pub fn evaluate_corpus(
         },
     };
     let stories = load_split(corpus, split, &prosody, ctl)?;
-    evaluate(model, &stories, split, params, ctl)
+    let mut e = evaluate(model, &stories, split, params, ctl)?;
+    e.speech_stats = Some(params.speech_stats);
+    Ok(e)
 }
 
 /// Per test story: what every trial needs.
@@ -668,6 +673,7 @@ pub fn evaluate(
             .iter()
             .flat_map(super::data::story_warnings)
             .collect(),
+        speech_stats: None,
     })
 }
 

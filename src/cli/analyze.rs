@@ -175,8 +175,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ("--kappa-gesture", args.kappa_gesture),
         ("--kappa-prosody", args.kappa_prosody),
     ] {
-        if !(k.is_finite() && k > 0.0) {
-            anyhow::bail!("{name} {k}: a stream weight must be a positive number");
+        let max = headgesture::analysis::stage1::MAX_STREAM_WEIGHT;
+        if !(k.is_finite() && k > 0.0 && k <= max) {
+            anyhow::bail!("{name} {k}: a stream weight must be above 0 and at most {max}");
         }
     }
     let choices = Choices {

@@ -165,6 +165,7 @@ impl HeadAngles {
         };
         let mut rate_hz: Option<f64> = None;
         let mut times = Vec::new();
+        let mut row_lines = Vec::new();
         let mut deg = Vec::new();
         let mut header_seen = false;
         // A UTF-8 byte-order mark (spreadsheet exports) is not part of the header.
@@ -247,6 +248,7 @@ impl HeadAngles {
                 ));
             }
             times.push(vals[0]);
+            row_lines.push(line_no);
             deg.push([vals[1], vals[2], vals[3]]);
         }
         if deg.is_empty() {
@@ -255,7 +257,26 @@ impl HeadAngles {
             });
         }
         let rate_hz = match rate_hz {
-            Some(r) => r,
+            Some(r) => {
+                // The rows are taken at the stated rate: a time column off that grid by more than half
+                // a frame (another rate, or times in ms) says the file is not what the comment says.
+                if let Some(k) =
+                    (0..times.len()).find(|&k| ((times[k] - times[0]) * r - k as f64).abs() > 0.5)
+                {
+                    return Err(perr(
+                        row_lines[k],
+                        format!(
+                            "time_s {} is off the rate_hz={} grid of the comment (row {} should be at \
+                             {:.6} s): the times and the stated rate disagree",
+                            short_number(times[k]),
+                            short_number(r),
+                            k + 1,
+                            times[0] + k as f64 / r
+                        ),
+                    ));
+                }
+                r
+            }
             None => {
                 if times.len() < 2 {
                     return Err(AngleError::Rate {
@@ -355,6 +376,24 @@ mod tests {
         assert!(e.contains("irregular"), "{e}");
         // A spreadsheet's byte-order mark before the header is accepted.
         assert_eq!(parse(&format!("\u{feff}{h}0,1,2,3\n")), Ok(1));
+        // Times that are not at the stated rate (×10⁶ here, or another rate): the 3rd row is named.
+        let e = parse(&format!("{h}0,1,2,3\n0.0333,1,2,3\n66667,1,2,3\n")).unwrap_err();
+        assert!(
+            e.contains("line 5") && e.contains("rate_hz=30") && e.contains("disagree"),
+            "{e}"
+        );
+        let e = parse(&format!("{h}0,1,2,3\n0.04,1,2,3\n0.08,1,2,3\n0.12,1,2,3\n")).unwrap_err();
+        assert!(
+            e.contains("line 6"),
+            "25 Hz times under a 30 Hz comment: {e}"
+        );
+        // A start offset and rounded times are fine.
+        assert_eq!(
+            parse(&format!(
+                "{h}12.5,1,2,3\n12.533333,1,2,3\n12.566667,1,2,3\n"
+            )),
+            Ok(3)
+        );
     }
 
     #[test]

@@ -223,6 +223,7 @@ impl SynthesisPanel {
                 }
                 {
                     use crate::synthesis::SpeechStats;
+                    let before = cx.state.ws.file.params.synthesis.speech_stats;
                     let d = &mut cx.state.ws.file.params.synthesis.speech_stats;
                     egui::ComboBox::from_id_salt("speech stats")
                         .selected_text(match d {
@@ -247,6 +248,10 @@ impl SynthesisPanel {
                              Synthesize and for Evaluate. Another speaker's voice or recording level \
                              needs its own (prosody transplant)",
                         );
+                    // A Table 1 of the other setting no longer describes what Evaluate would give.
+                    if cx.state.ws.file.params.synthesis.speech_stats != before {
+                        cx.state.analysis.evaluation = None;
+                    }
                 }
                 let busy = cx.jobs.is_busy("synthesis");
                 if ui
