@@ -341,6 +341,23 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
+    /// A 640×480 H.264 writer of `dir/name` with `samples` of 16 kHz speech muxed in (`dir/short.wav`).
+    fn writer_with_speech(dir: &Path, name: &str, samples: Vec<f32>) -> (PathBuf, VideoWriter) {
+        let wav = dir.join("short.wav");
+        crate::audio::write_wav(
+            &wav,
+            &crate::audio::Audio {
+                sample_rate_hz: 16_000,
+                samples,
+            },
+        )
+        .unwrap();
+        let p = dir.join(name);
+        let w =
+            VideoWriter::create(&p, 640, 480, 30.0, Codec::H264 { crf: 30 }, Some(&wav)).unwrap();
+        (p, w)
+    }
+
     /// With speech shorter than the frames, ffmpeg (`-shortest`) stops reading and closes the pipe: the
     /// clip is kept, as long as the speech, and the frames after it are dropped without an error.
     #[test]
@@ -350,19 +367,9 @@ mod tests {
             return;
         }
         let dir = tempfile::tempdir().unwrap();
-        let wav = dir.path().join("short.wav");
-        crate::audio::write_wav(
-            &wav,
-            &crate::audio::Audio {
-                sample_rate_hz: 16_000,
-                samples: (0..3_200).map(|i| (i as f32 * 0.05).sin() * 0.2).collect(),
-            },
-        )
-        .unwrap();
-        let p = dir.path().join("clip.mp4");
+        let speech = (0..3_200).map(|i| (i as f32 * 0.05).sin() * 0.2).collect();
+        let (p, mut w) = writer_with_speech(dir.path(), "clip.mp4", speech);
         // 20 s of large frames: far more than the pipe buffers after the 0.2 s of speech.
-        let mut w =
-            VideoWriter::create(&p, 640, 480, 30.0, Codec::H264 { crf: 30 }, Some(&wav)).unwrap();
         let frame = vec![90u8; 640 * 480 * 3];
         for k in 0..600 {
             w.write_rgb(&frame)
@@ -386,18 +393,7 @@ mod tests {
             return;
         }
         let dir = tempfile::tempdir().unwrap();
-        let wav = dir.path().join("short.wav");
-        crate::audio::write_wav(
-            &wav,
-            &crate::audio::Audio {
-                sample_rate_hz: 16_000,
-                samples: vec![0.0; 1_600],
-            },
-        )
-        .unwrap();
-        let p = dir.path().join("clip.mkv");
-        let mut w =
-            VideoWriter::create(&p, 640, 480, 30.0, Codec::H264 { crf: 30 }, Some(&wav)).unwrap();
+        let (_, mut w) = writer_with_speech(dir.path(), "clip.mkv", vec![0.0; 1_600]);
         let frame = vec![10u8; 640 * 480 * 3];
         for _ in 0..600 {
             w.write_rgb(&frame).unwrap();

@@ -316,20 +316,25 @@ fn an_angle_no_head_has_is_refused_with_its_line() {
         e.contains("head_pose.csv") && e.contains("line 9") && e.contains("rot_x_pitch_deg"),
         "{e}"
     );
+    // 30 OpenFace rows at 30 Hz, row k with (success, pose_Ry).
+    let openface = |name: &str, row: &dyn Fn(usize) -> (u8, f64)| {
+        let path = tmp.path().join(name);
+        let mut text = String::from(
+            "frame, timestamp, success, pose_Tx, pose_Ty, pose_Tz, pose_Rx, pose_Ry, pose_Rz\n",
+        );
+        for k in 0..30 {
+            let (ok, ry) = row(k);
+            text.push_str(&format!(
+                "{}, {:.4}, {ok}, 0, 0, 500, 0.1, {ry}, 0.0\n",
+                k + 1,
+                k as f64 / 30.0
+            ));
+        }
+        std::fs::write(&path, text).unwrap();
+        path
+    };
     // OpenFace is in radians: 7 rad is beyond a turn, 3 rad is a (strange) head pose.
-    let of = tmp.path().join("openface.csv");
-    let mut text = String::from(
-        "frame, timestamp, success, pose_Tx, pose_Ty, pose_Tz, pose_Rx, pose_Ry, pose_Rz\n",
-    );
-    for k in 0..30 {
-        let ry = if k == 3 { 7.0 } else { 3.0 };
-        text.push_str(&format!(
-            "{}, {:.4}, 1, 0, 0, 500, 0.1, {ry}, 0.0\n",
-            k + 1,
-            k as f64 / 30.0
-        ));
-    }
-    std::fs::write(&of, text).unwrap();
+    let of = openface("openface.csv", &|k| (1, if k == 3 { 7.0 } else { 3.0 }));
     let e = import_angles(&of, AngleFormat::OpenFace)
         .unwrap_err()
         .to_string();
@@ -338,19 +343,9 @@ fn an_angle_no_head_has_is_refused_with_its_line() {
         "{e}"
     );
     // On a frame the tracker marked as failed the angles are dropped, so their size does not matter.
-    let failed = tmp.path().join("openface_failed.csv");
-    let mut text = String::from(
-        "frame, timestamp, success, pose_Tx, pose_Ty, pose_Tz, pose_Rx, pose_Ry, pose_Rz\n",
-    );
-    for k in 0..30 {
-        let (ok, ry) = if k == 3 { (0, 99.0) } else { (1, 0.2) };
-        text.push_str(&format!(
-            "{}, {:.4}, {ok}, 0, 0, 500, 0.1, {ry}, 0.0\n",
-            k + 1,
-            k as f64 / 30.0
-        ));
-    }
-    std::fs::write(&failed, text).unwrap();
+    let failed = openface("openface_failed.csv", &|k| {
+        if k == 3 { (0, 99.0) } else { (1, 0.2) }
+    });
     let im = import_angles(&failed, AngleFormat::OpenFace).unwrap();
     assert_eq!(im.interpolated_frames, 1);
 }

@@ -194,13 +194,7 @@ pub fn evaluate_corpus(
     params: &EvaluateParams,
     ctl: &Control,
 ) -> Result<Evaluation, AnalysisError> {
-    let prosody = match params.speech_stats {
-        SpeechStats::Model => model.prosody_params.clone(),
-        SpeechStats::Own => crate::prosody::ProsodyParams {
-            fixed_stats: None,
-            ..model.prosody_params.clone()
-        },
-    };
+    let prosody = params.speech_stats.prosody_params(&model.prosody_params);
     let stories = load_split(corpus, split, &prosody, ctl)?;
     let mut e = evaluate(model, &stories, split, params, ctl)?;
     e.speech_stats = Some(params.speech_stats);

@@ -122,6 +122,21 @@ impl SpeechStats {
     fn is_own(&self) -> bool {
         *self == SpeechStats::Own
     }
+
+    /// The prosody parameters that read a speech this way: the model's, without its stored statistics
+    /// for [`SpeechStats::Own`].
+    pub fn prosody_params(
+        self,
+        model: &crate::prosody::ProsodyParams,
+    ) -> crate::prosody::ProsodyParams {
+        match self {
+            SpeechStats::Model => model.clone(),
+            SpeechStats::Own => crate::prosody::ProsodyParams {
+                fixed_stats: None,
+                ..model.clone()
+            },
+        }
+    }
 }
 
 /// Settings of synthesis (defaults in brackets).
@@ -630,13 +645,7 @@ pub fn synthesize(
     ctl: &Control,
 ) -> Result<Synthesis, AnalysisError> {
     check_params(params)?;
-    let prosody_params = match params.speech_stats {
-        SpeechStats::Model => model.prosody_params.clone(),
-        SpeechStats::Own => crate::prosody::ProsodyParams {
-            fixed_stats: None,
-            ..model.prosody_params.clone()
-        },
-    };
+    let prosody_params = params.speech_stats.prosody_params(&model.prosody_params);
     let prosody = prosody_for_speech(audio, &prosody_params, model.prosody_params.seed, ctl)?;
     ctl.check()?;
     let frames = (audio.duration_s() * model.gesture_rate_hz).round() as usize;
