@@ -1,6 +1,6 @@
 //! Decoded audio, independent of where it came from (a WAV file, a video's sound track, a synthesizer).
 //!
-//! [`load_wav`] reads PCM WAV of 8/16/24/32 bits or 32-bit float, any channel count (downmixed to mono by
+//! [`load_wav`] reads PCM WAV of 8/16/24/32 bits or 32- or 64-bit float, any channel count (downmixed to mono by
 //! averaging), any sample rate. Errors name the file. [`write_wav`] writes 16-bit PCM mono atomically.
 //! [`resample`] converts to another rate with a real anti-aliasing resampler (`rubato`'s FFT resampler:
 //! the spectrum is cut at the lower Nyquist frequency with a windowed transition, then transformed back),
@@ -43,8 +43,8 @@ pub enum AudioError {
     )]
     SampleRate { path: PathBuf, rate_hz: u32 },
     #[error(
-        "{}: sample {sample} (at {:.3} s, channel {channel}) is not a finite number ({value}); a float WAV \
-         must hold finite samples",
+        "{}: sample {sample} (at {:.3} s, channel {channel}) is {value}, not a finite 32-bit float; a \
+         float WAV must hold finite samples",
         path.display(), *.seconds
     )]
     NonFinite {
@@ -52,11 +52,11 @@ pub enum AudioError {
         sample: usize,
         seconds: f64,
         channel: usize,
-        value: f32,
+        value: f64,
     },
     #[error(
         "{}: unsupported WAV sample format ({bits} bits, {format}); this reads integer PCM of 1 to 32 \
-         bits and 32-bit float",
+         bits and 32- or 64-bit float",
         path.display()
     )]
     Unsupported {
@@ -85,9 +85,11 @@ pub const MAX_SAMPLE_RATE_HZ: u32 = 1_000_000;
 /// Three layouts that `hound` refuses but that other readers (Python's `wave`, Praat, ffmpeg) accept are
 /// read too, by rebuilding the file in memory as `RIFF`/`fmt `/`data` ([`canonical_riff`]): a chunk of
 /// odd size followed by its RIFF pad byte (e.g. an odd-sized `LIST` chunk before `data`), a PCM or float
-/// `fmt ` chunk of an odd size, and a `data` chunk whose size is a streaming placeholder (as written to
-/// a pipe). A `data` chunk that claims more bytes than the file holds is still an error: that file is
-/// truncated.
+/// `fmt ` chunk of a size or form hound refuses (an odd size; a 32-bit PCM in an 18-byte WAVEFORMATEX),
+/// and a `data` chunk whose size is a streaming placeholder (as written to a pipe). 64-bit float
+/// samples, which hound does not read, are decoded here ([`decode_f64`]: NumPy/SciPy, ffmpeg and
+/// libsndfile write them). A `data` chunk that claims more bytes than the file holds is still an error:
+/// that file is truncated.
 pub fn load_wav(path: &Path) -> Result<Audio, AudioError> {
     let not_wav = |e: hound::Error| AudioError::NotWav {
         path: path.to_path_buf(),
@@ -104,12 +106,16 @@ pub fn load_wav(path: &Path) -> Result<Audio, AudioError> {
         Err(
             e @ (AudioError::NotWav { .. }
             | AudioError::Truncated { .. }
-            | AudioError::Empty { .. }),
+            | AudioError::Empty { .. }
+            | AudioError::Unsupported { .. }),
         ) => {
             if !starts_as_wave(path) {
                 return Err(e);
             }
             let bytes = std::fs::read(path).map_err(|io| FileError::new("reading", path, io))?;
+            if let Some(decoded) = decode_f64(path, &bytes) {
+                return decoded;
+            }
             match canonical_riff(&bytes) {
                 Some(buf) => match hound::WavReader::new(std::io::Cursor::new(buf)) {
                     Ok(reader) => decode(path, reader),
@@ -133,69 +139,106 @@ fn starts_as_wave(path: &Path) -> bool {
         && &head[8..12] == b"WAVE"
 }
 
-/// The `fmt ` and `data` chunks of a RIFF/WAVE file, walked with the RIFF rule that a chunk of odd size
-/// is followed by a pad byte, rebuilt as a canonical WAV. A `data` size of 0xFFFFFFFF, or of 0 when the
-/// RIFF size is 0 or 0xFFFFFFFF too (a stream's placeholders), is read as "to the end of the file", cut
-/// to whole sample frames; a PCM or float `fmt ` of a size hound refuses is cut to its 16-byte core.
-/// `None` when the bytes are not such a file, or when they are already canonical (rebuilding would
-/// change nothing), or when `data` claims more than the file holds.
-pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
-    let u32_at = |i: usize| -> Option<u32> {
-        Some(u32::from_le_bytes(bytes.get(i..i + 4)?.try_into().ok()?))
-    };
+/// The chunks of a RIFF/WAVE file that decoding needs, found by [`walk_riff`].
+struct RiffChunks<'a> {
+    /// The `fmt ` chunk's body, as in the file.
+    fmt: &'a [u8],
+    /// The `data` bytes the file holds: a streaming placeholder size is read as "to the end of the
+    /// file", cut to whole sample frames.
+    data: &'a [u8],
+    /// The size `data` declares when the file holds fewer bytes (a truncated file).
+    declared: Option<usize>,
+    /// Whether a chunk had an odd size (with its pad byte) or `data` a placeholder size: layouts that
+    /// `hound` refuses.
+    irregular: bool,
+}
+
+fn u16_at(b: &[u8], i: usize) -> Option<u16> {
+    Some(u16::from_le_bytes(b.get(i..i + 2)?.try_into().ok()?))
+}
+
+fn u32_at(b: &[u8], i: usize) -> Option<u32> {
+    Some(u32::from_le_bytes(b.get(i..i + 4)?.try_into().ok()?))
+}
+
+/// Walks the chunks of a RIFF/WAVE file with the RIFF rule that a chunk of odd size is followed by a
+/// pad byte, up to `data`. A `data` size of 0xFFFFFFFF, or of 0 when the RIFF size is 0 or 0xFFFFFFFF
+/// too (a stream's placeholders), means "to the end of the file". `None` when the bytes are not such a
+/// file, lack `fmt ` or `data`, or a chunk before `data` runs past the end.
+fn walk_riff(bytes: &[u8]) -> Option<RiffChunks<'_>> {
     if bytes.get(0..4)? != b"RIFF" || bytes.get(8..12)? != b"WAVE" {
         return None;
     }
-    let (mut fmt, mut data): (Option<&[u8]>, Option<&[u8]>) = (None, None);
-    let mut changed = false;
+    let mut fmt: Option<&[u8]> = None;
+    let mut irregular = false;
     let mut at = 12usize;
     while at + 8 <= bytes.len() {
         let id = &bytes[at..at + 4];
-        let size = u32_at(at + 4)? as usize;
+        let size = u32_at(bytes, at + 4)? as usize;
         let body = at + 8;
         let rest = bytes.len() - body;
         if id == b"data" {
             // 0xFFFFFFFF is a stream's placeholder; 0 only when the RIFF size is one too (otherwise
             // an empty `data` followed by other chunks is what it says: no samples).
-            let riff_size = u32_at(4)?;
+            let riff_size = u32_at(bytes, 4)?;
             let placeholder =
                 size == 0xFFFF_FFFF || (size == 0 && (riff_size == 0 || riff_size == 0xFFFF_FFFF));
-            let len = if placeholder {
-                changed = true;
-                let align = fmt
-                    .and_then(|f| f.get(12..14))
-                    .map_or(1, |b| u16::from_le_bytes([b[0], b[1]]).max(1) as usize);
-                rest - rest % align
+            let align = fmt
+                .and_then(|f| u16_at(f, 12))
+                .map_or(1, |a| a.max(1) as usize);
+            let (len, declared) = if placeholder {
+                irregular = true;
+                (rest - rest % align, None)
             } else if size > rest {
-                return None;
+                (rest - rest % align, Some(size))
             } else {
-                size
+                (size, None)
             };
-            data = Some(&bytes[body..body + len]);
-            break;
+            return Some(RiffChunks {
+                fmt: fmt?,
+                data: &bytes[body..body + len],
+                declared,
+                irregular,
+            });
         }
         if size > rest {
             return None;
         }
         if id == b"fmt " {
-            let f = &bytes[body..body + size];
-            // PCM (1) and IEEE float (3) need only the 16-byte core; hound accepts 16 or 18 bytes
-            // there, so a core with other trailing bytes (e.g. 17) is cut to the core.
-            let tag = f.get(0..2).map(|b| u16::from_le_bytes([b[0], b[1]]));
-            fmt = Some(if matches!(tag, Some(1 | 3)) && size > 16 && size != 18 {
-                changed = true;
-                &f[..16]
-            } else {
-                f
-            });
+            fmt = Some(&bytes[body..body + size]);
         }
         if size % 2 == 1 {
-            changed = true;
+            irregular = true;
         }
         at = body + size + size % 2;
     }
-    let (fmt, data) = (fmt?, data?);
-    if !changed {
+    None
+}
+
+/// The `fmt ` and `data` chunks of a RIFF/WAVE file ([`walk_riff`]), rebuilt as a canonical WAV that
+/// `hound` reads: chunks of odd size and placeholder `data` sizes are resolved, and a PCM or float
+/// `fmt ` of a form hound refuses is cut to its 16-byte core (PCM: any size but 16, 18 and 40, and an
+/// 18-byte WAVEFORMATEX of other than 8, 16 or 24 bits; float: any size but 16, and 18 with a zero
+/// `cbSize`). `None` when the bytes are not such a file, or when they are already canonical
+/// (rebuilding would change nothing), or when `data` claims more than the file holds.
+pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
+    let chunks = walk_riff(bytes)?;
+    if chunks.declared.is_some() {
+        return None;
+    }
+    let (raw, data) = (chunks.fmt, chunks.data);
+    let size = raw.len();
+    let cut = match u16_at(raw, 0) {
+        Some(1) => {
+            let bits = u16_at(raw, 14);
+            (size > 16 && size != 18 && size != 40)
+                || (size == 18 && !matches!(bits, Some(8 | 16 | 24)))
+        }
+        Some(3) => size > 16 && !(size == 18 && u16_at(raw, 16) == Some(0)),
+        _ => false,
+    };
+    let fmt = if cut { &raw[..16] } else { raw };
+    if !(cut || chunks.irregular) {
         return None;
     }
     let pad = |n: usize| n % 2;
@@ -215,14 +258,132 @@ pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
     Some(out)
 }
 
-fn decode<R: std::io::Read>(path: &Path, reader: hound::WavReader<R>) -> Result<Audio, AudioError> {
-    let spec = reader.spec();
-    if !(MIN_SAMPLE_RATE_HZ..=MAX_SAMPLE_RATE_HZ).contains(&spec.sample_rate) {
-        return Err(AudioError::SampleRate {
+/// The sub-format GUID of IEEE float samples in a WAVE_FORMAT_EXTENSIBLE `fmt ` chunk
+/// (KSDATAFORMAT_SUBTYPE_IEEE_FLOAT, 00000003-0000-0010-8000-00aa00389b71, as stored).
+const SUBTYPE_IEEE_FLOAT: [u8; 16] = [
+    0x03, 0, 0, 0, 0, 0, 0x10, 0, 0x80, 0, 0, 0xaa, 0, 0x38, 0x9b, 0x71,
+];
+
+/// Decodes a WAV of 64-bit float samples, which `hound` does not read: the IEEE-float format tag
+/// (3, as NumPy/SciPy's `wavfile.write` of a float64 array writes it) or WAVE_FORMAT_EXTENSIBLE with
+/// the float sub-format (as ffmpeg's `pcm_f64le` and libsndfile's `DOUBLE` write it). `None` when the
+/// bytes are not such a file.
+fn decode_f64(path: &Path, bytes: &[u8]) -> Option<Result<Audio, AudioError>> {
+    let chunks = walk_riff(bytes)?;
+    let fmt = chunks.fmt;
+    let is_float = match u16_at(fmt, 0)? {
+        3 => true,
+        0xFFFE => fmt.get(24..40) == Some(&SUBTYPE_IEEE_FLOAT[..]),
+        _ => false,
+    };
+    if !is_float || u16_at(fmt, 14)? != 64 {
+        return None;
+    }
+    let channels = u16_at(fmt, 2)?;
+    let rate_hz = u32_at(fmt, 4)?;
+    let align = u16_at(fmt, 12)?;
+    let not_wav = |reason: String| {
+        Some(Err(AudioError::NotWav {
             path: path.to_path_buf(),
-            rate_hz: spec.sample_rate,
+            reason,
+        }))
+    };
+    if channels == 0 {
+        return not_wav("the format chunk gives 0 channels".into());
+    }
+    if align as usize != 8 * channels as usize {
+        return not_wav(format!(
+            "the format chunk gives {align} bytes per frame, but {channels} channel(s) of 64-bit              floats take {}",
+            8 * channels as usize
+        ));
+    }
+    if let Some(declared) = chunks.declared {
+        return Some(Err(AudioError::Truncated {
+            path: path.to_path_buf(),
+            samples_read: chunks.data.len() / 8,
+            reason: format!(
+                "the data chunk declares {declared} bytes, the file holds {}",
+                chunks.data.len()
+            ),
+        }));
+    }
+    if let Err(e) = check_rate(path, rate_hz) {
+        return Some(Err(e));
+    }
+    let channels = channels as usize;
+    let mut interleaved = Vec::with_capacity(chunks.data.len() / 8);
+    for (i, b) in chunks.data.chunks_exact(8).enumerate() {
+        let v = f64::from_le_bytes(b.try_into().ok()?);
+        // Checked before the cast: a value beyond f32's range would otherwise become ±inf.
+        if !(v.abs() <= f32::MAX as f64) {
+            return Some(Err(non_finite(path, rate_hz, channels, i, v)));
+        }
+        interleaved.push(v as f32);
+    }
+    Some(finish(path, rate_hz, channels, interleaved))
+}
+
+fn check_rate(path: &Path, rate_hz: u32) -> Result<(), AudioError> {
+    if (MIN_SAMPLE_RATE_HZ..=MAX_SAMPLE_RATE_HZ).contains(&rate_hz) {
+        Ok(())
+    } else {
+        Err(AudioError::SampleRate {
+            path: path.to_path_buf(),
+            rate_hz,
+        })
+    }
+}
+
+/// The error for interleaved sample `i` (`value`) of a float WAV.
+fn non_finite(path: &Path, rate_hz: u32, channels: usize, i: usize, value: f64) -> AudioError {
+    AudioError::NonFinite {
+        path: path.to_path_buf(),
+        sample: i / channels,
+        seconds: (i / channels) as f64 / rate_hz as f64,
+        channel: i % channels,
+        value,
+    }
+}
+
+/// Checks the decoded samples and downmixes them to mono.
+fn finish(
+    path: &Path,
+    rate_hz: u32,
+    channels: usize,
+    interleaved: Vec<f32>,
+) -> Result<Audio, AudioError> {
+    if let Some(i) = interleaved.iter().position(|v| !v.is_finite()) {
+        return Err(non_finite(
+            path,
+            rate_hz,
+            channels,
+            i,
+            interleaved[i] as f64,
+        ));
+    }
+    let frames = interleaved.len() / channels;
+    if frames == 0 {
+        return Err(AudioError::Empty {
+            path: path.to_path_buf(),
         });
     }
+    let samples = if channels == 1 {
+        interleaved
+    } else {
+        interleaved
+            .chunks_exact(channels)
+            .map(|c| c.iter().sum::<f32>() / channels as f32)
+            .collect()
+    };
+    Ok(Audio {
+        sample_rate_hz: rate_hz,
+        samples,
+    })
+}
+
+fn decode<R: std::io::Read>(path: &Path, reader: hound::WavReader<R>) -> Result<Audio, AudioError> {
+    let spec = reader.spec();
+    check_rate(path, spec.sample_rate)?;
     let channels = spec.channels.max(1) as usize;
     let interleaved: Vec<f32> = match (spec.sample_format, spec.bits_per_sample) {
         (hound::SampleFormat::Float, 32) => collect(path, reader.into_samples::<f32>(), |s| s)?,
@@ -243,33 +404,7 @@ fn decode<R: std::io::Read>(path: &Path, reader: hound::WavReader<R>) -> Result<
             });
         }
     };
-    if let Some(i) = interleaved.iter().position(|v| !v.is_finite()) {
-        return Err(AudioError::NonFinite {
-            path: path.to_path_buf(),
-            sample: i / channels,
-            seconds: (i / channels) as f64 / spec.sample_rate as f64,
-            channel: i % channels,
-            value: interleaved[i],
-        });
-    }
-    let frames = interleaved.len() / channels;
-    if frames == 0 {
-        return Err(AudioError::Empty {
-            path: path.to_path_buf(),
-        });
-    }
-    let samples = if channels == 1 {
-        interleaved
-    } else {
-        interleaved
-            .chunks_exact(channels)
-            .map(|c| c.iter().sum::<f32>() / channels as f32)
-            .collect()
-    };
-    Ok(Audio {
-        sample_rate_hz: spec.sample_rate,
-        samples,
-    })
+    finish(path, spec.sample_rate, channels, interleaved)
 }
 
 fn collect<S, I: Iterator<Item = Result<S, hound::Error>>>(
@@ -566,6 +701,196 @@ mod tests {
             );
             assert!(msg.contains(name) && msg.contains("0.250 s"), "{msg}");
         }
+    }
+
+    /// A WAV of 64-bit float samples laid out as SciPy's `wavfile.write` writes a float64 array
+    /// (format tag 3, an 18-byte `fmt ` with `cbSize` 0, then a `fact` chunk), or with
+    /// `extensible` as ffmpeg's `pcm_f64le` does (tag 0xFFFE, 40 bytes, the IEEE-float GUID).
+    fn float64_wav(extensible: bool, channels: u16, rate: u32, interleaved: &[f64]) -> Vec<u8> {
+        let align = 8 * channels;
+        let mut fmt = Vec::new();
+        fmt.extend_from_slice(&(if extensible { 0xFFFEu16 } else { 3 }).to_le_bytes());
+        fmt.extend_from_slice(&channels.to_le_bytes());
+        fmt.extend_from_slice(&rate.to_le_bytes());
+        fmt.extend_from_slice(&(rate * align as u32).to_le_bytes());
+        fmt.extend_from_slice(&align.to_le_bytes());
+        fmt.extend_from_slice(&64u16.to_le_bytes());
+        if extensible {
+            fmt.extend_from_slice(&22u16.to_le_bytes());
+            fmt.extend_from_slice(&64u16.to_le_bytes());
+            fmt.extend_from_slice(&3u32.to_le_bytes());
+            fmt.extend_from_slice(&SUBTYPE_IEEE_FLOAT);
+        } else {
+            fmt.extend_from_slice(&0u16.to_le_bytes());
+        }
+        let frames = (interleaved.len() / channels as usize) as u32;
+        let data: Vec<u8> = interleaved.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let mut out = b"RIFF\0\0\0\0WAVE".to_vec();
+        for (id, body) in [
+            (b"fmt ", fmt),
+            (b"fact", frames.to_le_bytes().to_vec()),
+            (b"data", data),
+        ] {
+            out.extend_from_slice(id);
+            out.extend_from_slice(&(body.len() as u32).to_le_bytes());
+            out.extend_from_slice(&body);
+        }
+        set_riff_size(&mut out);
+        out
+    }
+
+    #[test]
+    fn a_64_bit_float_wav_is_read_in_both_layouts() {
+        let dir = tempfile::tempdir().unwrap();
+        // Stereo; the left channel reaches 1.5 (a float WAV may exceed full scale).
+        let left = |i: usize| 1.5 * (i as f64 * 0.01).sin();
+        let right = |i: usize| -0.25 + 1e-9 * i as f64;
+        let interleaved: Vec<f64> = (0..3_000).flat_map(|i| [left(i), right(i)]).collect();
+        for extensible in [false, true] {
+            let path = dir.path().join(format!("f64-{extensible}.wav"));
+            std::fs::write(&path, float64_wav(extensible, 2, 22_050, &interleaved)).unwrap();
+            let a = load_wav(&path).unwrap_or_else(|e| panic!("extensible {extensible}: {e}"));
+            assert_eq!(a.sample_rate_hz, 22_050);
+            assert_eq!(a.samples.len(), 3_000);
+            for i in [0, 1, 157, 2_999] {
+                let want = (left(i) as f32 + right(i) as f32) / 2.0;
+                assert_eq!(a.samples[i], want, "extensible {extensible}, frame {i}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_64_bit_float_wav_with_a_bad_sample_header_or_size_is_refused_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let good: Vec<f64> = (0..2_000).map(|i| (i as f64 * 0.02).sin() * 0.5).collect();
+        // NaN, ±inf, and a finite double beyond f32's range (it would become inf as f32).
+        for (k, bad) in [f64::NAN, f64::NEG_INFINITY, 1e300].into_iter().enumerate() {
+            let mut v = good.clone();
+            v[1_201] = bad;
+            let path = dir.path().join(format!("bad{k}.wav"));
+            std::fs::write(&path, float64_wav(k == 1, 2, 8_000, &v)).unwrap();
+            let e = load_wav(&path).unwrap_err();
+            let msg = e.to_string();
+            assert!(
+                matches!(
+                    e,
+                    AudioError::NonFinite {
+                        sample: 600,
+                        channel: 1,
+                        ..
+                    }
+                ),
+                "{msg}"
+            );
+            assert!(
+                msg.contains(&format!("bad{k}.wav")) && msg.contains("0.075 s"),
+                "{msg}"
+            );
+        }
+        // The data chunk cut short: truncated, as for the formats hound reads.
+        let mut bytes = float64_wav(false, 1, 8_000, &good);
+        bytes.truncate(bytes.len() - 100);
+        let path = dir.path().join("cut.wav");
+        std::fs::write(&path, &bytes).unwrap();
+        let e = load_wav(&path).unwrap_err();
+        assert!(matches!(e, AudioError::Truncated { .. }), "{e}");
+        assert!(e.to_string().contains("declares 16000 bytes"), "{e}");
+        // A frame size that is not 8 bytes per channel.
+        let mut bytes = float64_wav(false, 1, 8_000, &good);
+        bytes[32..34].copy_from_slice(&4u16.to_le_bytes());
+        let path = dir.path().join("align.wav");
+        std::fs::write(&path, &bytes).unwrap();
+        let e = load_wav(&path).unwrap_err();
+        assert!(e.to_string().contains("4 bytes per frame"), "{e}");
+        // A bad sample rate is named as for the other formats.
+        let mut bytes = float64_wav(true, 1, 8_000, &good);
+        bytes[24..28].copy_from_slice(&10u32.to_le_bytes());
+        let path = dir.path().join("rate.wav");
+        std::fs::write(&path, &bytes).unwrap();
+        let e = load_wav(&path).unwrap_err();
+        assert!(
+            matches!(e, AudioError::SampleRate { rate_hz: 10, .. }),
+            "{e}"
+        );
+    }
+
+    /// The peer: ffmpeg converts 16-bit WAVs (mono and stereo) to 64-bit float (`pcm_f64le`, which it
+    /// writes as WAVE_FORMAT_EXTENSIBLE with a `fact` and a `LIST` chunk). Every 16-bit value is exact
+    /// in a double and in a float, so each pair of files must read to the same samples.
+    #[test]
+    fn an_ffmpeg_pcm_f64le_file_reads_as_its_16_bit_source() {
+        let ok = std::process::Command::new("ffmpeg")
+            .arg("-version")
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if !ok {
+            eprintln!("skipping: ffmpeg is not installed (scripts/deps installs it)");
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        for channels in [1u16, 2] {
+            let src = dir.path().join(format!("src{channels}.wav"));
+            let spec = hound::WavSpec {
+                channels,
+                sample_rate: 16_000,
+                bits_per_sample: 16,
+                sample_format: hound::SampleFormat::Int,
+            };
+            write_spec(&src, spec, 16_000, |i, c| {
+                let t = i as f64;
+                (t * 0.031 * (c + 1) as f64).sin() * 0.6 + (t * 0.0007).cos() * 0.3
+            });
+            let out = dir.path().join(format!("f64-{channels}.wav"));
+            let status = std::process::Command::new("ffmpeg")
+                .args(["-hide_banner", "-loglevel", "error", "-y", "-i"])
+                .arg(&src)
+                .args(["-c:a", "pcm_f64le"])
+                .arg(&out)
+                .status()
+                .unwrap();
+            assert!(status.success());
+            let bytes = std::fs::read(&out).unwrap();
+            assert_eq!(
+                u16::from_le_bytes([bytes[20], bytes[21]]),
+                0xFFFE,
+                "layout changed"
+            );
+            let want = load_wav(&src).unwrap();
+            let got = load_wav(&out).unwrap_or_else(|e| panic!("{channels} channel(s): {e}"));
+            assert!(got == want, "{channels} channel(s): the samples differ");
+        }
+    }
+
+    #[test]
+    fn a_32_bit_pcm_in_an_18_byte_format_chunk_is_read() {
+        // hound takes an 18-byte WAVEFORMATEX only for 8, 16 and 24 bits.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("pcm32ex.wav");
+        let samples: Vec<i32> = (0..500).map(|i| (i - 250) * 8_000_000).collect();
+        let mut fmt = Vec::new();
+        fmt.extend_from_slice(&1u16.to_le_bytes());
+        fmt.extend_from_slice(&1u16.to_le_bytes());
+        fmt.extend_from_slice(&16_000u32.to_le_bytes());
+        fmt.extend_from_slice(&64_000u32.to_le_bytes());
+        fmt.extend_from_slice(&4u16.to_le_bytes());
+        fmt.extend_from_slice(&32u16.to_le_bytes());
+        fmt.extend_from_slice(&0u16.to_le_bytes());
+        let data: Vec<u8> = samples.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let mut bytes = b"RIFF\0\0\0\0WAVE".to_vec();
+        for (id, body) in [(b"fmt ", fmt), (b"data", data)] {
+            bytes.extend_from_slice(id);
+            bytes.extend_from_slice(&(body.len() as u32).to_le_bytes());
+            bytes.extend_from_slice(&body);
+        }
+        set_riff_size(&mut bytes);
+        std::fs::write(&path, &bytes).unwrap();
+        assert!(hound::WavReader::open(&path).is_err(), "hound reads it now");
+        let a = load_wav(&path).unwrap();
+        assert_eq!(a.samples.len(), 500);
+        assert_eq!(
+            a.samples[499],
+            (249.0 * 8_000_000.0 / 2_147_483_648.0) as f32
+        );
     }
 
     #[test]
