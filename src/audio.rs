@@ -315,7 +315,7 @@ fn decode_f64(path: &Path, bytes: &[u8]) -> Option<Result<Audio, AudioError>> {
     for (i, b) in chunks.data.chunks_exact(8).enumerate() {
         let v = f64::from_le_bytes(b.try_into().ok()?);
         // Checked before the cast: a value beyond f32's range would otherwise become ±inf.
-        if !(v.abs() <= f32::MAX as f64) {
+        if !v.is_finite() || v.abs() > f32::MAX as f64 {
             return Some(Err(non_finite(path, rate_hz, channels, i, v)));
         }
         interleaved.push(v as f32);

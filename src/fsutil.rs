@@ -35,7 +35,8 @@ impl FileError {
     }
 }
 
-/// Writes `bytes` to `path` atomically (temp file in the same directory, fsync, rename).
+/// Writes `bytes` to `path` atomically (temp file in the same directory, fsync, rename, fsync of the
+/// folder).
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
     atomic_write_with(path, |w| w.write_all(bytes))
 }
@@ -105,7 +106,14 @@ pub fn atomic_write_with(
     fs::rename(&tmp, path).map_err(|e| {
         let _ = fs::remove_file(&tmp);
         FileError::new("replacing", path, e)
-    })
+    })?;
+    // The rename is in the folder's entries: synced too, so a crash after a save cannot bring the
+    // old file back. Best effort: some file systems cannot sync a folder, and the file is written.
+    #[cfg(unix)]
+    if let Ok(d) = File::open(&dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
 }
 
 /// The file a save to `path` writes: `path` with its chain of symlinks followed (a dangling link names

@@ -56,6 +56,7 @@ use crate::time::PROSODY_RATE_HZ;
 
 /// Active-utterance detection; every threshold is named here with its default.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct UtteranceParams {
     /// Loud frames are within this many dB of the file's loud level (its 95th intensity percentile).
     /// Default 35 dB.
@@ -89,6 +90,7 @@ impl Default for UtteranceParams {
 
 /// All parameters of the §2.2 stream.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ProsodyParams {
     /// Pitch tracker (Praat defaults: floor 75 Hz, ceiling 600 Hz, 10 ms).
     pub pitch: PitchParams,
@@ -655,6 +657,29 @@ pub fn detect_utterances(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn params_refuse_a_misspelt_field_and_default_a_missing_one() {
+        // A missing field (a file from a build before it existed) takes its default.
+        let p: ProsodyParams =
+            serde_json::from_str(r#"{"pitch": {"pitch_floor_hz": 60.0}, "seed": 3}"#).unwrap();
+        assert_eq!(p.pitch.pitch_floor_hz, 60.0);
+        assert_eq!(p.seed, 3);
+        assert_eq!(p.intensity, IntensityParams::default());
+        assert_eq!(p.utterance, UtteranceParams::default());
+        // A misspelt one, at any depth, is named instead of being dropped (and erased on save).
+        for bad in [
+            r#"{"fixed_stat": null}"#,
+            r#"{"pitch": {"pitch_flor_hz": 60.0}}"#,
+            r#"{"intensity": {"minimum_pitch": 90.0}}"#,
+            r#"{"utterance": {"min_pause": 0.1}}"#,
+        ] {
+            let e = serde_json::from_str::<ProsodyParams>(bad)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("unknown field"), "{bad}: {e}");
+        }
+    }
 
     #[test]
     fn eq8_on_a_ramp_is_its_slope() {

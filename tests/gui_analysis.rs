@@ -831,8 +831,14 @@ fn a_corrupt_saved_model_is_named_in_the_panel_and_the_analysis_reruns() {
         "the Patterns panel names {shown}"
     );
     assert!(h.query_by_label_contains("could not be loaded").is_some());
-    // The re-run saved a good model again.
+    // The re-run saved a good model again, and the unreadable one was moved aside, not written over.
     assert!(AnalysisModel::load(&model_path).is_ok());
+    let aside = model_path.with_extension("unreadable.json");
+    assert_eq!(
+        std::fs::read_to_string(&aside).unwrap(),
+        "{ \"kind\": \"headgesture-analysis\", trunc"
+    );
+    assert!(h.query_by_label_contains("It was moved to").is_some());
 }
 
 #[test]

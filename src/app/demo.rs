@@ -84,6 +84,23 @@ pub fn generate(
     {
         file.synthesis_wav = Some(format!("corpus/{}/audio.wav", test.id));
     }
+    // A workspace already there (its corpus was deleted, say) keeps the user's parameters, labels and
+    // splits: only the corpus was made again. One that cannot be read is moved aside, not replaced.
+    if workspace.exists() {
+        match WorkspaceFile::load(workspace) {
+            Ok(existing) => return Ok(existing),
+            Err(_) => {
+                let aside = workspace.with_extension("unreadable.json");
+                std::fs::rename(workspace, &aside).with_context(|| {
+                    format!(
+                        "moving the unreadable {} aside to {}",
+                        workspace.display(),
+                        aside.display()
+                    )
+                })?;
+            }
+        }
+    }
     file.save(workspace)?;
     Ok(file)
 }

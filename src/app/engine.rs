@@ -17,7 +17,7 @@
 //! is started once per token, so a failed or cancelled stage waits for [`rerun`] (the Run analysis
 //! button) instead of restarting forever.
 //!
-//! **The saved model.** When Stage II finishes, the model is saved atomically as [`MODEL_FILE`] next to
+//! **The saved model.** When Stage II finishes, the model is saved atomically as [`model_file`] next to
 //! the workspace (the `headgesture analyze` format, which `synthesize --model` reads) and recorded in the
 //! workspace file with a fingerprint of its inputs (corpus manifest, per-story splits, every analysis
 //! parameter and chosen M). On open, before any Stage I, a recorded model whose fingerprint matches is
@@ -57,8 +57,19 @@ pub const SYNTHESIS: &str = "synthesis";
 pub const EVALUATE: &str = "evaluate";
 pub const SAVED_MODEL: &str = "saved_model";
 
-/// Where the trained model is kept, relative to the workspace file.
+/// Where the trained model of a workspace named `workspace.json` is kept, relative to its folder
+/// (other workspaces: [`model_file`]).
 pub const MODEL_FILE: &str = "models/analysis.json";
+
+/// Where the trained model of the workspace file `ws` is kept, relative to its folder:
+/// [`MODEL_FILE`] for `workspace.json`, `models/<name>.analysis.json` for `<name>.json`, so that two
+/// workspaces in one folder (a "Save as" to compare settings) do not write over each other's model.
+pub fn model_file(ws: &std::path::Path) -> String {
+    match ws.file_stem().and_then(|s| s.to_str()) {
+        None | Some("workspace") => MODEL_FILE.to_owned(),
+        Some(stem) => format!("models/{stem}.analysis.json"),
+    }
+}
 
 /// The core's intermediate results, kept so that a re-choice of M needs no new sweep.
 #[derive(Default, Clone)]
@@ -350,8 +361,16 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
     let model = match AnalysisModel::load(&path) {
         Ok(m) => m,
         Err(e) => {
+            // The new model will be saved under this name: an unreadable file (damaged, or from a
+            // newer build) is first moved aside, not written over.
+            let aside = path.with_extension("unreadable.json");
+            let kept = if path.is_file() && std::fs::rename(&path, &aside).is_ok() {
+                format!(" It was moved to {}.", aside.display())
+            } else {
+                String::new()
+            };
             state.analysis.model_note = Some(format!(
-                "The saved model {} could not be loaded ({e}); running the analysis again.",
+                "The saved model {} could not be loaded ({e}); running the analysis again.{kept}",
                 path.display()
             ));
             return false;
@@ -456,21 +475,21 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
     true
 }
 
-/// Saves a freshly trained model next to the workspace ([`MODEL_FILE`]) and records it with the
+/// Saves a freshly trained model next to the workspace ([`model_file`]) and records it with the
 /// fingerprint of its inputs, so that reopening the workspace reloads it instead of re-running.
 /// Returns what to apply on the UI thread; a failed save is a message, the model stays in use.
 fn save_trained(
     model: &AnalysisModel,
-    dir: Option<std::path::PathBuf>,
+    target: Option<(std::path::PathBuf, String)>,
     fingerprint: String,
 ) -> impl FnOnce(&mut State) + Send + 'static {
-    let saved = dir.map(|d| {
-        let path = d.join(MODEL_FILE);
-        model.save(&path).map_err(|e| e.to_string())
+    let saved = target.map(|(dir, rel)| {
+        let path = dir.join(&rel);
+        model.save(&path).map(|()| rel).map_err(|e| e.to_string())
     });
     move |s: &mut State| match saved {
-        Some(Ok(())) => {
-            if let Err(e) = s.ws.record_model(MODEL_FILE, &fingerprint) {
+        Some(Ok(rel)) => {
+            if let Err(e) = s.ws.record_model(&rel, &fingerprint) {
                 s.messages
                     .push(format!("could not record the trained model: {e}"));
             }
@@ -482,9 +501,16 @@ fn save_trained(
     }
 }
 
-/// The folder a trained model is saved in: the workspace's, once it has a file.
-fn model_dir(state: &State) -> Option<std::path::PathBuf> {
-    state.ws.path.is_some().then(|| state.ws.dir())
+/// The folder a trained model is saved in and its name there ([`model_file`]): the workspace's, once
+/// it has a file (and not while that file is one that could not be opened: its folder's model may be
+/// the good one).
+fn model_dir(state: &State) -> Option<(std::path::PathBuf, String)> {
+    let path = state.ws.path.as_deref()?;
+    state
+        .ws
+        .protected()
+        .is_none()
+        .then(|| (state.ws.dir(), model_file(path)))
 }
 
 fn token_of<T>(slot: &Option<(String, T)>) -> Option<&str> {
@@ -741,7 +767,7 @@ fn same_file(a: &Path, b: &Path) -> bool {
 
 /// The current model with the workspace's pattern names (as `headgesture analyze` saves it, so that
 /// `headgesture synthesize --model` and `export textgrid` read it), and one Praat TextGrid per training
-/// story with the named gesture, prosody and joint tiers: `models/analysis.json` and
+/// story with the named gesture, prosody and joint tiers: the model file ([`model_file`]) and
 /// `exports/<story>.TextGrid` next to the workspace file.
 pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
     let Some(model) = state.analysis.engine.model() else {
@@ -766,9 +792,21 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
             }
         }
     }
-    let dir = state.ws.dir();
+    let Some((dir, rel)) = model_dir(state) else {
+        jobs.report_error(
+            "Export",
+            match state.ws.protected() {
+                Some(_) => {
+                    "The workspace file could not be opened, so nothing is written beside it: \
+                            use \"Save workspace as\" first."
+                }
+                None => "Save the workspace first: the model and TextGrids go next to it.",
+            },
+        );
+        return;
+    };
     jobs.spawn("export", "Saving the model and TextGrids", move |ctl| {
-        let path = dir.join("models").join("analysis.json");
+        let path = dir.join(rel);
         model.save(&path)?;
         let ids: Vec<String> = model.labels.iter().map(|l| l.id.clone()).collect();
         for (i, id) in ids.iter().enumerate() {
@@ -1039,6 +1077,23 @@ fn joint_result(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_workspace_of_a_folder_has_its_own_model_file() {
+        use std::path::Path;
+        assert_eq!(
+            model_file(Path::new("/d/workspace.json")),
+            "models/analysis.json"
+        );
+        assert_eq!(
+            model_file(Path::new("/d/ws2.json")),
+            "models/ws2.analysis.json"
+        );
+        assert_eq!(
+            model_file(Path::new("rel/a.b.json")),
+            "models/a.b.analysis.json"
+        );
+    }
     use crate::analysis::{CurvePoint, Suggestion};
 
     fn point(m: usize, alpha: f64, beta: f64, eps_n: Option<f64>) -> CurvePoint {

@@ -6,10 +6,13 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use anyhow::Context as _;
+
 use crate::audio::{self, Audio};
 use crate::corpus::import_angles;
 use crate::corpus::manifest::{
-    CheckOptions, CheckReport, Corpus, CorpusError, Manifest, Motion, Split, check_manifest,
+    CheckOptions, CheckReport, Corpus, CorpusError, Manifest, Motion, Problem, ProblemKind, Split,
+    check_manifest,
 };
 use crate::gesture::angles::HeadAngles;
 use crate::progress::Control;
@@ -203,6 +206,7 @@ pub fn load(
         _ => PathBuf::from("."),
     };
     let mut stories = Vec::new();
+    let mut report = report;
     // For the tracked angles of video stories (`tracked/<story>.csv`, as `headgesture track --corpus`
     // writes them), read the way the CLI's analysis reads them.
     let corpus = manifest.as_ref().map(|m| Corpus {
@@ -223,7 +227,20 @@ pub fn load(
             if broken {
                 continue;
             }
-            stories.push(load_story(&dir, s, ws, ws_dir, corpus.as_ref())?);
+            // A story that still cannot be loaded (its speech changed since the check, say) is left
+            // out and listed with the check's problems, as a broken story is.
+            match load_story(&dir, s, ws, ws_dir, corpus.as_ref()) {
+                Ok(story) => stories.push(story),
+                Err(e) => {
+                    report.ok = false;
+                    report.problems.push(Problem {
+                        kind: ProblemKind::UnreadableFile,
+                        story: Some(s.id.clone()),
+                        file: None,
+                        message: format!("{e:#}"),
+                    });
+                }
+            }
         }
         ctl.report("loading stories", n, n);
     }
@@ -247,46 +264,83 @@ fn load_story(
     let audio_path = dir.join(&s.audio);
     let audio = audio::load_wav(&audio_path)?;
     let waveform = Arc::new(Envelope::new(&audio.samples, audio.sample_rate_hz as f64));
-    let mut angles = None;
-    let mut angles_note = None;
-    let mut angles_stamp = None;
-    let mut video = None;
-    match &s.motion {
-        Motion::Angles { path, format, .. } => {
-            let imported = import_angles(&dir.join(path), *format)?;
-            let lost = vec![false; imported.angles.len()];
-            angles = Some(Arc::new(AnglesData {
-                angles: imported.angles,
-                source: format!("angles CSV ({})", format.name()),
-                lost,
-                overlay: Vec::new(),
-            }));
-        }
+    let video = match &s.motion {
+        Motion::Angles { .. } => None,
         Motion::Stereo {
             left,
             right,
             rate_hz,
             ..
-        } => {
-            video = Some(VideoFiles {
-                left: dir.join(left),
-                right: Some(dir.join(right)),
-                rate_hz: rate_hz.unwrap_or(crate::time::GESTURE_RATE_HZ),
-            });
-        }
-        Motion::Video { path, rate_hz, .. } => {
-            video = Some(VideoFiles {
-                left: dir.join(path),
-                right: None,
-                rate_hz: rate_hz.unwrap_or(crate::time::GESTURE_RATE_HZ),
-            });
-        }
+        } => Some(VideoFiles {
+            left: dir.join(left),
+            right: Some(dir.join(right)),
+            rate_hz: rate_hz.unwrap_or(crate::time::GESTURE_RATE_HZ),
+        }),
+        Motion::Video { path, rate_hz, .. } => Some(VideoFiles {
+            left: dir.join(path),
+            right: None,
+            rate_hz: rate_hz.unwrap_or(crate::time::GESTURE_RATE_HZ),
+        }),
+    };
+    // Angles that cannot be read leave this story waiting for its angles, with the reason, and do
+    // not stop the other stories from loading.
+    let (angles, angles_note, angles_stamp) = match story_angles(dir, s, ws, ws_dir, corpus) {
+        Ok(found) => found,
+        Err(e) => (
+            None,
+            Some(format!("its head angles could not be read: {e:#}")),
+            None,
+        ),
+    };
+    Ok(StoryData {
+        id: s.id.clone(),
+        manifest_split: s.split,
+        audio_path,
+        audio: Arc::new(audio),
+        waveform,
+        motion_kind: s.motion.kind(),
+        angles,
+        angles_note,
+        angles_stamp,
+        prosody: None,
+        video,
+        truth_dir: s.truth.as_ref().map(|t| dir.join(t)),
+    })
+}
+
+type FoundAngles = (Option<Arc<AnglesData>>, Option<String>, Option<String>);
+
+/// A story's head angles, or why there are none (a note), and the stamp of the tracked file read.
+fn story_angles(
+    dir: &Path,
+    s: &crate::corpus::Story,
+    ws: &WorkspaceFile,
+    ws_dir: &Path,
+    corpus: Option<&Corpus>,
+) -> anyhow::Result<FoundAngles> {
+    let mut angles = None;
+    let mut angles_note = None;
+    let mut angles_stamp = None;
+    if let Motion::Angles { path, format, .. } = &s.motion {
+        let imported = import_angles(&dir.join(path), *format)?;
+        let lost = vec![false; imported.angles.len()];
+        angles = Some(Arc::new(AnglesData {
+            angles: imported.angles,
+            source: format!("angles CSV ({})", format.name()),
+            lost,
+            overlay: Vec::new(),
+        }));
     }
     if angles.is_none() {
         match ws.tracked.get(&s.id) {
             Some(t) => {
                 let path = ws_dir.join(&t.path);
-                let a = HeadAngles::read_csv(&path)?;
+                let a = HeadAngles::read_csv(&path).with_context(|| {
+                    format!(
+                        "the workspace's tracked angles of `{}` (`tracked.{}.path`)",
+                        s.id, s.id
+                    )
+                })?;
                 let mut lost = vec![false; a.len()];
                 for &k in &t.lost_frames {
                     if k < lost.len() {
@@ -342,20 +396,7 @@ fn load_story(
             },
         }
     }
-    Ok(StoryData {
-        id: s.id.clone(),
-        manifest_split: s.split,
-        audio_path,
-        audio: Arc::new(audio),
-        waveform,
-        motion_kind: s.motion.kind(),
-        angles,
-        angles_note,
-        angles_stamp,
-        prosody: None,
-        video,
-        truth_dir: s.truth.as_ref().map(|t| dir.join(t)),
-    })
+    Ok((angles, angles_note, angles_stamp))
 }
 
 /// The §2.2 prosody stream of one story's speech.

@@ -16,7 +16,7 @@ use super::jobs::{Jobs, Waker, apply};
 use super::panels::{self, Panels};
 use super::playback::Player;
 use super::session::{self, Session};
-use super::workspace::{Workspace, WorkspaceFile};
+use super::workspace::{Workspace, WorkspaceError, WorkspaceFile};
 use super::{demo, engine, theme};
 
 /// Time the UI spends applying finished jobs per frame.
@@ -288,6 +288,11 @@ impl Workbench {
         wb
     }
 
+    /// Whether the "Recover unsaved changes?" dialog is up (an autosave copy is offered).
+    pub fn offers_recovery(&self) -> bool {
+        self.recover.is_some()
+    }
+
     fn start(&mut self, start: Start) {
         self.player.unload();
         self.story = None;
@@ -296,6 +301,9 @@ impl Workbench {
             ..Session::default()
         };
         self.state.analysis = panels::AnalysisState::default();
+        // The panels' own fields (a speech path typed in, a chosen mesh, a selection) belong to the
+        // workspace they were filled in: none carries over into the next one.
+        self.panels = Panels::default();
         self.recover = None;
         match start {
             Start::Demo => {
@@ -321,10 +329,23 @@ impl Workbench {
                 self.state.ws = ws;
                 self.state.actions.push(Action::LoadCorpus);
             }
-            Err(e) => {
-                self.jobs
-                    .report_error("Opening the workspace", e.to_string());
+            // No file yet: a new workspace that will be saved there.
+            Err(WorkspaceError::File(e)) if e.source.kind() == std::io::ErrorKind::NotFound => {
                 self.state.ws = Workspace::new(WorkspaceFile::default(), Some(path));
+                self.panel = Panel::Import;
+            }
+            // A file that cannot be read is never written over: an empty document stands in for
+            // it, its autosave copy is offered, and only "Save as" writes.
+            Err(e) => {
+                self.jobs.report_error(
+                    "Opening the workspace",
+                    format!(
+                        "{e}. The file is left as it is: this window shows an empty workspace, \
+                         which only \"Save workspace as\" writes"
+                    ),
+                );
+                self.state.ws = Workspace::unreadable(&path, &e);
+                self.recover = self.state.ws.recoverable();
                 self.panel = Panel::Import;
             }
         }
@@ -551,6 +572,7 @@ impl Workbench {
         let t0 = Instant::now();
         let ctx = ui.ctx().clone();
         self.jobs.drain(&mut self.state, DRAIN_BUDGET);
+        self.end_failed_demo();
         self.run_actions();
         self.shortcuts(&ctx);
         self.close_guard(&ctx);
@@ -655,12 +677,18 @@ impl Workbench {
         ctx.send_viewport_cmd(egui::ViewportCommand::Fullscreen(on));
     }
 
-    fn save(&mut self) {
+    /// Saves the workspace; false (with the error in the list) when it was not saved.
+    fn save(&mut self) -> bool {
         match self.state.ws.save() {
-            Ok(p) => self.state.messages.push(format!("Saved {}", p.display())),
-            Err(e) => self
-                .jobs
-                .report_error("Saving the workspace", e.to_string()),
+            Ok(p) => {
+                self.state.messages.push(format!("Saved {}", p.display()));
+                true
+            }
+            Err(e) => {
+                self.jobs
+                    .report_error("Saving the workspace", e.to_string());
+                false
+            }
         }
     }
 
@@ -711,18 +739,25 @@ impl Workbench {
             });
             match choice {
                 Some(c @ (0 | 1)) => {
-                    if c == 0 {
-                        self.save();
+                    let proceed = if c == 0 {
+                        self.save()
                     } else {
                         self.state.ws.discard_autosave();
-                    }
-                    self.guard = None;
-                    match after {
-                        Some(action) => self.do_switch(action),
-                        None => {
-                            self.allow_close = true;
-                            self.jobs.cancel_all();
-                            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                        true
+                    };
+                    if !proceed {
+                        // Not saved: neither quit nor switch. The dialog stays, and the error
+                        // list says why.
+                        self.show_errors = true;
+                    } else {
+                        self.guard = None;
+                        match after {
+                            Some(action) => self.do_switch(action),
+                            None => {
+                                self.allow_close = true;
+                                self.jobs.cancel_all();
+                                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                            }
                         }
                     }
                 }
@@ -1040,7 +1075,16 @@ impl Workbench {
     /// Applies finished jobs and runs the actions they queued, without drawing (tests, benchmarks).
     pub fn pump(&mut self) {
         self.jobs.drain(&mut self.state, Duration::from_secs(1));
+        self.end_failed_demo();
         self.run_actions();
+    }
+
+    /// A demo generation that failed (its error is in the list) leaves no job behind: the panels stop
+    /// waiting for it.
+    fn end_failed_demo(&mut self) {
+        if self.state.generating_demo && !self.jobs.is_busy("demo") {
+            self.state.generating_demo = false;
+        }
     }
 
     /// Pumps until [`Workbench::is_ready`] (or `timeout`); true when ready.

@@ -339,7 +339,8 @@ impl WorkspaceFile {
                 found: found.min(u64::from(u32::MAX)) as u32,
             });
         }
-        serde_json::from_value(value).map_err(|e| WorkspaceError::Parse {
+        // Parsed again from the text (not from `value`), so that an error gives its line and column.
+        serde_json::from_str(text).map_err(|e| WorkspaceError::Parse {
             path: path.to_path_buf(),
             reason: e.to_string(),
         })
@@ -388,6 +389,10 @@ pub struct Workspace {
     /// When the document first differed from the saved one (for autosave).
     dirty_since: Option<std::time::Instant>,
     autosaved: Option<WorkspaceFile>,
+    /// Why the file at `path` must not be written by [`Workspace::save`], autosave or
+    /// [`Workspace::record_model`]: it could not be read when opened (damaged, or from a newer build),
+    /// and this document is not its content. Only "Save as" (to any path) lifts it.
+    protected: Option<String>,
 }
 
 impl Workspace {
@@ -400,6 +405,7 @@ impl Workspace {
             history,
             dirty_since: None,
             autosaved: None,
+            protected: None,
         }
     }
 
@@ -408,6 +414,35 @@ impl Workspace {
             WorkspaceFile::load(path)?,
             Some(path.to_path_buf()),
         ))
+    }
+
+    /// An empty document in place of the file at `path`, which exists but could not be opened
+    /// (`error`): relative paths still resolve from its folder, but nothing writes over the file or its
+    /// autosave copy (which may be the only good one, and is offered by [`Workspace::recoverable`])
+    /// until the user chooses "Save as".
+    pub fn unreadable(path: &Path, error: &WorkspaceError) -> Self {
+        let mut ws = Self::new(WorkspaceFile::default(), Some(path.to_path_buf()));
+        ws.protected = Some(error.to_string());
+        ws
+    }
+
+    /// Why the file is not written (see [`Workspace::unreadable`]).
+    pub fn protected(&self) -> Option<&str> {
+        self.protected.as_deref()
+    }
+
+    fn refuse_protected(&self, path: &Path) -> Result<(), FileError> {
+        match &self.protected {
+            None => Ok(()),
+            Some(why) => Err(FileError::new(
+                "saving the workspace",
+                path,
+                std::io::Error::other(format!(
+                    "the file could not be opened ({why}), so it is left as it is; use \"Save \
+                     workspace as\" to write this workspace (nothing was written)"
+                )),
+            )),
+        }
     }
 
     /// The folder relative paths are resolved against.
@@ -454,6 +489,7 @@ impl Workspace {
             .path
             .clone()
             .unwrap_or_else(|| PathBuf::from("workspace.json"));
+        self.refuse_protected(&path)?;
         self.file.save(&path)?;
         self.saved = Some(self.file.clone());
         self.path = Some(path.clone());
@@ -475,6 +511,10 @@ impl Workspace {
             f.models.fingerprint = Some(fingerprint.to_owned());
         };
         set(&mut self.file);
+        if self.protected.is_some() {
+            // Recorded in the document only; "Save as" writes it.
+            return Ok(());
+        }
         if let (Some(path), Some(saved)) = (self.path.as_ref(), self.saved.as_mut()) {
             set(saved);
             saved.save(path)?;
@@ -498,6 +538,9 @@ impl Workspace {
                 )),
             ));
         }
+        // Changed on a copy of the document, kept only when the save succeeds: a failed "Save as"
+        // leaves the workspace where it was (its paths, its file, its protection).
+        let before = (self.file.clone(), self.path.clone(), self.protected.clone());
         let old_dir = self.dir();
         let new_dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -519,7 +562,12 @@ impl Workspace {
             *c = rel.into();
         }
         self.path = Some(path.to_path_buf());
-        self.save()
+        self.protected = None;
+        let saved = self.save();
+        if saved.is_err() {
+            (self.file, self.path, self.protected) = before;
+        }
+        saved
     }
 
     /// Call once per frame: records parameter edits in the history and writes the autosave copy after
@@ -535,6 +583,10 @@ impl Workspace {
             return None;
         }
         let since = *self.dirty_since.get_or_insert(now);
+        if self.protected.is_some() {
+            // The autosave copy of an unreadable file may be the only good copy: never replaced.
+            return None;
+        }
         let path = self.path.as_ref()?;
         if now.duration_since(since) >= autosave_after
             && self.autosaved.as_ref() != Some(&self.file)
@@ -547,18 +599,20 @@ impl Workspace {
         None
     }
 
-    /// An autosave copy newer than the file and different from it, when there is one.
+    /// An autosave copy newer than the file and different from it, when there is one (of a file that
+    /// could not be opened, whatever its age: it is then the only readable copy).
     pub fn recoverable(&self) -> Option<WorkspaceFile> {
         let path = self.path.as_ref()?;
         let auto = autosave_path(path);
-        let newer = match (std::fs::metadata(&auto), std::fs::metadata(path)) {
-            (Ok(a), Ok(f)) => match (a.modified(), f.modified()) {
-                (Ok(am), Ok(fm)) => am >= fm,
-                _ => true,
-            },
-            (Ok(_), Err(_)) => true,
-            _ => false,
-        };
+        let newer = self.protected.is_some()
+            || match (std::fs::metadata(&auto), std::fs::metadata(path)) {
+                (Ok(a), Ok(f)) => match (a.modified(), f.modified()) {
+                    (Ok(am), Ok(fm)) => am >= fm,
+                    _ => true,
+                },
+                (Ok(_), Err(_)) => true,
+                _ => false,
+            };
         if !newer {
             return None;
         }
@@ -567,6 +621,9 @@ impl Workspace {
     }
 
     pub fn discard_autosave(&self) {
+        if self.protected.is_some() {
+            return;
+        }
         if let Some(p) = &self.path {
             let _ = std::fs::remove_file(autosave_path(p));
         }
@@ -757,6 +814,101 @@ mod tests {
         // Undo inside an open burst goes back to before the burst.
         let e = h.undo(&d).unwrap();
         assert_eq!(e, c);
+    }
+
+    #[test]
+    fn an_unreadable_workspace_is_never_written_until_save_as() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("ws.json");
+        // A good autosave copy beside a file that was cut mid-object.
+        let mut good = WorkspaceFile {
+            corpus: Some("corpus/corpus.json".into()),
+            ..Default::default()
+        };
+        good.params.stage1.gesture_m = Some(4);
+        good.save(&autosave_path(&path)).unwrap();
+        let damaged = good.to_json()[..60].to_owned();
+        std::fs::write(&path, &damaged).unwrap();
+        let e = Workspace::open(&path).unwrap_err();
+        assert!(matches!(e, WorkspaceError::Parse { .. }), "{e}");
+        let mut ws = Workspace::unreadable(&path, &e);
+        assert_eq!(
+            ws.dir(),
+            dir.path(),
+            "relative paths still resolve from its folder"
+        );
+        assert_eq!(
+            ws.recoverable(),
+            Some(good.clone()),
+            "the autosave copy is offered"
+        );
+        // Edits, Save, autosave, a recorded model and "Don't save" leave both files as they were.
+        ws.file.params.stage1.m_max = 9;
+        let err = ws.save().unwrap_err().to_string();
+        assert!(
+            err.contains("Save workspace as") && err.contains("ws.json"),
+            "{err}"
+        );
+        let t0 = Instant::now();
+        assert!(ws.tick(t0, Duration::from_secs(1)).is_none());
+        assert!(
+            ws.tick(t0 + Duration::from_secs(5), Duration::from_secs(1))
+                .is_none()
+        );
+        ws.record_model("models/analysis.json", "fp").unwrap();
+        ws.discard_autosave();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), damaged);
+        assert_eq!(WorkspaceFile::load(&autosave_path(&path)).unwrap(), good);
+        // "Save as" writes, and lifts the protection.
+        let other = dir.path().join("mended.json");
+        ws.save_as(&other).unwrap();
+        assert_eq!(WorkspaceFile::load(&other).unwrap().params.stage1.m_max, 9);
+        assert!(ws.protected().is_none());
+        ws.save().unwrap();
+    }
+
+    #[test]
+    fn a_failed_save_as_leaves_the_workspace_where_it_was() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("a")).unwrap();
+        let path = dir.path().join("a/ws.json");
+        let mut ws = Workspace::new(
+            WorkspaceFile {
+                corpus: Some("corpus/corpus.json".into()),
+                ..Default::default()
+            },
+            Some(path.clone()),
+        );
+        ws.save().unwrap();
+        ws.file.params.stage1.m_max = 7;
+        // Under a file, where no folder can be made: the save fails.
+        std::fs::write(dir.path().join("file"), "x").unwrap();
+        let e = ws.save_as(&dir.path().join("file/ws.json"));
+        assert!(e.is_err());
+        assert_eq!(ws.path.as_deref(), Some(path.as_path()));
+        assert_eq!(
+            ws.file.corpus.as_deref(),
+            Some("corpus/corpus.json"),
+            "paths not rebased"
+        );
+        assert_eq!(ws.file.params.stage1.m_max, 7, "the edit is kept");
+        ws.save().unwrap();
+        assert_eq!(WorkspaceFile::load(&path).unwrap().params.stage1.m_max, 7);
+    }
+
+    #[test]
+    fn a_field_of_the_wrong_type_is_named_with_its_line() {
+        let f = WorkspaceFile::default();
+        let text = f.to_json().replace("\"m_max\": 8", "\"m_max\": \"twelve\"");
+        assert_ne!(text, f.to_json(), "the test's edit applies");
+        let e = WorkspaceFile::parse(&text, Path::new("w.json"))
+            .unwrap_err()
+            .to_string();
+        let line = text.lines().position(|l| l.contains("twelve")).unwrap() + 1;
+        assert!(
+            e.contains("twelve") && e.contains(&format!("line {line}")),
+            "{e}"
+        );
     }
 
     #[test]

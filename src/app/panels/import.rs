@@ -461,13 +461,7 @@ impl ImportPanel {
         }
         let mut manifest = match &cx.state.session.manifest {
             Some(m) => m.clone(),
-            None => match crate::fsutil::read_to_string(&manifest_path)
-                .ok()
-                .and_then(|t| serde_json::from_str::<Manifest>(&t).ok())
-            {
-                Some(m) => m,
-                None => Manifest::new(None, Vec::new()),
-            },
+            None => manifest_to_extend(&manifest_path)?,
         };
         if manifest.stories.iter().any(|s| s.id == id) {
             return Err(format!("There is already a story `{id}`."));
@@ -536,5 +530,46 @@ fn kind_name(k: ProblemKind) -> &'static str {
         ProblemKind::BadCalibration => "calibration",
         ProblemKind::DuplicateId => "duplicate",
         ProblemKind::Notice => "note",
+    }
+}
+
+/// The manifest a new story is added to when none is loaded: a new one only where there is no file;
+/// a file that cannot be read or parsed is an error (it is not replaced by a manifest of one story).
+fn manifest_to_extend(path: &Path) -> Result<Manifest, String> {
+    if std::fs::metadata(path).is_err_and(|e| e.kind() == std::io::ErrorKind::NotFound) {
+        return Ok(Manifest::new(None, Vec::new()));
+    }
+    let text = crate::fsutil::read_to_string(path).map_err(|e| e.to_string())?;
+    serde_json::from_str::<Manifest>(&text).map_err(|e| {
+        format!(
+            "{}: not a corpus manifest ({e}); mend it or choose another (nothing was written)",
+            path.display()
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_story_is_added_to_a_new_manifest_only_where_there_is_none() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("corpus.json");
+        assert!(manifest_to_extend(&missing).unwrap().stories.is_empty());
+        // Damaged (cut mid-object): an error naming the file, and the file is untouched.
+        let damaged = dir.path().join("damaged.json");
+        let text = "{\"format_version\": 1, \"stories\": [{\"id\": \"a\"";
+        std::fs::write(&damaged, text).unwrap();
+        let e = manifest_to_extend(&damaged).unwrap_err();
+        assert!(
+            e.contains("damaged.json") && e.contains("nothing was written"),
+            "{e}"
+        );
+        assert_eq!(std::fs::read_to_string(&damaged).unwrap(), text);
+        // A folder where the manifest should be: an error, not a new manifest.
+        let folder = dir.path().join("folder.json");
+        std::fs::create_dir(&folder).unwrap();
+        assert!(manifest_to_extend(&folder).is_err());
     }
 }

@@ -67,8 +67,9 @@ impl JointPanel {
             if ui
                 .add_enabled(!cx.jobs.is_busy("export"), egui::Button::new("💾 Save model and TextGrids"))
                 .on_hover_text(
-                    "models/analysis.json (for `headgesture synthesize --model`) and exports/<story>.TextGrid \
-                     next to the workspace, with the pattern names given in the Segments panel",
+                    "models/analysis.json (models/<name>.analysis.json for a workspace <name>.json; for \
+                     `headgesture synthesize --model`) and exports/<story>.TextGrid next to the workspace, \
+                     with the pattern names given in the Segments panel",
                 )
                 .clicked()
             {

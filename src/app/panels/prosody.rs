@@ -186,6 +186,7 @@ impl ProsodyPanel {
                 ui.add(
                     egui::DragValue::new(&mut u.speech_db_below_peak)
                         .range(5.0..=80.0)
+                        .clamp_existing_to_range(false)
                         .speed(0.5),
                 );
                 ui.end_row();
@@ -193,6 +194,7 @@ impl ProsodyPanel {
                 ui.add(
                     egui::DragValue::new(&mut u.noise_margin_db)
                         .range(0.0..=40.0)
+                        .clamp_existing_to_range(false)
                         .speed(0.25),
                 );
                 ui.end_row();
@@ -200,6 +202,7 @@ impl ProsodyPanel {
                 ui.add(
                     egui::DragValue::new(&mut u.min_pause_s)
                         .range(0.0..=2.0)
+                        .clamp_existing_to_range(false)
                         .speed(0.01)
                         .fixed_decimals(2),
                 );
@@ -208,6 +211,7 @@ impl ProsodyPanel {
                 ui.add(
                     egui::DragValue::new(&mut u.min_utterance_s)
                         .range(0.0..=5.0)
+                        .clamp_existing_to_range(false)
                         .speed(0.01)
                         .fixed_decimals(2),
                 );
@@ -216,6 +220,7 @@ impl ProsodyPanel {
                 ui.add(
                     egui::DragValue::new(&mut u.hangover_s)
                         .range(0.0..=0.5)
+                        .clamp_existing_to_range(false)
                         .speed(0.005)
                         .fixed_decimals(3),
                 );
@@ -228,17 +233,24 @@ impl ProsodyPanel {
                 .num_columns(2)
                 .show(ui, |ui| {
                     ui.label("floor (Hz)");
-                    ui.add(egui::DragValue::new(&mut p.pitch.pitch_floor_hz).range(30.0..=300.0));
+                    ui.add(
+                        egui::DragValue::new(&mut p.pitch.pitch_floor_hz)
+                            .range(30.0..=300.0)
+                            .clamp_existing_to_range(false),
+                    );
                     ui.end_row();
                     ui.label("ceiling (Hz)");
                     ui.add(
-                        egui::DragValue::new(&mut p.pitch.pitch_ceiling_hz).range(100.0..=1200.0),
+                        egui::DragValue::new(&mut p.pitch.pitch_ceiling_hz)
+                            .range(100.0..=1200.0)
+                            .clamp_existing_to_range(false),
                     );
                     ui.end_row();
                     ui.label("V low-pass (Hz)");
                     ui.add(
                         egui::DragValue::new(&mut p.pitch_lowpass_cutoff_hz)
                             .range(0.5..=40.0)
+                            .clamp_existing_to_range(false)
                             .speed(0.1),
                     );
                     ui.end_row();

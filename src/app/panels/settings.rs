@@ -19,8 +19,18 @@ pub struct Draft<T> {
 
 fn range_row(ui: &mut egui::Ui, label: &str, min: &mut usize, max: &mut usize) {
     ui.label(label);
-    ui.add(DragValue::new(min).range(1..=64).prefix("M from "));
-    ui.add(DragValue::new(max).range(1..=64).prefix("to "));
+    ui.add(
+        DragValue::new(min)
+            .range(1..=64)
+            .clamp_existing_to_range(false)
+            .prefix("M from "),
+    );
+    ui.add(
+        DragValue::new(max)
+            .range(1..=64)
+            .clamp_existing_to_range(false)
+            .prefix("to "),
+    );
     if *max < *min {
         *max = *min;
     }
@@ -92,18 +102,24 @@ pub fn stage1(ui: &mut egui::Ui, draft: &mut Draft<Stage1Params>, current: &mut 
                     ui.add(
                         DragValue::new(&mut d.gesture_states)
                             .range(2..=40)
+                            .clamp_existing_to_range(false)
                             .prefix("Λg "),
                     );
                     ui.add(
                         DragValue::new(&mut d.prosody_states)
                             .range(2..=40)
+                            .clamp_existing_to_range(false)
                             .prefix("Λp "),
                     );
                     ui.end_row();
                     range_row(ui, "Swept M of Λg", &mut d.m_min, &mut d.m_max);
                     range_row(ui, "Swept M of Λp", &mut p_min, &mut p_max);
                     ui.label("Restarts, seed");
-                    ui.add(DragValue::new(&mut d.restarts).range(1..=32));
+                    ui.add(
+                        DragValue::new(&mut d.restarts)
+                            .range(1..=32)
+                            .clamp_existing_to_range(false),
+                    );
                     ui.add(DragValue::new(&mut d.seed).prefix("seed "));
                     ui.end_row();
                 });
@@ -129,7 +145,11 @@ pub fn stage2(ui: &mut egui::Ui, draft: &mut Draft<Stage2Params>, current: &mut 
                 .spacing([10.0, 4.0])
                 .show(ui, |ui| {
                     ui.label("States per branch N");
-                    ui.add(DragValue::new(&mut d.states).range(1..=20));
+                    ui.add(
+                        DragValue::new(&mut d.states)
+                            .range(1..=20)
+                            .clamp_existing_to_range(false),
+                    );
                     ui.label("");
                     ui.end_row();
                     range_row(ui, "Swept M of Γgp", &mut d.m_min, &mut d.m_max);
@@ -138,12 +158,14 @@ pub fn stage2(ui: &mut egui::Ui, draft: &mut Draft<Stage2Params>, current: &mut 
                     ui.add(
                         DragValue::new(&mut d.kappa_gesture)
                             .range(0.05..=10.0)
+                            .clamp_existing_to_range(false)
                             .speed(0.01)
                             .prefix("κg "),
                     );
                     ui.add(
                         DragValue::new(&mut d.kappa_prosody)
                             .range(0.05..=10.0)
+                            .clamp_existing_to_range(false)
                             .speed(0.01)
                             .prefix("κp "),
                     );

@@ -270,7 +270,7 @@ impl SynthesisPanel {
                 ui.label("trials");
                 ui.add(
                     egui::DragValue::new(&mut cx.state.ws.file.params.synthesis.trials)
-                        .range(1..=1000),
+                        .range(1..=1000).clamp_existing_to_range(false),
                 );
                 let busy = cx.jobs.is_busy("evaluate");
                 if ui
