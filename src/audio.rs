@@ -43,7 +43,7 @@ pub enum AudioError {
     )]
     SampleRate { path: PathBuf, rate_hz: u32 },
     #[error(
-        "{}: sample {sample} (at {:.3} s, channel {channel}) is {value}, not a finite 32-bit float; a \
+        "{}: sample {sample} (at {:.3} s, channel {channel}) is {value:e}, not a finite 32-bit float; a \
          float WAV must hold finite samples",
         path.display(), *.seconds
     )]
@@ -55,8 +55,8 @@ pub enum AudioError {
         value: f64,
     },
     #[error(
-        "{}: unsupported WAV sample format ({bits} bits, {format}); this reads integer PCM of 1 to 32 \
-         bits and 32- or 64-bit float",
+        "{}: unsupported WAV sample format ({bits} bits, {format}); this reads integer PCM of 8, 16, \
+         24 or 32 bits and 32- or 64-bit float",
         path.display()
     )]
     Unsupported {
@@ -218,7 +218,7 @@ fn walk_riff(bytes: &[u8]) -> Option<RiffChunks<'_>> {
 /// The `fmt ` and `data` chunks of a RIFF/WAVE file ([`walk_riff`]), rebuilt as a canonical WAV that
 /// `hound` reads: chunks of odd size and placeholder `data` sizes are resolved, and a PCM or float
 /// `fmt ` of a form hound refuses is cut to its 16-byte core (PCM: any size but 16, 18 and 40, and an
-/// 18-byte WAVEFORMATEX of other than 8, 16 or 24 bits; float: any size but 16, and 18 with a zero
+/// 18- or 40-byte one of other than 8, 16 or 24 bits; float: any size but 16, and 18 with a zero
 /// `cbSize`). `None` when the bytes are not such a file, or when they are already canonical
 /// (rebuilding would change nothing), or when `data` claims more than the file holds.
 pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
@@ -232,7 +232,7 @@ pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
         Some(1) => {
             let bits = u16_at(raw, 14);
             (size > 16 && size != 18 && size != 40)
-                || (size == 18 && !matches!(bits, Some(8 | 16 | 24)))
+                || ((size == 18 || size == 40) && !matches!(bits, Some(8 | 16 | 24)))
         }
         Some(3) => size > 16 && !(size == 18 && u16_at(raw, 16) == Some(0)),
         _ => false,
@@ -293,7 +293,7 @@ fn decode_f64(path: &Path, bytes: &[u8]) -> Option<Result<Audio, AudioError>> {
     }
     if align as usize != 8 * channels as usize {
         return not_wav(format!(
-            "the format chunk gives {align} bytes per frame, but {channels} channel(s) of 64-bit              floats take {}",
+            "the format chunk gives {align} bytes per frame, but {channels} channel(s) of 64-bit floats take {}",
             8 * channels as usize
         ));
     }
@@ -302,7 +302,7 @@ fn decode_f64(path: &Path, bytes: &[u8]) -> Option<Result<Audio, AudioError>> {
             path: path.to_path_buf(),
             samples_read: chunks.data.len() / 8,
             reason: format!(
-                "the data chunk declares {declared} bytes, the file holds {}",
+                "the data chunk declares {declared} bytes, the file holds {} (whole frames)",
                 chunks.data.len()
             ),
         }));
@@ -802,16 +802,19 @@ mod tests {
         std::fs::write(&path, &bytes).unwrap();
         let e = load_wav(&path).unwrap_err();
         assert!(e.to_string().contains("4 bytes per frame"), "{e}");
-        // A bad sample rate is named as for the other formats.
-        let mut bytes = float64_wav(true, 1, 8_000, &good);
-        bytes[24..28].copy_from_slice(&10u32.to_le_bytes());
-        let path = dir.path().join("rate.wav");
-        std::fs::write(&path, &bytes).unwrap();
-        let e = load_wav(&path).unwrap_err();
-        assert!(
-            matches!(e, AudioError::SampleRate { rate_hz: 10, .. }),
-            "{e}"
-        );
+        // A bad sample rate is named as for the other formats, in both layouts (hound reads the
+        // extensible header, this module's decoder the tag-3 one).
+        for extensible in [false, true] {
+            let mut bytes = float64_wav(extensible, 1, 8_000, &good);
+            bytes[24..28].copy_from_slice(&10u32.to_le_bytes());
+            let path = dir.path().join(format!("rate-{extensible}.wav"));
+            std::fs::write(&path, &bytes).unwrap();
+            let e = load_wav(&path).unwrap_err();
+            assert!(
+                matches!(e, AudioError::SampleRate { rate_hz: 10, .. }),
+                "{e}"
+            );
+        }
     }
 
     /// The peer: ffmpeg converts 16-bit WAVs (mono and stereo) to 64-bit float (`pcm_f64le`, which it
@@ -862,8 +865,14 @@ mod tests {
     }
 
     #[test]
-    fn a_32_bit_pcm_in_an_18_byte_format_chunk_is_read() {
-        // hound takes an 18-byte WAVEFORMATEX only for 8, 16 and 24 bits.
+    fn a_32_bit_pcm_in_an_18_or_40_byte_format_chunk_is_read() {
+        // hound takes an 18- or 40-byte PCM `fmt ` only for 8, 16 and 24 bits.
+        for extra in [2usize, 24] {
+            pcm32_with_fmt_bytes(extra);
+        }
+    }
+
+    fn pcm32_with_fmt_bytes(extra: usize) {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("pcm32ex.wav");
         let samples: Vec<i32> = (0..500).map(|i| (i - 250) * 8_000_000).collect();
@@ -874,7 +883,7 @@ mod tests {
         fmt.extend_from_slice(&64_000u32.to_le_bytes());
         fmt.extend_from_slice(&4u16.to_le_bytes());
         fmt.extend_from_slice(&32u16.to_le_bytes());
-        fmt.extend_from_slice(&0u16.to_le_bytes());
+        fmt.extend(std::iter::repeat_n(0u8, extra));
         let data: Vec<u8> = samples.iter().flat_map(|v| v.to_le_bytes()).collect();
         let mut bytes = b"RIFF\0\0\0\0WAVE".to_vec();
         for (id, body) in [(b"fmt ", fmt), (b"data", data)] {
@@ -884,7 +893,10 @@ mod tests {
         }
         set_riff_size(&mut bytes);
         std::fs::write(&path, &bytes).unwrap();
-        assert!(hound::WavReader::open(&path).is_err(), "hound reads it now");
+        assert!(
+            hound::WavReader::open(&path).is_err(),
+            "hound reads it now ({extra})"
+        );
         let a = load_wav(&path).unwrap();
         assert_eq!(a.samples.len(), 500);
         assert_eq!(

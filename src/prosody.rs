@@ -56,7 +56,7 @@ use crate::time::PROSODY_RATE_HZ;
 
 /// Active-utterance detection; every threshold is named here with its default.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(deny_unknown_fields)]
 pub struct UtteranceParams {
     /// Loud frames are within this many dB of the file's loud level (its 95th intensity percentile).
     /// Default 35 dB.
@@ -90,7 +90,7 @@ impl Default for UtteranceParams {
 
 /// All parameters of the §2.2 stream.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(deny_unknown_fields)]
 pub struct ProsodyParams {
     /// Pitch tracker (Praat defaults: floor 75 Hz, ceiling 600 Hz, 10 ms).
     pub pitch: PitchParams,
@@ -659,26 +659,38 @@ mod tests {
     use super::*;
 
     #[test]
-    fn params_refuse_a_misspelt_field_and_default_a_missing_one() {
-        // A missing field (a file from a build before it existed) takes its default.
-        let p: ProsodyParams =
-            serde_json::from_str(r#"{"pitch": {"pitch_floor_hz": 60.0}, "seed": 3}"#).unwrap();
-        assert_eq!(p.pitch.pitch_floor_hz, 60.0);
-        assert_eq!(p.seed, 3);
-        assert_eq!(p.intensity, IntensityParams::default());
-        assert_eq!(p.utterance, UtteranceParams::default());
-        // A misspelt one, at any depth, is named instead of being dropped (and erased on save).
-        for bad in [
-            r#"{"fixed_stat": null}"#,
-            r#"{"pitch": {"pitch_flor_hz": 60.0}}"#,
-            r#"{"intensity": {"minimum_pitch": 90.0}}"#,
-            r#"{"utterance": {"min_pause": 0.1}}"#,
+    fn params_refuse_a_misspelt_field_at_any_depth() {
+        // The saved form reads back; a misspelt field is named instead of being dropped (and erased
+        // on the next save), and a missing one is still an error (a damaged model is refused).
+        let good = serde_json::to_value(ProsodyParams::default()).unwrap();
+        let back: ProsodyParams = serde_json::from_value(good.clone()).unwrap();
+        assert_eq!(back, ProsodyParams::default());
+        for (outer, inner) in [
+            (None, "fixed_stat"),
+            (Some("pitch"), "pitch_flor_hz"),
+            (Some("intensity"), "minimum_pitch"),
+            (Some("utterance"), "min_pause"),
         ] {
-            let e = serde_json::from_str::<ProsodyParams>(bad)
+            let mut v = good.clone();
+            let obj = match outer {
+                None => v.as_object_mut().unwrap(),
+                Some(k) => v[k].as_object_mut().unwrap(),
+            };
+            obj.insert(inner.into(), serde_json::json!(1.0));
+            let e = serde_json::from_value::<ProsodyParams>(v)
                 .unwrap_err()
                 .to_string();
-            assert!(e.contains("unknown field"), "{bad}: {e}");
+            assert!(
+                e.contains("unknown field") && e.contains(inner),
+                "{inner}: {e}"
+            );
         }
+        let mut v = good;
+        v["pitch"].as_object_mut().unwrap().remove("pitch_floor_hz");
+        let e = serde_json::from_value::<ProsodyParams>(v)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing field"), "{e}");
     }
 
     #[test]

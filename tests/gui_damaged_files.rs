@@ -49,7 +49,7 @@ fn a_damaged_workspace_is_left_as_it_is_and_its_autosave_is_offered() {
     );
     assert!(wb(&mut h).offers_recovery(), "the autosave copy is offered");
     assert!(wb(&mut h).state.ws.protected().is_some());
-    // Saving (Ctrl+S's call) is refused; a few seconds of frames write nothing either.
+    // Saving (Ctrl+S's call) is refused, and the frames after it write nothing.
     assert!(wb(&mut h).state.ws.save().is_err());
     h.run_steps(20);
     assert_eq!(std::fs::read_to_string(&ws).unwrap(), damaged);

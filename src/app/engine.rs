@@ -364,7 +364,10 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
             // The new model will be saved under this name: an unreadable file (damaged, or from a
             // newer build) is first moved aside, not written over.
             let aside = path.with_extension("unreadable.json");
-            let kept = if path.is_file() && std::fs::rename(&path, &aside).is_ok() {
+            // Only the file this workspace's next model is saved as (not another workspace's model
+            // that a "Save as" left recorded, nor anything beside a protected workspace).
+            let replaced = model_dir(state).is_some_and(|(d, r)| d.join(r) == path);
+            let kept = if replaced && path.is_file() && std::fs::rename(&path, &aside).is_ok() {
                 format!(" It was moved to {}.", aside.display())
             } else {
                 String::new()
@@ -485,10 +488,20 @@ fn save_trained(
 ) -> impl FnOnce(&mut State) + Send + 'static {
     let saved = target.map(|(dir, rel)| {
         let path = dir.join(&rel);
-        model.save(&path).map(|()| rel).map_err(|e| e.to_string())
+        model
+            .save(&path)
+            .map(|()| (dir, rel))
+            .map_err(|e| e.to_string())
     });
     move |s: &mut State| match saved {
-        Some(Ok(rel)) => {
+        // The workspace was saved elsewhere ("Save as") while the model trained: its file does not
+        // record a model saved for the old place.
+        Some(Ok(at)) if model_dir(s).as_ref() != Some(&at) => s.messages.push(format!(
+            "the trained model was saved as {}, but the workspace has moved since: not recorded \
+             (Run analysis saves it beside the workspace)",
+            at.0.join(&at.1).display()
+        )),
+        Some(Ok((_, rel))) => {
             if let Err(e) = s.ws.record_model(&rel, &fingerprint) {
                 s.messages
                     .push(format!("could not record the trained model: {e}"));

@@ -352,7 +352,8 @@ impl Workbench {
     }
 
     fn generate_demo(&mut self, path: PathBuf) {
-        self.state.ws = Workspace::new(WorkspaceFile::default(), Some(path.clone()));
+        // The generation writes (or keeps) the workspace file: the stand-in meanwhile saves nothing.
+        self.state.ws = Workspace::placeholder(&path, "the demo's generation writes this file");
         self.state.generating_demo = true;
         let params = self
             .opts
@@ -724,6 +725,15 @@ impl Workbench {
                         "quitting"
                     }
                 ));
+                if let Some(why) = self.state.ws.protected() {
+                    ui.colored_label(
+                        theme::BAD,
+                        format!(
+                            "Save cannot write it: {why}. Cancel, then use \"Save workspace as\"; \
+                             or quit without saving."
+                        ),
+                    );
+                }
                 ui.add_space(8.0);
                 ui.horizontal(|ui| {
                     if ui.button("Save").clicked() {

@@ -422,7 +422,15 @@ impl Workspace {
     /// until the user chooses "Save as".
     pub fn unreadable(path: &Path, error: &WorkspaceError) -> Self {
         let mut ws = Self::new(WorkspaceFile::default(), Some(path.to_path_buf()));
-        ws.protected = Some(error.to_string());
+        ws.protected = Some(format!("the file could not be opened ({error})"));
+        ws
+    }
+
+    /// A stand-in document for the file at `path` while something else (the demo's generation) is
+    /// about to write it: relative paths resolve from its folder, but nothing saves it (`why`).
+    pub fn placeholder(path: &Path, why: &str) -> Self {
+        let mut ws = Self::new(WorkspaceFile::default(), Some(path.to_path_buf()));
+        ws.protected = Some(why.to_owned());
         ws
     }
 
@@ -438,8 +446,8 @@ impl Workspace {
                 "saving the workspace",
                 path,
                 std::io::Error::other(format!(
-                    "the file could not be opened ({why}), so it is left as it is; use \"Save \
-                     workspace as\" to write this workspace (nothing was written)"
+                    "{why}, so it is left as it is; use \"Save workspace as\" to write this \
+                     workspace (nothing was written)"
                 )),
             )),
         }
@@ -485,6 +493,12 @@ impl Workspace {
     }
 
     pub fn save(&mut self) -> Result<PathBuf, FileError> {
+        self.save_keeping(false)
+    }
+
+    /// [`Workspace::save`]; with `keep_autosave`, the autosave copy is left in place (it may be the
+    /// only readable copy of what the file held).
+    fn save_keeping(&mut self, keep_autosave: bool) -> Result<PathBuf, FileError> {
         let path = self
             .path
             .clone()
@@ -495,7 +509,7 @@ impl Workspace {
         self.path = Some(path.clone());
         self.dirty_since = None;
         let auto = autosave_path(&path);
-        if auto.exists() {
+        if !keep_autosave && auto.exists() {
             // A stale autosave would be offered for recovery next time; failing to remove it is harmless.
             let _ = std::fs::remove_file(&auto);
         }
@@ -561,9 +575,16 @@ impl Workspace {
             rebase(&mut rel);
             *c = rel.into();
         }
+        // Over the very file that could not be opened: its autosave copy is kept, not deleted as a
+        // stale one (the user may not have recovered it).
+        let keep_autosave = before.2.is_some()
+            && before
+                .1
+                .as_deref()
+                .is_some_and(|old| crate::fsutil::same_file(path, old));
         self.path = Some(path.to_path_buf());
         self.protected = None;
-        let saved = self.save();
+        let saved = self.save_keeping(keep_autosave);
         if saved.is_err() {
             (self.file, self.path, self.protected) = before;
         }
@@ -859,12 +880,23 @@ mod tests {
         ws.discard_autosave();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), damaged);
         assert_eq!(WorkspaceFile::load(&autosave_path(&path)).unwrap(), good);
+        // A failed "Save as" keeps the protection.
+        std::fs::write(dir.path().join("file"), "x").unwrap();
+        assert!(ws.save_as(&dir.path().join("file/ws.json")).is_err());
+        assert!(ws.protected().is_some());
+        assert!(ws.save().is_err());
         // "Save as" writes, and lifts the protection.
+        let mut twin = ws.clone();
         let other = dir.path().join("mended.json");
         ws.save_as(&other).unwrap();
         assert_eq!(WorkspaceFile::load(&other).unwrap().params.stage1.m_max, 9);
         assert!(ws.protected().is_none());
         ws.save().unwrap();
+        // "Save as" over the very file that could not be opened writes it, and keeps its autosave
+        // copy (which may hold the only readable version).
+        twin.save_as(&path).unwrap();
+        assert_eq!(WorkspaceFile::load(&path).unwrap().params.stage1.m_max, 9);
+        assert_eq!(WorkspaceFile::load(&autosave_path(&path)).unwrap(), good);
     }
 
     #[test]

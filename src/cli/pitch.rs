@@ -69,7 +69,8 @@ impl PitchArgs {
 /// Input WAV, output CSV and `--json`, shared by the speech subcommands.
 #[derive(clap::Args, Debug)]
 pub struct SpeechIo {
-    /// Input speech (WAV: integer PCM of 1 to 32 bits or 32- or 64-bit float, any channels, 1 kHz to 1 MHz).
+    /// Input speech (WAV: integer PCM of 8, 16, 24 or 32 bits or 32- or 64-bit float, any channels,
+    /// 1 kHz to 1 MHz).
     #[arg(long)]
     pub wav: PathBuf,
     /// Output CSV.

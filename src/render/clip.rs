@@ -247,11 +247,18 @@ pub fn render_clip(
     })
 }
 
-/// The length of a WAV file from its header, when it can be read.
+/// The length of a WAV file: from its header when hound reads it, else by decoding it as the analysis
+/// does (64-bit float, odd chunks and the other layouts only [`crate::audio::load_wav`] reads).
 fn wav_seconds(path: &Path) -> Option<f64> {
-    let r = hound::WavReader::open(path).ok()?;
-    let spec = r.spec();
-    (spec.sample_rate > 0).then(|| r.duration() as f64 / spec.sample_rate as f64)
+    if let Ok(r) = hound::WavReader::open(path) {
+        let spec = r.spec();
+        if spec.sample_rate > 0
+            && !(spec.sample_format == hound::SampleFormat::Float && spec.bits_per_sample != 32)
+        {
+            return Some(r.duration() as f64 / spec.sample_rate as f64);
+        }
+    }
+    crate::audio::load_wav(path).ok().map(|a| a.duration_s())
 }
 
 /// The angles of `s` at the time of frame `k` of a series at `rate_hz` (held at its last frame).

@@ -14,7 +14,7 @@ use crate::signal::pitch::{MIN_FLOOR_HZ, MIN_TIME_STEP_S, floor_is_valid, time_s
 
 /// Parameters of "To Intensity".
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(deny_unknown_fields)]
 pub struct IntensityParams {
     /// Sets the window: effective `3.2 / minimum_pitch_hz`, physical twice that.
     pub minimum_pitch_hz: f64,

@@ -40,7 +40,7 @@ use crate::progress::{Cancelled, Control};
 
 /// Every parameter of Praat's "To Pitch (ac)", with Praat's names and defaults.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(deny_unknown_fields)]
 pub struct PitchParams {
     /// Time between frame centres (s); 0 means Praat's automatic `periods_per_window / floor / 4`.
     pub time_step_s: f64,
