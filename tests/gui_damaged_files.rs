@@ -161,3 +161,35 @@ fn regenerating_the_demo_corpus_keeps_the_demo_workspace() {
     );
     assert!(WorkspaceFile::load(&ws).is_ok());
 }
+
+#[test]
+fn a_trained_model_that_cannot_be_saved_is_an_error_and_stays_in_use() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws) = workspace_copy();
+    // A file where the models folder should be: the save fails.
+    std::fs::write(ws.parent().unwrap().join("models"), "not a folder").unwrap();
+    let mut h = harness_with(
+        headgesture::app::workbench::Options {
+            start: Start::File(ws.clone()),
+            analyse: true,
+            ..Default::default()
+        },
+        SIZE,
+    );
+    settle(&mut h);
+    let w = wb(&mut h);
+    assert!(w.state.analysis.joint.is_some(), "the model is in use");
+    let errors = w.jobs.errors().to_vec();
+    assert!(
+        errors
+            .iter()
+            .any(|e| e.message.contains("could not be saved") && e.message.contains("models")),
+        "{errors:?}"
+    );
+    assert!(
+        WorkspaceFile::load(&ws).unwrap().models.analysis.is_none(),
+        "nothing recorded"
+    );
+}

@@ -480,12 +480,13 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
 
 /// Saves a freshly trained model next to the workspace ([`model_file`]) and records it with the
 /// fingerprint of its inputs, so that reopening the workspace reloads it instead of re-running.
-/// Returns what to apply on the UI thread; a failed save is a message, the model stays in use.
+/// Returns what to apply on the UI thread; a failed save or record is an error for the error list
+/// (the model stays in use).
 fn save_trained(
     model: &AnalysisModel,
     target: Option<(std::path::PathBuf, String)>,
     fingerprint: String,
-) -> impl FnOnce(&mut State) + Send + 'static {
+) -> impl FnOnce(&mut State) -> anyhow::Result<()> + Send + 'static {
     let saved = target.map(|(dir, rel)| {
         let path = dir.join(&rel);
         model
@@ -496,21 +497,22 @@ fn save_trained(
     move |s: &mut State| match saved {
         // The workspace was saved elsewhere ("Save as") while the model trained: its file does not
         // record a model saved for the old place.
-        Some(Ok(at)) if model_dir(s).as_ref() != Some(&at) => s.messages.push(format!(
-            "the trained model was saved as {}, but the workspace has moved since: not recorded \
-             (Run analysis saves it beside the workspace)",
-            at.0.join(&at.1).display()
-        )),
-        Some(Ok((_, rel))) => {
-            if let Err(e) = s.ws.record_model(&rel, &fingerprint) {
-                s.messages
-                    .push(format!("could not record the trained model: {e}"));
-            }
+        Some(Ok(at)) if model_dir(s).as_ref() != Some(&at) => {
+            s.messages.push(format!(
+                "the trained model was saved as {}, but the workspace has moved since: not \
+                 recorded (Run analysis saves it beside the workspace)",
+                at.0.join(&at.1).display()
+            ));
+            Ok(())
         }
-        Some(Err(e)) => s
-            .messages
-            .push(format!("could not save the trained model: {e}")),
-        None => {}
+        Some(Ok((_, rel))) => {
+            s.ws.record_model(&rel, &fingerprint)
+                .map_err(|e| anyhow::anyhow!("the model is in use, but could not be recorded: {e}"))
+        }
+        Some(Err(e)) => Err(anyhow::anyhow!(
+            "the model is in use, but could not be saved: {e}"
+        )),
+        None => Ok(()),
     }
 }
 
@@ -679,12 +681,13 @@ fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         let record = save_trained(&model, dir, fingerprint);
         let (sweep2, model) = (Arc::new(sweep2), Arc::new(model));
         Ok(apply(move |s: &mut State| {
-            record(s);
+            let recorded = record(s);
             let e = &mut s.analysis.engine;
             e.sweep2 = Some((k_sweep, sweep2));
             e.model = Some((k_choose, model));
             s.analysis.joint = Some(joint);
-            Ok(())
+            // A failed save goes to the error list, after the model is in place.
+            recorded
         }))
     });
 }
@@ -711,12 +714,12 @@ fn start_choose2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         let record = save_trained(&model, dir, fingerprint);
         let model = Arc::new(model);
         Ok(apply(move |s: &mut State| {
-            record(s);
+            let recorded = record(s);
             s.analysis.synthesis = None;
             s.analysis.evaluation = None;
             s.analysis.engine.model = Some((key, model));
             s.analysis.joint = Some(joint);
-            Ok(())
+            recorded
         }))
     });
 }
