@@ -150,6 +150,7 @@ fn bad_json_is_reported_with_its_position() {
         m.contains("corpus.json") && m.contains("line 1") && m.contains("column"),
         "{m}"
     );
+    assert_eq!(m.matches("line").count(), 1, "the position once: {m}");
 }
 
 #[test]

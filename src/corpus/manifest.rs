@@ -660,11 +660,8 @@ fn parse_manifest(path: &Path, c: &mut Checker) -> Option<Manifest> {
                 ProblemKind::BadJson,
                 None,
                 Some(path),
-                format!(
-                    "not valid JSON: {e} (line {}, column {})",
-                    e.line(),
-                    e.column()
-                ),
+                // serde_json's message ends with its own "at line L column C".
+                format!("not valid JSON: {e}"),
             );
             return None;
         }
