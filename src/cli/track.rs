@@ -44,7 +44,8 @@ pub struct Args {
     /// A monocular video (generic head shape + solvePnPRansac).
     #[arg(long)]
     pub mono: Option<PathBuf>,
-    /// Stereo calibration JSON: focal_px, cx, cy, baseline_m, width, height.
+    /// Stereo calibration JSON: focal_px, cx, cy, baseline_m, width, height; or the manifest's form,
+    /// focal_px, principal_point_px [cx, cy], baseline_m, image_size [width, height].
     #[arg(long)]
     pub calib: Option<PathBuf>,
     /// Output angle CSV (required unless --corpus).
