@@ -43,7 +43,8 @@ pub enum AudioError {
     )]
     SampleRate { path: PathBuf, rate_hz: u32 },
     #[error(
-        "{}: sample {sample} (at {:.3} s, channel {channel}) is {value:e}, not a finite 32-bit float; a \
+        "{}: sample {sample} (at {:.3} s, channel {channel}) is {value:e}, not a finite number within the \
+         range of 32-bit floats; a \
          float WAV must hold finite samples",
         path.display(), *.seconds
     )]
@@ -151,6 +152,9 @@ struct RiffChunks<'a> {
     /// Whether a chunk had an odd size (with its pad byte) or `data` a placeholder size: layouts that
     /// `hound` refuses.
     irregular: bool,
+    /// Whether chunks other than `fmt ` come before `data` (`fact`, `LIST`, …): hound skips them, but
+    /// misreads some (an 8-byte `fact`).
+    other_chunks: bool,
 }
 
 fn u16_at(b: &[u8], i: usize) -> Option<u16> {
@@ -171,6 +175,7 @@ fn walk_riff(bytes: &[u8]) -> Option<RiffChunks<'_>> {
     }
     let mut fmt: Option<&[u8]> = None;
     let mut irregular = false;
+    let mut other_chunks = false;
     let mut at = 12usize;
     while at + 8 <= bytes.len() {
         let id = &bytes[at..at + 4];
@@ -199,6 +204,7 @@ fn walk_riff(bytes: &[u8]) -> Option<RiffChunks<'_>> {
                 data: &bytes[body..body + len],
                 declared,
                 irregular,
+                other_chunks,
             });
         }
         if size > rest {
@@ -206,6 +212,8 @@ fn walk_riff(bytes: &[u8]) -> Option<RiffChunks<'_>> {
         }
         if id == b"fmt " {
             fmt = Some(&bytes[body..body + size]);
+        } else {
+            other_chunks = true;
         }
         if size % 2 == 1 {
             irregular = true;
@@ -219,8 +227,9 @@ fn walk_riff(bytes: &[u8]) -> Option<RiffChunks<'_>> {
 /// `hound` reads: chunks of odd size and placeholder `data` sizes are resolved, and a PCM or float
 /// `fmt ` of a form hound refuses is cut to its 16-byte core (PCM: any size but 16, 18 and 40, and an
 /// 18- or 40-byte one of other than 8, 16 or 24 bits; float: any size but 16, and 18 with a zero
-/// `cbSize`). `None` when the bytes are not such a file, or when they are already canonical
-/// (rebuilding would change nothing), or when `data` claims more than the file holds.
+/// `cbSize`); other chunks before `data` are left out. `None` when the bytes are not such a file, or
+/// when they are already canonical (`fmt ` then `data`: rebuilding would change nothing), or when
+/// `data` claims more than the file holds.
 pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
     let chunks = walk_riff(bytes)?;
     if chunks.declared.is_some() {
@@ -238,7 +247,7 @@ pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
         _ => false,
     };
     let fmt = if cut { &raw[..16] } else { raw };
-    if !(cut || chunks.irregular) {
+    if !(cut || chunks.irregular || chunks.other_chunks) {
         return None;
     }
     let pad = |n: usize| n % 2;
@@ -314,8 +323,8 @@ fn decode_f64(path: &Path, bytes: &[u8]) -> Option<Result<Audio, AudioError>> {
     let mut interleaved = Vec::with_capacity(chunks.data.len() / 8);
     for (i, b) in chunks.data.chunks_exact(8).enumerate() {
         let v = f64::from_le_bytes(b.try_into().ok()?);
-        // Checked before the cast: a value beyond f32's range would otherwise become ±inf.
-        if !v.is_finite() || v.abs() > f32::MAX as f64 {
+        // A double beyond f32's range (not one that rounds to f32::MAX) becomes ±inf as f32.
+        if !(v as f32).is_finite() {
             return Some(Err(non_finite(path, rate_hz, channels, i, v)));
         }
         interleaved.push(v as f32);
@@ -372,7 +381,8 @@ fn finish(
     } else {
         interleaved
             .chunks_exact(channels)
-            .map(|c| c.iter().sum::<f32>() / channels as f32)
+            // Summed in f64: channels near f32's limit would overflow to inf in f32.
+            .map(|c| (c.iter().map(|&v| v as f64).sum::<f64>() / channels as f64) as f32)
             .collect()
     };
     Ok(Audio {
@@ -412,8 +422,10 @@ fn collect<S, I: Iterator<Item = Result<S, hound::Error>>>(
     it: I,
     conv: impl Fn(S) -> f32,
 ) -> Result<Vec<f32>, AudioError> {
+    // The hint is the size the header declares (a streaming placeholder says 4 GB): reserve at most
+    // 4 Mi samples ahead and let the vector grow with what is really read.
     let (lo, _) = it.size_hint();
-    let mut out = Vec::with_capacity(lo);
+    let mut out = Vec::with_capacity(lo.min(1 << 22));
     for s in it {
         match s {
             Ok(v) => out.push(conv(v)),
@@ -619,10 +631,21 @@ mod tests {
         for (got, want) in a.samples.iter().zip(&samples) {
             assert_eq!(*got, *want as f32 / 32768.0);
         }
-        // The same chunks at even sizes need no rebuilding and read the same.
+        // The same chunks at even sizes read the same (hound skips them); `fmt ` then `data` alone is
+        // canonical already.
         let even = riff(16_000, 1, &samples, &[(b"LIST", b"INFOab")], None);
-        assert!(canonical_riff(&even).is_none());
         std::fs::write(&path, &even).unwrap();
+        assert_eq!(load_wav(&path).unwrap(), a);
+        assert!(canonical_riff(&riff(16_000, 1, &samples, &[], None)).is_none());
+        // An 8-byte `fact` (its sample count and 4 more bytes), which hound misreads, is skipped.
+        let fact = riff(
+            16_000,
+            1,
+            &samples,
+            &[(b"fact", &[232, 3, 0, 0, 0, 0, 0, 0])],
+            None,
+        );
+        std::fs::write(&path, &fact).unwrap();
         assert_eq!(load_wav(&path).unwrap(), a);
     }
 
@@ -757,6 +780,23 @@ mod tests {
                 assert_eq!(a.samples[i], want, "extensible {extensible}, frame {i}");
             }
         }
+    }
+
+    #[test]
+    fn samples_near_the_f32_limit_survive_the_downmix() {
+        let dir = tempfile::tempdir().unwrap();
+        // Two equal channels at 3e38 (finite as f32; their f32 sum is not), and f32::MAX itself,
+        // which a double rounds to: all read, and the mix is the channel.
+        let v = [3e38, 3e38, f32::MAX as f64, f32::MAX as f64, -3e38, -3e38];
+        let path = dir.path().join("big.wav");
+        std::fs::write(&path, float64_wav(false, 2, 8_000, &v)).unwrap();
+        let a = load_wav(&path).unwrap();
+        assert_eq!(a.samples, vec![3e38f32, f32::MAX, -3e38f32]);
+        // Beyond f32's range: refused, with the value.
+        let path = dir.path().join("beyond.wav");
+        std::fs::write(&path, float64_wav(false, 1, 8_000, &[0.0, 3.5e38])).unwrap();
+        let e = load_wav(&path).unwrap_err().to_string();
+        assert!(e.contains("3.5e38") && e.contains("range"), "{e}");
     }
 
     #[test]
