@@ -429,11 +429,19 @@ fn collect<S, I: Iterator<Item = Result<S, hound::Error>>>(
     for s in it {
         match s {
             Ok(v) => out.push(conv(v)),
-            Err(e) => {
+            // Running out of bytes is a truncated file; anything else (a sample layout hound cannot
+            // decode, such as a frame size that does not fit the channels) is the header's fault.
+            Err(hound::Error::IoError(io)) => {
                 return Err(AudioError::Truncated {
                     path: path.to_path_buf(),
                     samples_read: out.len(),
-                    reason: e.to_string(),
+                    reason: io.to_string(),
+                });
+            }
+            Err(e) => {
+                return Err(AudioError::NotWav {
+                    path: path.to_path_buf(),
+                    reason: format!("{e} (after {} samples)", out.len()),
                 });
             }
         }
@@ -985,6 +993,21 @@ mod tests {
             "{e}"
         );
         assert!(e.to_string().contains("cut.wav"), "{e}");
+    }
+
+    #[test]
+    fn a_sample_layout_hound_cannot_decode_is_not_called_truncated() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("align4.wav");
+        let samples = vec![100i16; 500];
+        let mut bytes = riff(16_000, 1, &samples, &[], None);
+        // 16-bit mono in 4-byte frames (byte rate to match, so the header itself is consistent).
+        bytes[28..32].copy_from_slice(&64_000u32.to_le_bytes());
+        bytes[32..34].copy_from_slice(&4u16.to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let e = load_wav(&path).unwrap_err();
+        assert!(matches!(e, AudioError::NotWav { .. }), "{e}");
+        assert!(!e.to_string().contains("truncated"), "{e}");
     }
 
     #[test]
