@@ -421,13 +421,12 @@ impl Workspace {
     /// autosave copy (which may be the only good one, and is offered by [`Workspace::recoverable`])
     /// until the user chooses "Save as".
     pub fn unreadable(path: &Path, error: &WorkspaceError) -> Self {
-        let mut ws = Self::new(WorkspaceFile::default(), Some(path.to_path_buf()));
-        ws.protected = Some(format!("the file could not be opened ({error})"));
-        ws
+        Self::placeholder(path, &format!("the file could not be opened ({error})"))
     }
 
-    /// A stand-in document for the file at `path` while something else (the demo's generation) is
-    /// about to write it: relative paths resolve from its folder, but nothing saves it (`why`).
+    /// A stand-in document for the file at `path`, which is not to be written (`why`: it could not be
+    /// read, or the demo's generation is about to write it): relative paths resolve from its folder,
+    /// but nothing saves it until "Save as".
     pub fn placeholder(path: &Path, why: &str) -> Self {
         let mut ws = Self::new(WorkspaceFile::default(), Some(path.to_path_buf()));
         ws.protected = Some(why.to_owned());
