@@ -116,6 +116,14 @@ pub fn atomic_write_with(
     Ok(())
 }
 
+/// Moves a file that could not be read out of the way of a new one: `name.json` to
+/// `name.unreadable.json` (replacing an older such copy). Returns where it went.
+pub fn move_aside_unreadable(path: &Path) -> Result<PathBuf, FileError> {
+    let aside = path.with_extension("unreadable.json");
+    fs::rename(path, &aside).map_err(|e| FileError::new("moving aside", path, e))?;
+    Ok(aside)
+}
+
 /// The file a save to `path` writes: `path` with its chain of symlinks followed (a dangling link names
 /// the file it will create), or `path` itself when the chain cannot be followed.
 pub fn save_target(path: &Path) -> PathBuf {

@@ -90,14 +90,7 @@ pub fn generate(
         match WorkspaceFile::load(workspace) {
             Ok(existing) => return Ok(existing),
             Err(_) => {
-                let aside = workspace.with_extension("unreadable.json");
-                std::fs::rename(workspace, &aside).with_context(|| {
-                    format!(
-                        "moving the unreadable {} aside to {}",
-                        workspace.display(),
-                        aside.display()
-                    )
-                })?;
+                crate::fsutil::move_aside_unreadable(workspace)?;
             }
         }
     }

@@ -363,12 +363,13 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
         Err(e) => {
             // The new model will be saved under this name: an unreadable file (damaged, or from a
             // newer build) is first moved aside, not written over.
-            let aside = path.with_extension("unreadable.json");
             // Only the file this workspace's next model is saved as (not another workspace's model
             // that a "Save as" left recorded, nor anything beside a protected workspace).
             let replaced = model_dir(state).is_some_and(|(d, r)| d.join(r) == path);
-            let kept = if replaced && path.is_file() && std::fs::rename(&path, &aside).is_ok() {
-                format!(" It was moved to {}.", aside.display())
+            let kept = if replaced && path.is_file() {
+                crate::fsutil::move_aside_unreadable(&path)
+                    .map(|aside| format!(" It was moved to {}.", aside.display()))
+                    .unwrap_or_default()
             } else {
                 String::new()
             };
@@ -1093,6 +1094,7 @@ fn joint_result(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::analysis::{CurvePoint, Suggestion};
 
     #[test]
     fn each_workspace_of_a_folder_has_its_own_model_file() {
@@ -1110,7 +1112,6 @@ mod tests {
             "models/a.b.analysis.json"
         );
     }
-    use crate::analysis::{CurvePoint, Suggestion};
 
     fn point(m: usize, alpha: f64, beta: f64, eps_n: Option<f64>) -> CurvePoint {
         CurvePoint {

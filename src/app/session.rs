@@ -195,7 +195,7 @@ pub fn load(
     ctl: Control,
 ) -> anyhow::Result<Session> {
     ctl.report("checking the corpus", 0, 1);
-    let report = check_manifest(corpus_path, CheckOptions::default());
+    let mut report = check_manifest(corpus_path, CheckOptions::default());
     ctl.check()?;
     // An unreadable or invalid manifest is not an error here: the report lists why.
     let manifest: Option<Manifest> = crate::fsutil::read_to_string(corpus_path)
@@ -206,7 +206,6 @@ pub fn load(
         _ => PathBuf::from("."),
     };
     let mut stories = Vec::new();
-    let mut report = report;
     // For the tracked angles of video stories (`tracked/<story>.csv`, as `headgesture track --corpus`
     // writes them), read the way the CLI's analysis reads them.
     let corpus = manifest.as_ref().map(|m| Corpus {
