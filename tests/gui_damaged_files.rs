@@ -8,6 +8,7 @@ mod gui_support;
 
 use std::time::Duration;
 
+use egui_kittest::kittest::Queryable;
 use gui_support::*;
 use headgesture::app::workspace::{WorkspaceFile, autosave_path};
 use headgesture::app::{Panel, Start, session};
@@ -192,4 +193,60 @@ fn a_trained_model_that_cannot_be_saved_is_an_error_and_stays_in_use() {
         WorkspaceFile::load(&ws).unwrap().models.analysis.is_none(),
         "nothing recorded"
     );
+}
+
+/// Quitting a protected workspace with changes: "Save" cannot write it, so the dialog stays (and the
+/// damaged file is untouched); "Save as…" from the same dialog writes the edits elsewhere and then quits.
+#[test]
+fn quitting_a_damaged_workspace_offers_save_as_and_keeps_the_dialog_until_saved() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (dir, ws) = workspace_copy();
+    let text = std::fs::read_to_string(&ws).unwrap();
+    let damaged = &text[..text.len() / 2];
+    std::fs::write(&ws, damaged).unwrap();
+    let mut h = harness(Start::File(ws.clone()), SIZE);
+    run_until(&mut h, |h| !wb(h).jobs.errors().is_empty());
+    assert!(wb(&mut h).state.ws.protected().is_some());
+    wb(&mut h).state.ws.file.params.stage1.m_max = 11;
+    h.run_steps(2);
+    assert!(wb(&mut h).state.ws.is_dirty());
+    close_window(&mut h);
+    assert!(h.query_by_label("Unsaved changes").is_some());
+    assert!(
+        h.query_all_by_label_contains("Save cannot write it")
+            .next()
+            .is_some(),
+        "the dialog says why Save cannot write"
+    );
+    let errors_before = wb(&mut h).jobs.errors().len();
+    h.get_by_label("Save").click();
+    h.run_steps(3);
+    assert!(
+        h.query_by_label("Unsaved changes").is_some(),
+        "a failed save does not quit"
+    );
+    assert!(wb(&mut h).jobs.errors().len() > errors_before);
+    assert_eq!(std::fs::read_to_string(&ws).unwrap(), damaged);
+
+    // "Save as…" (the file dialog is off in tests: its answer is queued as the dialog would).
+    h.get_by_label("Save as…").click();
+    h.run_steps(2);
+    assert!(h.query_by_label("Unsaved changes").is_some());
+    let other = dir.path().join("rescued.json");
+    wb(&mut h)
+        .state
+        .actions
+        .push(headgesture::app::workbench::Action::Picked(
+            headgesture::app::panels::Pick::SaveWorkspaceAsThenGo,
+            other.clone(),
+        ));
+    h.run_steps(3);
+    assert!(
+        h.query_by_label("Unsaved changes").is_none(),
+        "saved elsewhere, the quit goes ahead"
+    );
+    assert_eq!(WorkspaceFile::load(&other).unwrap().params.stage1.m_max, 11);
+    assert_eq!(std::fs::read_to_string(&ws).unwrap(), damaged);
 }

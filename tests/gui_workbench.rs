@@ -346,14 +346,7 @@ fn quitting_with_unsaved_changes_asks_first() {
     wb(&mut h).state.ws.file.params.stage1.m_max = 11;
     h.run_steps(2);
     assert!(wb(&mut h).state.ws.is_dirty());
-    // The window's close button.
-    h.input_mut()
-        .viewports
-        .entry(egui::ViewportId::ROOT)
-        .or_default()
-        .events
-        .push(egui::ViewportEvent::Close);
-    h.run_steps(3);
+    close_window(&mut h);
     assert!(
         h.query_by_label("Unsaved changes").is_some(),
         "the guard asks before quitting"

@@ -230,6 +230,8 @@ pub struct Workbench {
     opts: Options,
     /// The unsaved-changes dialog is open; with `Some`, it was opened to switch workspace.
     guard: Option<Option<Action>>,
+    /// "Save as…" of that dialog wrote the workspace: go ahead with what it guards.
+    guard_saved: bool,
     allow_close: bool,
     recover: Option<WorkspaceFile>,
     show_errors: bool,
@@ -277,6 +279,7 @@ impl Workbench {
             presenter: false,
             waker,
             guard: None,
+            guard_saved: false,
             allow_close: false,
             recover: None,
             show_errors: false,
@@ -406,6 +409,21 @@ impl Workbench {
                 Action::Open(p) => self.switch(Action::Open(p)),
                 Action::OpenDemo => self.switch(Action::OpenDemo),
                 Action::Show(p) => self.panel = p,
+                Action::Picked(panels::Pick::SaveWorkspaceAsThenGo, path) => {
+                    match self.state.ws.save_as(&path) {
+                        Ok(p) => {
+                            self.state.messages.push(format!("Saved {}", p.display()));
+                            self.guard_saved = true;
+                        }
+                        Err(e) => {
+                            // The dialog stays (a save as over a file the workspace reads, or one
+                            // that cannot be written), and the error list says why.
+                            self.jobs
+                                .report_error("Saving the workspace", e.to_string());
+                            self.show_errors = true;
+                        }
+                    }
+                }
                 Action::Picked(purpose, path) => {
                     let (panels, mut cx) = self.panels_and_ctx();
                     panels::picked(panels, &mut cx, purpose, path);
@@ -704,7 +722,25 @@ impl Workbench {
         }
     }
 
+    /// The unsaved-changes dialog is answered: quit, or do the switch it held back.
+    fn go_ahead(&mut self, ctx: &egui::Context, after: Option<Action>) {
+        self.guard = None;
+        match after {
+            Some(action) => self.do_switch(action),
+            None => {
+                self.allow_close = true;
+                self.jobs.cancel_all();
+                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+        }
+    }
+
     fn dialogs(&mut self, ctx: &egui::Context) {
+        if std::mem::take(&mut self.guard_saved)
+            && let Some(after) = self.guard.clone()
+        {
+            self.go_ahead(ctx, after);
+        }
         if let Some(after) = self.guard.clone() {
             let name = self
                 .state
@@ -729,8 +765,9 @@ impl Workbench {
                     ui.colored_label(
                         theme::BAD,
                         format!(
-                            "Save cannot write it: {why}. Cancel, then use \"Save workspace as\"; \
-                             or quit without saving."
+                            "Save cannot write it: {why}. Use \"Save as…\" to write it to another \
+                             file, or {} without saving.",
+                            if after.is_some() { "go on" } else { "quit" }
                         ),
                     );
                 }
@@ -738,6 +775,9 @@ impl Workbench {
                 ui.horizontal(|ui| {
                     if ui.button("Save").clicked() {
                         choice = Some(0);
+                    }
+                    if ui.button("Save as…").clicked() {
+                        choice = Some(3);
                     }
                     if ui.button("Don't save").clicked() {
                         choice = Some(1);
@@ -760,17 +800,16 @@ impl Workbench {
                         // list says why.
                         self.show_errors = true;
                     } else {
-                        self.guard = None;
-                        match after {
-                            Some(action) => self.do_switch(action),
-                            None => {
-                                self.allow_close = true;
-                                self.jobs.cancel_all();
-                                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
-                            }
-                        }
+                        self.go_ahead(ctx, after);
                     }
                 }
+                // The dialog stays while the file is chosen; a successful save goes ahead.
+                Some(3) => panels::save_file(
+                    &mut self.jobs,
+                    panels::Pick::SaveWorkspaceAsThenGo,
+                    "workspace.json",
+                    &[("Workspace", &["json"])],
+                ),
                 Some(_) => self.guard = None,
                 None => {}
             }

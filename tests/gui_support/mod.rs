@@ -102,6 +102,17 @@ pub fn nav(h: &mut Bench<'_>, panel: headgesture::app::Panel) {
     h.run_steps(3);
 }
 
+/// Clicks the window's close button (the unsaved-changes guard may answer).
+pub fn close_window(h: &mut Bench<'_>) {
+    h.input_mut()
+        .viewports
+        .entry(egui::ViewportId::ROOT)
+        .or_default()
+        .events
+        .push(egui::ViewportEvent::Close);
+    h.run_steps(3);
+}
+
 pub fn wb<'h>(h: &'h mut Bench<'_>) -> &'h mut Workbench {
     headless::workbench(h)
 }

@@ -40,6 +40,9 @@ pub use super::analysis::AnalysisState;
 pub enum Pick {
     OpenWorkspace,
     SaveWorkspaceAs,
+    /// "Save as…" in the unsaved-changes dialog: on success, the quit or switch goes ahead (the
+    /// workbench handles it).
+    SaveWorkspaceAsThenGo,
     Corpus,
     NewCorpus,
     ImportAudio,
@@ -146,7 +149,7 @@ pub fn save_file(
 pub fn picked(panels: &mut Panels, cx: &mut AppCtx<'_>, purpose: Pick, path: PathBuf) {
     match purpose {
         Pick::OpenWorkspace => cx.state.actions.push(Action::Open(path)),
-        Pick::SaveWorkspaceAs => match cx.state.ws.save_as(&path) {
+        Pick::SaveWorkspaceAs | Pick::SaveWorkspaceAsThenGo => match cx.state.ws.save_as(&path) {
             Ok(p) => cx.state.messages.push(format!("Saved {}", p.display())),
             Err(e) => cx.jobs.report_error("Saving the workspace", e.to_string()),
         },
