@@ -17,6 +17,7 @@ pub mod export;
 pub mod fsutil;
 pub mod gesture;
 pub mod hmm;
+pub mod jsonpath;
 pub mod mesh;
 pub mod metrics;
 pub mod progress;

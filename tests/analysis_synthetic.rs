@@ -670,3 +670,74 @@ fn silent_speech_and_a_still_head_are_warned_about_not_refused() {
         data.warnings
     );
 }
+
+/// A value of the wrong type anywhere in a saved model (a hand edit, a bad merge) is named by its path
+/// in the file, also inside the HMMs the model keeps, and a line number is given only where it is the
+/// value's own.
+#[test]
+fn a_wrong_value_in_the_model_file_is_named_by_its_path() {
+    let f = fixture();
+    let good: serde_json::Value = serde_json::from_str(&f.model.to_json().unwrap()).unwrap();
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["prosody", "model", "model", "emissions", "means", "3"],
+            "prosody.model.model.emissions.means[3]: invalid type: string \"x\", expected f64",
+        ),
+        (
+            &[
+                "gesture",
+                "swept",
+                "1",
+                "model",
+                "model",
+                "emissions",
+                "variances",
+                "0",
+            ],
+            "gesture.swept[1].model.model.emissions.variances[0]: invalid type: string \"x\", expected f64",
+        ),
+        (
+            &["joint", "model", "format_version"],
+            "joint.model.format_version: ",
+        ),
+        (
+            &["labels", "0", "gesture", "5"],
+            "labels[0].gesture[5]: invalid type: string \"x\", expected usize at line ",
+        ),
+    ];
+    for (at, want) in cases {
+        let mut v = good.clone();
+        let mut slot = &mut v;
+        for key in at {
+            slot = match key.parse::<usize>() {
+                Ok(i) => &mut slot[i],
+                Err(_) => &mut slot[*key],
+            };
+        }
+        assert!(!slot.is_null(), "{at:?} is in the model");
+        *slot = if at.last() == Some(&"format_version") {
+            serde_json::json!(99)
+        } else {
+            serde_json::json!("x")
+        };
+        let text = serde_json::to_string_pretty(&v).unwrap();
+        let msg = AnalysisModel::from_json(&text, "edited.json")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.starts_with("edited.json: not an analysis model: ") && msg.contains(want),
+            "{at:?}: {msg}"
+        );
+        if want.ends_with("at line ") {
+            // The line given is the wrong value's own.
+            let line = text
+                .lines()
+                .position(|l| l.trim_start().starts_with("\"x\""))
+                .unwrap()
+                + 1;
+            assert!(msg.contains(&format!("at line {line} column")), "{msg}");
+        } else {
+            assert!(!msg.contains(" at line "), "{msg}");
+        }
+    }
+}

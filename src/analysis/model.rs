@@ -60,12 +60,26 @@ pub mod hmm_json {
         serde_json::from_str(&text).map_err(|e| e.to_string())
     }
 
-    /// The HMM back from [`to_value`]'s value; `origin` names it in errors.
+    /// The HMM back from [`to_value`]'s value. Errors are [`crate::jsonpath::embedded`] messages: the
+    /// HMM's own field path (`model.emissions.means[3]: …`) or its error, which the model's reader
+    /// puts under the field that holds the HMM.
     pub(super) fn from_value<E: Emissions>(
         value: &serde_json::Value,
-        origin: &str,
     ) -> Result<ParallelHmm<E>, String> {
-        ParallelHmm::from_json(&value.to_string(), origin).map_err(|e| e.to_string())
+        use crate::hmm::HmmError;
+        ParallelHmm::from_json(&value.to_string(), "the HMM").map_err(|e| match e {
+            HmmError::ModelFormat { message, .. } => message,
+            HmmError::UnsupportedFormatVersion {
+                found, supported, ..
+            } => format!(
+                "format_version: {found} is not supported (this build reads HMMs of version \
+                 {supported})"
+            ),
+            HmmError::WrongModelKind {
+                found, expected, ..
+            } => format!("kind: `{found}`, expected `{expected}`"),
+            other => other.to_string(),
+        })
     }
 
     pub fn serialize<E: Emissions, S: Serializer>(
@@ -81,7 +95,29 @@ pub mod hmm_json {
         d: D,
     ) -> Result<ParallelHmm<E>, D::Error> {
         let value = serde_json::Value::deserialize(d)?;
-        from_value(&value, "embedded HMM").map_err(serde::de::Error::custom)
+        from_value(&value).map_err(|m| serde::de::Error::custom(crate::jsonpath::embedded(&m)))
+    }
+
+    /// The same for an HMM in a field `model` of a struct that is flattened into its parent
+    /// ([`crate::analysis::stage1::ChosenStream`] in the model's `gesture` and `prosody`): the path of a
+    /// flattened field ends at the parent, so the error names `model` itself.
+    pub mod flattened {
+        use serde::{Deserialize, Deserializer};
+
+        use super::from_value;
+        use crate::hmm::{Emissions, ParallelHmm};
+
+        pub use super::serialize;
+
+        pub fn deserialize<'de, E: Emissions, D: Deserializer<'de>>(
+            d: D,
+        ) -> Result<ParallelHmm<E>, D::Error> {
+            let value = serde_json::Value::deserialize(d)?;
+            from_value(&value).map_err(|m| {
+                let at = crate::jsonpath::under("model", &m);
+                serde::de::Error::custom(crate::jsonpath::embedded(&at))
+            })
+        }
     }
 }
 
@@ -114,10 +150,12 @@ pub mod swept_json {
         }
         Vec::<Entry>::deserialize(d)?
             .into_iter()
-            .map(|e| {
-                from_value(&e.model, &format!("swept HMM, M = {}", e.m))
-                    .map(|h| (e.m, h))
-                    .map_err(serde::de::Error::custom)
+            .enumerate()
+            .map(|(i, e)| {
+                from_value(&e.model).map(|h| (e.m, h)).map_err(|m| {
+                    let at = crate::jsonpath::under(&format!("[{i}].model"), &m);
+                    serde::de::Error::custom(crate::jsonpath::embedded(&at))
+                })
             })
             .collect()
     }
@@ -484,7 +522,7 @@ impl AnalysisModel {
                 supported: MODEL_FORMAT_VERSION,
             });
         }
-        let model: Self = serde_json::from_str(text).map_err(|e| format(e.to_string()))?;
+        let model: Self = crate::jsonpath::from_str(text).map_err(format)?;
         model.validate().map_err(format)?;
         Ok(model)
     }

@@ -339,10 +339,11 @@ impl WorkspaceFile {
                 found: found.min(u64::from(u32::MAX)) as u32,
             });
         }
-        // Parsed again from the text (not from `value`), so that an error gives its line and column.
-        serde_json::from_str(text).map_err(|e| WorkspaceError::Parse {
+        // Parsed again from the text (not from `value`), so that an error gives its field, line and
+        // column.
+        crate::jsonpath::from_str(text).map_err(|reason| WorkspaceError::Parse {
             path: path.to_path_buf(),
-            reason: e.to_string(),
+            reason,
         })
     }
 
@@ -937,7 +938,8 @@ mod tests {
             .to_string();
         let line = text.lines().position(|l| l.contains("twelve")).unwrap() + 1;
         assert!(
-            e.contains("twelve") && e.contains(&format!("line {line}")),
+            e.contains("params.stage1.m_max: invalid type: string \"twelve\"")
+                && e.contains(&format!("line {line}")),
             "{e}"
         );
     }

@@ -809,7 +809,8 @@ impl<E: Emissions> ParallelHmm<E> {
             .get("model")
             .cloned()
             .ok_or_else(|| format("no model field".into()))?;
-        let model: Self = serde_json::from_value(model_value).map_err(|e| format(e.to_string()))?;
+        let model: Self = crate::jsonpath::from_value(model_value)
+            .map_err(|e| format(crate::jsonpath::under("model", &e)))?;
         model.validate().map_err(|e| format(e.to_string()))?;
         Ok(model)
     }
