@@ -250,3 +250,40 @@ fn quitting_a_damaged_workspace_offers_save_as_and_keeps_the_dialog_until_saved(
     assert_eq!(WorkspaceFile::load(&other).unwrap().params.stage1.m_max, 11);
     assert_eq!(std::fs::read_to_string(&ws).unwrap(), damaged);
 }
+
+/// An autosave copy that cannot be read is reported and set aside when the workspace opens, so the
+/// next autosave does not replace what may be left of the unsaved changes.
+#[test]
+fn an_unreadable_autosave_copy_is_reported_and_kept_aside() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws) = workspace_copy();
+    let auto = autosave_path(&ws);
+    let text = std::fs::read_to_string(&ws).unwrap();
+    let cut = &text[..text.len() / 3];
+    std::fs::write(&auto, cut).unwrap();
+    std::fs::File::options()
+        .write(true)
+        .open(&auto)
+        .unwrap()
+        .set_modified(std::time::SystemTime::now() + Duration::from_secs(5))
+        .unwrap();
+    let mut h = harness(Start::File(ws.clone()), SIZE);
+    run_until(&mut h, |h| !wb(h).jobs.errors().is_empty());
+    let errors = wb(&mut h).jobs.errors().to_vec();
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    let aside = auto.with_extension("unreadable.json");
+    assert!(
+        errors[0].message.contains("autosave copy cannot be read")
+            && errors[0].message.contains(&aside.display().to_string()),
+        "{}",
+        errors[0].message
+    );
+    assert!(!wb(&mut h).offers_recovery());
+    assert_eq!(std::fs::read_to_string(&aside).unwrap(), cut);
+    assert!(
+        wb(&mut h).state.ws.protected().is_none(),
+        "the workspace itself reads"
+    );
+}

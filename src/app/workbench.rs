@@ -328,8 +328,8 @@ impl Workbench {
     fn open_file(&mut self, path: PathBuf) {
         match Workspace::open(&path) {
             Ok(ws) => {
-                self.recover = ws.recoverable();
                 self.state.ws = ws;
+                self.offer_recovery();
                 self.state.actions.push(Action::LoadCorpus);
             }
             // No file yet: a new workspace that will be saved there.
@@ -348,9 +348,30 @@ impl Workbench {
                     ),
                 );
                 self.state.ws = Workspace::unreadable(&path, &e);
-                self.recover = self.state.ws.recoverable();
+                self.offer_recovery();
                 self.panel = Panel::Import;
             }
+        }
+    }
+
+    /// Offers the workspace's autosave copy for recovery; one that cannot be read is set aside (the
+    /// next autosave would replace it) and reported.
+    fn offer_recovery(&mut self) {
+        self.recover = self.state.ws.recoverable();
+        match self.state.ws.set_aside_unreadable_autosave() {
+            Ok(None) => {}
+            Ok(Some((aside, why))) => self.jobs.report_error(
+                "Recovering unsaved changes",
+                format!(
+                    "The autosave copy cannot be read: {why}. It is kept as {}, where the next \
+                     autosave does not replace it",
+                    aside.display()
+                ),
+            ),
+            Err(e) => self.jobs.report_error(
+                "Recovering unsaved changes",
+                format!("The autosave copy cannot be read, nor moved aside: {e}"),
+            ),
         }
     }
 

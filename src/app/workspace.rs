@@ -623,6 +623,26 @@ impl Workspace {
     /// An autosave copy newer than the file and different from it, when there is one (of a file that
     /// could not be opened, whatever its age: it is then the only readable copy).
     pub fn recoverable(&self) -> Option<WorkspaceFile> {
+        let copy = self.autosave_copy()?.1.ok()?;
+        (copy != self.file).then_some(copy)
+    }
+
+    /// An autosave copy that would be offered (see [`Self::recoverable`]) but cannot be read, moved to
+    /// `*.autosave.unreadable.json` so that the next autosave does not replace it: where it went and
+    /// why it could not be read. `Err` when it could not be moved (it is then left where it is).
+    pub fn set_aside_unreadable_autosave(&self) -> Result<Option<(PathBuf, String)>, FileError> {
+        match self.autosave_copy() {
+            Some((auto, Err(e))) => {
+                let aside = fsutil::move_aside_unreadable(&auto)?;
+                Ok(Some((aside, e.to_string())))
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// The autosave copy that is newer than the file (any, for a file that could not be opened): its
+    /// path, read.
+    fn autosave_copy(&self) -> Option<(PathBuf, Result<WorkspaceFile, WorkspaceError>)> {
         let path = self.path.as_ref()?;
         let auto = autosave_path(path);
         let newer = self.protected.is_some()
@@ -637,8 +657,8 @@ impl Workspace {
         if !newer {
             return None;
         }
-        let copy = WorkspaceFile::load(&auto).ok()?;
-        (copy != self.file).then_some(copy)
+        let read = WorkspaceFile::load(&auto);
+        Some((auto, read))
     }
 
     pub fn discard_autosave(&self) {
@@ -968,6 +988,46 @@ mod tests {
         ws.save().unwrap();
         assert!(!autosave_path(&path).exists());
         assert!(Workspace::open(&path).unwrap().recoverable().is_none());
+    }
+
+    #[test]
+    fn an_unreadable_autosave_copy_is_set_aside_not_replaced() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("ws.json");
+        WorkspaceFile::default().save(&path).unwrap();
+        let auto = autosave_path(&path);
+        let cut = "{ \"format_version\": 1, \"params\": {";
+        std::fs::write(&auto, cut).unwrap();
+        // Newer than the file (a copy older than the file is not offered, readable or not).
+        let later = std::time::SystemTime::now() + Duration::from_secs(5);
+        std::fs::File::options()
+            .write(true)
+            .open(&auto)
+            .unwrap()
+            .set_modified(later)
+            .unwrap();
+        let mut ws = Workspace::open(&path).unwrap();
+        assert!(ws.recoverable().is_none());
+        let (aside, why) = ws
+            .set_aside_unreadable_autosave()
+            .unwrap()
+            .expect("reported");
+        assert_eq!(aside, dir.path().join("ws.autosave.unreadable.json"));
+        assert!(why.contains("ws.autosave.json"), "{why}");
+        assert_eq!(std::fs::read_to_string(&aside).unwrap(), cut);
+        assert!(!auto.exists());
+        // The next autosave writes a fresh copy; the damaged one stays aside.
+        ws.file.params.stage1.m_max = 9;
+        let t0 = Instant::now();
+        ws.tick(t0, Duration::from_secs(1));
+        assert!(
+            ws.tick(t0 + Duration::from_secs(2), Duration::from_secs(1))
+                .is_none()
+        );
+        assert_eq!(WorkspaceFile::load(&auto).unwrap().params.stage1.m_max, 9);
+        assert_eq!(std::fs::read_to_string(&aside).unwrap(), cut);
+        // Nothing to set aside once the copy reads.
+        assert!(ws.set_aside_unreadable_autosave().unwrap().is_none());
     }
 
     #[test]
