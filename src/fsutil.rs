@@ -117,9 +117,16 @@ pub fn atomic_write_with(
 }
 
 /// Moves a file that could not be read out of the way of a new one: `name.json` to
-/// `name.unreadable.json` (replacing an older such copy). Returns where it went.
+/// `name.unreadable.json`, or `name.unreadable.2.json`, `.3`, … when an older such copy is there (it
+/// is kept: each may hold work). Returns where it went.
 pub fn move_aside_unreadable(path: &Path) -> Result<PathBuf, FileError> {
-    let aside = path.with_extension("unreadable.json");
+    let taken = |p: &Path| p.symlink_metadata().is_ok();
+    let mut aside = path.with_extension("unreadable.json");
+    let mut k = 2u32;
+    while taken(&aside) {
+        aside = path.with_extension(format!("unreadable.{k}.json"));
+        k += 1;
+    }
     fs::rename(path, &aside).map_err(|e| FileError::new("moving aside", path, e))?;
     Ok(aside)
 }

@@ -678,7 +678,12 @@ fn silent_speech_and_a_still_head_are_warned_about_not_refused() {
 fn a_wrong_value_in_the_model_file_is_named_by_its_path() {
     let f = fixture();
     let good: serde_json::Value = serde_json::from_str(&f.model.to_json().unwrap()).unwrap();
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 5] = [
+        // A field of the chosen stream, which the model keeps beside the stream's sweep.
+        (
+            &["prosody", "m"],
+            "prosody.m: invalid type: string \"x\", expected usize at line ",
+        ),
         (
             &["prosody", "model", "model", "emissions", "means", "3"],
             "prosody.model.model.emissions.means[3]: invalid type: string \"x\", expected f64",
@@ -730,11 +735,14 @@ fn a_wrong_value_in_the_model_file_is_named_by_its_path() {
         );
         if want.ends_with("at line ") {
             // The line given is the wrong value's own.
-            let line = text
+            let lines: Vec<usize> = text
                 .lines()
-                .position(|l| l.trim_start().starts_with("\"x\""))
-                .unwrap()
-                + 1;
+                .enumerate()
+                .filter(|(_, l)| l.contains("\"x\""))
+                .map(|(k, _)| k)
+                .collect();
+            assert_eq!(lines.len(), 1, "one edited value");
+            let line = lines[0] + 1;
             assert!(msg.contains(&format!("at line {line} column")), "{msg}");
         } else {
             assert!(!msg.contains(" at line "), "{msg}");

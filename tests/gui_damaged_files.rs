@@ -208,6 +208,10 @@ fn quitting_a_damaged_workspace_offers_save_as_and_keeps_the_dialog_until_saved(
     std::fs::write(&ws, damaged).unwrap();
     let mut h = harness(Start::File(ws.clone()), SIZE);
     run_until(&mut h, |h| !wb(h).jobs.errors().is_empty());
+    h.run_steps(3);
+    // One error, the workspace's own (no autosave copy exists, so none is reported).
+    let errors = wb(&mut h).jobs.errors().to_vec();
+    assert_eq!(errors.len(), 1, "{errors:?}");
     assert!(wb(&mut h).state.ws.protected().is_some());
     wb(&mut h).state.ws.file.params.stage1.m_max = 11;
     h.run_steps(2);
@@ -230,21 +234,31 @@ fn quitting_a_damaged_workspace_offers_save_as_and_keeps_the_dialog_until_saved(
     assert!(wb(&mut h).jobs.errors().len() > errors_before);
     assert_eq!(std::fs::read_to_string(&ws).unwrap(), damaged);
 
-    // "Save as…" (the file dialog is off in tests: its answer is queued as the dialog would).
-    h.get_by_label("Save as…").click();
-    h.run_steps(2);
+    // "Save as…" (the file dialog is off in tests: its answer is queued as the dialog would). A
+    // file that cannot be written (its folder is a file) keeps the dialog, and the window.
+    let answer = |h: &mut Bench<'_>, path: std::path::PathBuf| {
+        h.get_by_label("Save as…").click();
+        h.run_steps(2);
+        assert!(h.query_by_label("Unsaved changes").is_some());
+        wb(h)
+            .state
+            .actions
+            .push(headgesture::app::workbench::Action::Picked(
+                headgesture::app::panels::Pick::SaveWorkspaceAsThenGo,
+                path,
+            ));
+        h.run_steps(3);
+    };
+    std::fs::write(dir.path().join("file"), "").unwrap();
+    let errors_before = wb(&mut h).jobs.errors().len();
+    answer(&mut h, dir.path().join("file/ws.json"));
     assert!(h.query_by_label("Unsaved changes").is_some());
+    assert!(!wb(&mut h).is_closing());
+    assert_eq!(wb(&mut h).jobs.errors().len(), errors_before + 1);
     let other = dir.path().join("rescued.json");
-    wb(&mut h)
-        .state
-        .actions
-        .push(headgesture::app::workbench::Action::Picked(
-            headgesture::app::panels::Pick::SaveWorkspaceAsThenGo,
-            other.clone(),
-        ));
-    h.run_steps(3);
+    answer(&mut h, other.clone());
     assert!(
-        h.query_by_label("Unsaved changes").is_none(),
+        h.query_by_label("Unsaved changes").is_none() && wb(&mut h).is_closing(),
         "saved elsewhere, the quit goes ahead"
     );
     assert_eq!(WorkspaceFile::load(&other).unwrap().params.stage1.m_max, 11);

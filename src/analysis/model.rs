@@ -97,28 +97,6 @@ pub mod hmm_json {
         let value = serde_json::Value::deserialize(d)?;
         from_value(&value).map_err(|m| serde::de::Error::custom(crate::jsonpath::embedded(&m)))
     }
-
-    /// The same for an HMM in a field `model` of a struct that is flattened into its parent
-    /// ([`crate::analysis::stage1::ChosenStream`] in the model's `gesture` and `prosody`): the path of a
-    /// flattened field ends at the parent, so the error names `model` itself.
-    pub mod flattened {
-        use serde::{Deserialize, Deserializer};
-
-        use super::from_value;
-        use crate::hmm::{Emissions, ParallelHmm};
-
-        pub use super::serialize;
-
-        pub fn deserialize<'de, E: Emissions, D: Deserializer<'de>>(
-            d: D,
-        ) -> Result<ParallelHmm<E>, D::Error> {
-            let value = serde_json::Value::deserialize(d)?;
-            from_value(&value).map_err(|m| {
-                let at = crate::jsonpath::under("model", &m);
-                serde::de::Error::custom(crate::jsonpath::embedded(&at))
-            })
-        }
-    }
 }
 
 /// Every model of a sweep, `[{"m": M, "model": …}, …]`, each HMM as [`hmm_json`] writes it.
@@ -233,6 +211,7 @@ pub struct SweepSummary {
 
 /// One Stage I stream in the model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "StageOneStreamFile")]
 pub struct StageOneStream {
     pub sweep: SweepSummary,
     #[serde(flatten)]
@@ -242,6 +221,38 @@ pub struct StageOneStream {
     /// (empty in models written before they were kept).
     #[serde(default, skip_serializing_if = "Vec::is_empty", with = "swept_json")]
     pub swept: Vec<(usize, ParallelGaussianHmm)>,
+}
+
+/// [`StageOneStream`] as it is read: the same fields with the chosen stream's spelt out, since serde
+/// reads a flattened struct from a buffer, and an error in it would name neither the field nor its
+/// line (`prosody.m` would be reported as `prosody`, at the end of the whole object).
+#[derive(Deserialize)]
+struct StageOneStreamFile {
+    sweep: SweepSummary,
+    stream: Stream,
+    m: usize,
+    chosen_by_user: bool,
+    #[serde(deserialize_with = "hmm_json::deserialize")]
+    model: ParallelGaussianHmm,
+    patterns: Vec<PatternTrajectory>,
+    #[serde(default, deserialize_with = "swept_json::deserialize")]
+    swept: Vec<(usize, ParallelGaussianHmm)>,
+}
+
+impl From<StageOneStreamFile> for StageOneStream {
+    fn from(f: StageOneStreamFile) -> Self {
+        Self {
+            sweep: f.sweep,
+            chosen: ChosenStream {
+                stream: f.stream,
+                m: f.m,
+                chosen_by_user: f.chosen_by_user,
+                model: f.model,
+            },
+            patterns: f.patterns,
+            swept: f.swept,
+        }
+    }
 }
 
 /// Stage II in the model.

@@ -75,7 +75,7 @@ pub struct ChosenStream {
     pub m: usize,
     /// True when the user overrode the suggestion.
     pub chosen_by_user: bool,
-    #[serde(with = "super::model::hmm_json::flattened")]
+    #[serde(with = "super::model::hmm_json")]
     pub model: ParallelGaussianHmm,
 }
 

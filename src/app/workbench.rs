@@ -230,7 +230,10 @@ pub struct Workbench {
     opts: Options,
     /// The unsaved-changes dialog is open; with `Some`, it was opened to switch workspace.
     guard: Option<Option<Action>>,
-    /// "Save as…" of that dialog wrote the workspace: go ahead with what it guards.
+    /// "Save as…" of that dialog is choosing a file (an answer after the dialog was closed saves but
+    /// does not go ahead).
+    guard_save_as: bool,
+    /// That "Save as…" wrote the workspace: go ahead with what the dialog guards.
     guard_saved: bool,
     allow_close: bool,
     recover: Option<WorkspaceFile>,
@@ -279,6 +282,7 @@ impl Workbench {
             presenter: false,
             waker,
             guard: None,
+            guard_save_as: false,
             guard_saved: false,
             allow_close: false,
             recover: None,
@@ -289,6 +293,11 @@ impl Workbench {
         };
         wb.start(opts.start);
         wb
+    }
+
+    /// Whether the window is closing (the unsaved-changes dialog, if any, let it).
+    pub fn is_closing(&self) -> bool {
+        self.allow_close
     }
 
     /// Whether the "Recover unsaved changes?" dialog is up (an autosave copy is offered).
@@ -434,7 +443,8 @@ impl Workbench {
                     match self.state.ws.save_as(&path) {
                         Ok(p) => {
                             self.state.messages.push(format!("Saved {}", p.display()));
-                            self.guard_saved = true;
+                            self.guard_saved =
+                                std::mem::take(&mut self.guard_save_as) && self.guard.is_some();
                         }
                         Err(e) => {
                             // The dialog stays (a save as over a file the workspace reads, or one
@@ -442,6 +452,7 @@ impl Workbench {
                             self.jobs
                                 .report_error("Saving the workspace", e.to_string());
                             self.show_errors = true;
+                            self.guard_save_as = false;
                         }
                     }
                 }
@@ -746,6 +757,7 @@ impl Workbench {
     /// The unsaved-changes dialog is answered: quit, or do the switch it held back.
     fn go_ahead(&mut self, ctx: &egui::Context, after: Option<Action>) {
         self.guard = None;
+        self.guard_save_as = false;
         match after {
             Some(action) => self.do_switch(action),
             None => {
@@ -825,13 +837,19 @@ impl Workbench {
                     }
                 }
                 // The dialog stays while the file is chosen; a successful save goes ahead.
-                Some(3) => panels::save_file(
-                    &mut self.jobs,
-                    panels::Pick::SaveWorkspaceAsThenGo,
-                    "workspace.json",
-                    &[("Workspace", &["json"])],
-                ),
-                Some(_) => self.guard = None,
+                Some(3) => {
+                    self.guard_save_as = true;
+                    panels::save_file(
+                        &mut self.jobs,
+                        panels::Pick::SaveWorkspaceAsThenGo,
+                        "workspace.json",
+                        &[("Workspace", &["json"])],
+                    );
+                }
+                Some(_) => {
+                    self.guard = None;
+                    self.guard_save_as = false;
+                }
                 None => {}
             }
         }

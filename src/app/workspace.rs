@@ -627,9 +627,10 @@ impl Workspace {
         (copy != self.file).then_some(copy)
     }
 
-    /// An autosave copy that would be offered (see [`Self::recoverable`]) but cannot be read, moved to
-    /// `*.autosave.unreadable.json` so that the next autosave does not replace it: where it went and
-    /// why it could not be read. `Err` when it could not be moved (it is then left where it is).
+    /// An autosave copy that would be offered (see [`Self::recoverable`]) but cannot be read (damaged,
+    /// or written by a newer headgesture), moved to `*.autosave.unreadable.json` (see
+    /// [`fsutil::move_aside_unreadable`]) so that the next autosave does not replace it: where it went
+    /// and why it could not be read. `Err` when it could not be moved (it is then left where it is).
     pub fn set_aside_unreadable_autosave(&self) -> Result<Option<(PathBuf, String)>, FileError> {
         match self.autosave_copy() {
             Some((auto, Err(e))) => {
@@ -645,14 +646,15 @@ impl Workspace {
     fn autosave_copy(&self) -> Option<(PathBuf, Result<WorkspaceFile, WorkspaceError>)> {
         let path = self.path.as_ref()?;
         let auto = autosave_path(path);
+        // No copy, nothing to offer or report.
+        let a = std::fs::metadata(&auto).ok()?;
         let newer = self.protected.is_some()
-            || match (std::fs::metadata(&auto), std::fs::metadata(path)) {
-                (Ok(a), Ok(f)) => match (a.modified(), f.modified()) {
+            || match std::fs::metadata(path) {
+                Ok(f) => match (a.modified(), f.modified()) {
                     (Ok(am), Ok(fm)) => am >= fm,
                     _ => true,
                 },
-                (Ok(_), Err(_)) => true,
-                _ => false,
+                Err(_) => true,
             };
         if !newer {
             return None;
@@ -1027,6 +1029,20 @@ mod tests {
         assert_eq!(WorkspaceFile::load(&auto).unwrap().params.stage1.m_max, 9);
         assert_eq!(std::fs::read_to_string(&aside).unwrap(), cut);
         // Nothing to set aside once the copy reads.
+        assert!(ws.set_aside_unreadable_autosave().unwrap().is_none());
+        // A second damaged copy does not replace the first one set aside.
+        std::fs::write(&auto, "[").unwrap();
+        let why = WorkspaceFile::load(&dir.path().join("none.json")).unwrap_err();
+        let protected = Workspace::unreadable(&path, &why);
+        let (second, _) = protected
+            .set_aside_unreadable_autosave()
+            .unwrap()
+            .expect("reported");
+        assert_eq!(second, dir.path().join("ws.autosave.unreadable.2.json"));
+        assert_eq!(std::fs::read_to_string(&second).unwrap(), "[");
+        assert_eq!(std::fs::read_to_string(&aside).unwrap(), cut);
+        // No copy at all: nothing to report, for a readable or an unreadable workspace.
+        assert!(protected.set_aside_unreadable_autosave().unwrap().is_none());
         assert!(ws.set_aside_unreadable_autosave().unwrap().is_none());
     }
 
