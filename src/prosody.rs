@@ -16,7 +16,12 @@
 //!    values (held flat at the utterance's edges), and the contour is low-pass filtered with a zero-phase
 //!    Butterworth ([`ProsodyParams::pitch_lowpass_cutoff_hz`], order [`ProsodyParams::pitch_lowpass_order`])
 //!    "to reduce discontinuities".
-//! 4. **I.** The mean intensity (dB) over the active frames is removed.
+//! 4. **I.** The mean intensity (dB) over the active frames is removed. A frame of digital silence (a
+//!    window of exact zeros: Praat's −300 dB) counts as a level like any other. No real recording in
+//!    `../shared/data` has one inside an utterance; the synthetic voice's exact-zero pauses do (10–21
+//!    of about 5,800 active frames per 90 s story, which make the deviation of step 7 21–26 dB
+//!    instead of 14). Putting them at the quietest measured level was tried (stop 20) and made the
+//!    synthetic Table 1 worse on 4 of 6 seeds, so it is left as Praat's value.
 //! 5. **ΔV** by the regression of eq. 8, `ΔV_k = Σ_{i=1}^{2} i (V_{k+i} − V_{k−i}) / (2 Σ i²)`, of the
 //!    post-processed contour of each utterance, indices clamped at the utterance's edges.
 //! 6. **Fill.** Every frame outside the active utterances gets zero-mean Gaussian noise in the

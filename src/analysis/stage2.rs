@@ -9,6 +9,10 @@
 //! joint streams of the *other* training stories, the held-out story is synthesized from its own ℓ^p
 //! (Γp Viterbi → eq. 19 → Λg generation → smoothing, exactly as §4), and ε_n compares the result with its
 //! original angles, pooled over the held-out stories and averaged over `eps_n_trials` seeded trials.
+//! The held-out story's ℓ^p is its Stage I labelling, from the pooled training statistics, while
+//! `evaluate` reads a test story with its own; decoding the held-out ℓ^p from the story's own
+//! statistics instead was measured (stop 20, synthetic seeds 1–6): five seeds chose the same M, seed 1
+//! moved from 7 to 5 and its Γgp ε_n from 0.478 to 0.967, so it was not kept.
 //! With a single training story the two halves of that story serve as the folds. Λg and Λp are the
 //! Stage I models fitted on all training stories (Stage I is unsupervised and never sees a pairing of
 //! gesture and prosody, which is what Γgp is chosen for). The α and β curves are those of the Γgp fitted
