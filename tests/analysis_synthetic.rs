@@ -749,3 +749,36 @@ fn a_wrong_value_in_the_model_file_is_named_by_its_path() {
         }
     }
 }
+
+/// Models written before the swept HMMs were kept (no `swept` field) still load, with none kept.
+#[test]
+fn a_model_without_its_swept_hmms_still_loads() {
+    let f = fixture();
+    assert!(!f.model.gesture.swept.is_empty(), "the fixture keeps them");
+    let mut v: serde_json::Value = serde_json::from_str(&f.model.to_json().unwrap()).unwrap();
+    for stream in ["gesture", "prosody"] {
+        v[stream].as_object_mut().unwrap().remove("swept").unwrap();
+    }
+    let m = AnalysisModel::from_json(&v.to_string(), "old.json").unwrap();
+    assert!(m.gesture.swept.is_empty() && m.prosody.swept.is_empty());
+    // (JSON text round trips floats to the last bit only with serde_json's float_roundtrip feature.)
+    for (a, b) in [
+        (&m.gesture.chosen, &f.model.gesture.chosen),
+        (&m.prosody.chosen, &f.model.prosody.chosen),
+    ] {
+        assert_eq!(
+            (a.stream, a.m, a.chosen_by_user),
+            (b.stream, b.m, b.chosen_by_user)
+        );
+        assert_eq!(a.model.n_branches(), b.model.n_branches());
+    }
+    // A whole stream of the wrong type is named as what it should be.
+    v["prosody"] = serde_json::json!(3);
+    let e = AnalysisModel::from_json(&v.to_string(), "old.json")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("prosody: invalid type: integer `3`, expected a Stage I stream"),
+        "{e}"
+    );
+}

@@ -255,6 +255,32 @@ fn quitting_a_damaged_workspace_offers_save_as_and_keeps_the_dialog_until_saved(
     assert!(h.query_by_label("Unsaved changes").is_some());
     assert!(!wb(&mut h).is_closing());
     assert_eq!(wb(&mut h).jobs.errors().len(), errors_before + 1);
+    // A file chosen after that dialog was cancelled is saved, but does not quit when another close
+    // brings the dialog back.
+    h.get_by_label("Save as…").click();
+    h.run_steps(2);
+    // The file-dialog job (with its own Cancel in the status bar) ends without an answer here.
+    run_until(&mut h, |h| !wb(h).jobs.is_busy("dialog"));
+    h.get_by_label("Cancel").click();
+    h.run_steps(2);
+    assert!(h.query_by_label("Unsaved changes").is_none());
+    wb(&mut h).state.ws.file.params.stage1.m_max = 11;
+    close_window(&mut h);
+    assert!(h.query_by_label("Unsaved changes").is_some());
+    let late = dir.path().join("late.json");
+    wb(&mut h)
+        .state
+        .actions
+        .push(headgesture::app::workbench::Action::Picked(
+            headgesture::app::panels::Pick::SaveWorkspaceAsThenGo,
+            late.clone(),
+        ));
+    h.run_steps(3);
+    assert!(WorkspaceFile::load(&late).is_ok(), "the late answer saves");
+    assert!(
+        h.query_by_label("Unsaved changes").is_some() && !wb(&mut h).is_closing(),
+        "but only the dialog that asked goes ahead"
+    );
     let other = dir.path().join("rescued.json");
     answer(&mut h, other.clone());
     assert!(

@@ -227,6 +227,7 @@ pub struct StageOneStream {
 /// reads a flattened struct from a buffer, and an error in it would name neither the field nor its
 /// line (`prosody.m` would be reported as `prosody`, at the end of the whole object).
 #[derive(Deserialize)]
+#[serde(expecting = "a Stage I stream (struct StageOneStream)")]
 struct StageOneStreamFile {
     sweep: SweepSummary,
     stream: Stream,

@@ -815,7 +815,7 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
             match state.ws.protected() {
                 Some(_) => {
                     "The workspace file could not be opened, so nothing is written beside it: \
-                            use \"Save workspace as\" first."
+                            use \"Save as…\" in the File menu first."
                 }
                 None => "Save the workspace first: the model and TextGrids go next to it.",
             },

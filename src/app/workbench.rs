@@ -353,7 +353,7 @@ impl Workbench {
                     "Opening the workspace",
                     format!(
                         "{e}. The file is left as it is: this window shows an empty workspace, \
-                         which only \"Save workspace as\" writes"
+                         which only \"Save as…\" in the File menu writes"
                     ),
                 );
                 self.state.ws = Workspace::unreadable(&path, &e);
@@ -543,6 +543,8 @@ impl Workbench {
     fn switch(&mut self, action: Action) {
         if self.state.ws.is_dirty() && self.state.ws.path.is_some() {
             self.guard = Some(Some(action));
+            // A Save-as still choosing a file belonged to the dialog this one replaces.
+            self.guard_save_as = false;
             return;
         }
         self.do_switch(action);
@@ -747,7 +749,10 @@ impl Workbench {
         if ctx.input(|i| i.viewport().close_requested()) {
             if self.state.ws.is_dirty() && self.state.ws.path.is_some() && !self.allow_close {
                 ctx.send_viewport_cmd(egui::ViewportCommand::CancelClose);
-                self.guard = Some(None);
+                if self.guard != Some(None) {
+                    self.guard = Some(None);
+                    self.guard_save_as = false;
+                }
             } else {
                 self.jobs.cancel_all();
             }

@@ -446,7 +446,7 @@ impl Workspace {
                 "saving the workspace",
                 path,
                 std::io::Error::other(format!(
-                    "{why}, so it is left as it is; use \"Save workspace as\" to write this \
+                    "{why}, so it is left as it is; use \"Save as…\" in the File menu to write this \
                      workspace (nothing was written)"
                 )),
             )),
@@ -471,7 +471,7 @@ impl Workspace {
 
     /// Every file the workspace names, resolved, with what it is.
     pub fn referenced_files(&self) -> Vec<(&'static str, PathBuf)> {
-        // A copy, for the one list of stored paths (only "Save workspace as" asks).
+        // A copy, for the one list of stored paths (only "Save as…" asks).
         let mut f = self.file.clone();
         let mut v: Vec<(&'static str, PathBuf)> = f
             .stored_paths_mut()
@@ -889,7 +889,7 @@ mod tests {
         ws.file.params.stage1.m_max = 9;
         let err = ws.save().unwrap_err().to_string();
         assert!(
-            err.contains("Save workspace as") && err.contains("ws.json"),
+            err.contains("\"Save as…\" in the File menu") && err.contains("ws.json"),
             "{err}"
         );
         let t0 = Instant::now();
