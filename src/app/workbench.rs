@@ -440,20 +440,13 @@ impl Workbench {
                 Action::OpenDemo => self.switch(Action::OpenDemo),
                 Action::Show(p) => self.panel = p,
                 Action::Picked(panels::Pick::SaveWorkspaceAsThenGo, path) => {
-                    match self.state.ws.save_as(&path) {
-                        Ok(p) => {
-                            self.state.messages.push(format!("Saved {}", p.display()));
-                            self.guard_saved =
-                                std::mem::take(&mut self.guard_save_as) && self.guard.is_some();
-                        }
-                        Err(e) => {
-                            // The dialog stays (a save as over a file the workspace reads, or one
-                            // that cannot be written), and the error list says why.
-                            self.jobs
-                                .report_error("Saving the workspace", e.to_string());
-                            self.show_errors = true;
-                            self.guard_save_as = false;
-                        }
+                    let asked = std::mem::take(&mut self.guard_save_as);
+                    if panels::save_workspace_as(&mut self.state, &mut self.jobs, &path) {
+                        self.guard_saved = asked && self.guard.is_some();
+                    } else {
+                        // The dialog stays (a save as over a file the workspace reads, or one
+                        // that cannot be written), and the error list says why.
+                        self.show_errors = true;
                     }
                 }
                 Action::Picked(purpose, path) => {

@@ -145,14 +145,32 @@ pub fn save_file(
     });
 }
 
+/// "Save as…" to `path`: true when the workspace was written; otherwise the error is in the list.
+pub fn save_workspace_as(
+    state: &mut State,
+    jobs: &mut Jobs<State>,
+    path: &std::path::Path,
+) -> bool {
+    match state.ws.save_as(path) {
+        Ok(p) => {
+            state.messages.push(format!("Saved {}", p.display()));
+            true
+        }
+        Err(e) => {
+            jobs.report_error("Saving the workspace", e.to_string());
+            false
+        }
+    }
+}
+
 /// Routes a chosen file to whoever asked for it.
 pub fn picked(panels: &mut Panels, cx: &mut AppCtx<'_>, purpose: Pick, path: PathBuf) {
     match purpose {
         Pick::OpenWorkspace => cx.state.actions.push(Action::Open(path)),
-        Pick::SaveWorkspaceAs | Pick::SaveWorkspaceAsThenGo => match cx.state.ws.save_as(&path) {
-            Ok(p) => cx.state.messages.push(format!("Saved {}", p.display())),
-            Err(e) => cx.jobs.report_error("Saving the workspace", e.to_string()),
-        },
+        // (The unsaved-changes dialog's answer is handled by the workbench, which goes on after it.)
+        Pick::SaveWorkspaceAs | Pick::SaveWorkspaceAsThenGo => {
+            save_workspace_as(cx.state, cx.jobs, &path);
+        }
         Pick::Corpus
         | Pick::NewCorpus
         | Pick::ImportAudio
