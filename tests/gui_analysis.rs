@@ -856,3 +856,67 @@ fn a_saved_model_trained_with_other_parameters_is_not_reused() {
     let (_h, note) = reopened_and_rerun(ws);
     assert!(note.contains("other parameters"), "{note:?}");
 }
+
+/// The saved model's fingerprint names its inputs, not where the workspace file refers to them from. A
+/// "Save as" into another folder rewrites every path the workspace stores, and the copy opened from
+/// there reloads the model without Stage I. A speech file written again (a new modification time) is a
+/// new input: the model is then stale.
+#[test]
+fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_changes() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (dir, ws, labels) = analysed_workspace();
+    let moved = dir.path().join("elsewhere/deeper/copy.json");
+    std::fs::create_dir_all(moved.parent().unwrap()).unwrap();
+    let mut opened = headgesture::app::workspace::Workspace::open(&ws).expect("workspace opens");
+    let before = opened.file.clone();
+    opened.save_as(&moved).expect("saved as");
+    let after = headgesture::app::workspace::WorkspaceFile::load(&moved).unwrap();
+    // The paths really were rewritten (the corpus, the model, the tracked angles), the fingerprint not.
+    assert_ne!(after.corpus, before.corpus);
+    assert_ne!(after.models.analysis, before.models.analysis);
+    assert_eq!(after.models.fingerprint, before.models.fingerprint);
+    assert!(
+        !before.tracked.is_empty(),
+        "the demo's true angles are tracked"
+    );
+    assert!(
+        after
+            .tracked
+            .iter()
+            .zip(&before.tracked)
+            .all(|((_, a), (_, b))| a.path != b.path),
+        "tracked paths rebased"
+    );
+
+    let mut h = analysing(Start::File(moved.clone()));
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        assert_eq!(
+            w.state.analysis.engine.stage1_starts(),
+            0,
+            "the model was reused: {:?}",
+            w.state.analysis.model_note
+        );
+        assert!(w.state.analysis.engine.model().is_some());
+    }
+    assert_eq!(chosen_m_labels(&mut h), labels);
+    drop(h);
+
+    // The same bytes written again: the speech file's stamp changes, and the model is not trusted.
+    let corpus = true_angle_corpus(&ws);
+    let story = &corpus.manifest.stories[0];
+    let audio = corpus.dir.join(&story.audio);
+    let later = std::fs::metadata(&audio).unwrap().modified().unwrap() + Duration::from_secs(90);
+    std::fs::File::options()
+        .write(true)
+        .open(&audio)
+        .unwrap()
+        .set_modified(later)
+        .unwrap();
+    let (_h, note) = reopened_and_rerun(moved);
+    assert!(note.contains("other inputs"), "{note:?}");
+}

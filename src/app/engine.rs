@@ -20,7 +20,8 @@
 //! **The saved model.** When Stage II finishes, the model is saved atomically as [`model_file`] next to
 //! the workspace (the `headgesture analyze` format, which `synthesize --model` reads) and recorded in the
 //! workspace file with a fingerprint of its inputs (corpus manifest, per-story splits, every analysis
-//! parameter and chosen M). On open, before any Stage I, a recorded model whose fingerprint matches is
+//! parameter and chosen M, and the size and modification time of every speech and angle file read). It
+//! names no path, so a "Save as" into another folder keeps the model current. On open, before any Stage I, a recorded model whose fingerprint matches is
 //! loaded and the panels are filled from it (the corpus data are loaded for decoding the test stories);
 //! a stale, missing or unreadable model is named with the reason in the Patterns panel and the analysis
 //! runs as usual. The model keeps every swept fit, so the sweeps are rebuilt from it and choosing another
@@ -48,7 +49,7 @@ use super::analysis::{
 };
 use super::jobs::{Jobs, apply};
 use super::workbench::State;
-use super::workspace::{Stream, WorkspaceFile};
+use super::workspace::{AnglesSource, Stream, WorkspaceFile};
 
 /// Job keys.
 pub const STAGE1: &str = "stage1";
@@ -202,24 +203,26 @@ fn tokens(state: &State) -> Tokens {
     let mut params = analysis_params(f);
     let synth = stage2_key(&params);
     set_stage2_settings(&mut params, &AnalysisParams::default());
-    let inputs1 = format!(
-        "{}|{:?}|{}",
-        serde_json::to_string(&params).unwrap_or_default(),
-        f.params.splits,
-        serde_json::to_string(&f.tracked).unwrap_or_default(),
-    );
-    // Angle files tracked into the corpus: a re-tracked file is a new input.
-    let stamps: Vec<(&str, &str)> = state
+    // The inputs by what they are, never by a path: a "Save as" into another folder rewrites every
+    // path the workspace stores (relative to itself) and changes no input, so its model stays current.
+    // The workspace's tracked angles, by their source and lost frames; their files, like every speech
+    // and angle file, by the stamps the session took when it read them.
+    let tracked: BTreeMap<&str, (&AnglesSource, &[usize])> = f
+        .tracked
+        .iter()
+        .map(|(id, t)| (id.as_str(), (&t.source, t.lost_frames.as_slice())))
+        .collect();
+    let stamps: Vec<(&str, &[String])> = state
         .session
         .stories
         .iter()
-        .filter_map(|s| Some((s.id.as_str(), s.angles_stamp.as_deref()?)))
+        .map(|s| (s.id.as_str(), s.stamps.as_slice()))
         .collect();
-    let inputs1 = if stamps.is_empty() {
-        inputs1
-    } else {
-        format!("{inputs1}|{stamps:?}")
-    };
+    let inputs1 = format!(
+        "{}|{:?}|{tracked:?}|{stamps:?}",
+        serde_json::to_string(&params).unwrap_or_default(),
+        f.params.splits,
+    );
     let s1 = &f.params.stage1;
     let inputs2 = format!(
         "{inputs1}|{:?}|{:?}|{synth}",
@@ -233,7 +236,9 @@ fn tokens(state: &State) -> Tokens {
         .iter()
         .map(|s| (s.id.as_str(), state.session.split_of(f, &s.id)))
         .collect();
-    let fingerprint = fnv1a_hex(&format!("{:?}|{splits:?}|{inputs3}", f.corpus));
+    // The corpus by its manifest (the stories, their splits and files), not by where it is.
+    let corpus = serde_json::to_string(&state.session.manifest).unwrap_or_default();
+    let fingerprint = fnv1a_hex(&format!("{corpus}|{splits:?}|{inputs3}"));
     let generation = state.session.generation;
     Tokens {
         sweep1: format!("{generation}|{inputs1}"),
@@ -352,8 +357,9 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
     let path = state.ws.resolve(&rel);
     if models.fingerprint.as_deref() != Some(t.fingerprint.as_str()) {
         state.analysis.model_note = Some(format!(
-            "The saved model {} was trained from other inputs (the corpus, a split, a parameter or \
-             this version's analysis has changed); running the analysis again.",
+            "The saved model {} was trained from other inputs (the corpus, a speech or angle \
+             file, a split, a parameter or this version's analysis has changed); running the analysis \
+             again.",
             path.display()
         ));
         return false;

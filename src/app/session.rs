@@ -132,9 +132,11 @@ pub struct StoryData {
     pub angles: Option<Arc<AnglesData>>,
     /// Why there are no angles (e.g. "not tracked yet").
     pub angles_note: Option<String>,
-    /// Size and modification time of the tracked angle file read from the corpus, so that a re-tracked
-    /// file makes a saved model stale.
-    pub angles_stamp: Option<String>,
+    /// Size and modification time of the speech file and of the angle file read (an imported angles
+    /// file, the workspace's tracked angles or the corpus's `tracked/` file), so that a re-recorded or
+    /// re-tracked file makes a saved model stale. They stand for the files in the model's fingerprint,
+    /// which names no path: a "Save as" into another folder rewrites the paths, not the inputs.
+    pub stamps: Vec<String>,
     pub prosody: Option<Arc<ProsodyFeatures>>,
     pub video: Option<VideoFiles>,
     pub truth_dir: Option<PathBuf>,
@@ -283,6 +285,7 @@ fn load_story(
     };
     // Angles that cannot be read leave this story waiting for its angles, with the reason, and do
     // not stop the other stories from loading.
+    let mut stamps = vec![file_stamp(&audio_path).unwrap_or_default()];
     let (angles, angles_note, angles_stamp) = match story_angles(dir, s, ws, ws_dir, corpus) {
         Ok(found) => found,
         Err(e) => (
@@ -291,6 +294,7 @@ fn load_story(
             None,
         ),
     };
+    stamps.extend(angles_stamp);
     Ok(StoryData {
         id: s.id.clone(),
         manifest_split: s.split,
@@ -300,7 +304,7 @@ fn load_story(
         motion_kind: s.motion.kind(),
         angles,
         angles_note,
-        angles_stamp,
+        stamps,
         prosody: None,
         video,
         truth_dir: s.truth.as_ref().map(|t| dir.join(t)),
@@ -309,7 +313,7 @@ fn load_story(
 
 type FoundAngles = (Option<Arc<AnglesData>>, Option<String>, Option<String>);
 
-/// A story's head angles, or why there are none (a note), and the stamp of the tracked file read.
+/// A story's head angles, or why there are none (a note), and the stamp of the angle file read.
 fn story_angles(
     dir: &Path,
     s: &crate::corpus::Story,
@@ -321,7 +325,9 @@ fn story_angles(
     let mut angles_note = None;
     let mut angles_stamp = None;
     if let Motion::Angles { path, format, .. } = &s.motion {
-        let imported = import_angles(&dir.join(path), *format)?;
+        let path = dir.join(path);
+        let imported = import_angles(&path, *format)?;
+        angles_stamp = file_stamp(&path);
         let lost = vec![false; imported.angles.len()];
         angles = Some(Arc::new(AnglesData {
             angles: imported.angles,
@@ -340,6 +346,7 @@ fn story_angles(
                         s.id, s.id
                     )
                 })?;
+                angles_stamp = file_stamp(&path);
                 let mut lost = vec![false; a.len()];
                 for &k in &t.lost_frames {
                     if k < lost.len() {
