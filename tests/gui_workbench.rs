@@ -540,7 +540,11 @@ fn angles_tracked_into_the_corpus_show_with_lost_frames_and_overlay() {
         assert_eq!(o.points, vec![[30.5, 20.25], [33.0, 26.0]]);
         assert!(a.overlay[5].as_ref().unwrap().ellipse.is_none());
         assert!(a.overlay[2].is_none());
-        assert_eq!(s1.stamps.len(), 2, "the speech and the tracked file are stamped");
+        assert_eq!(
+            s1.stamps.len(),
+            2,
+            "the speech and the tracked file are stamped"
+        );
         // story2 keeps the workspace's entry, whose file is stamped too.
         let s2 = &w.state.session.stories[1];
         assert!(s2.angles.as_ref().unwrap().source.contains("true angles"));

@@ -352,15 +352,19 @@ impl WorkspaceFile {
         Self::parse(&text, path)
     }
 
-    pub fn to_json(&self) -> String {
-        // Serialising plain data with string keys cannot fail.
-        let mut text = serde_json::to_string_pretty(self).unwrap_or_else(|_| "{}".into());
+    pub fn to_json(&self) -> serde_json::Result<String> {
+        let mut text = serde_json::to_string_pretty(self)?;
         text.push('\n');
-        text
+        Ok(text)
     }
 
+    /// Writes the file atomically; a document that cannot be serialised writes nothing (never an empty
+    /// stand-in over the user's file).
     pub fn save(&self, path: &Path) -> Result<(), FileError> {
-        fsutil::atomic_write(path, self.to_json().as_bytes())
+        let text = self
+            .to_json()
+            .map_err(|e| FileError::new("saving the workspace", path, std::io::Error::other(e)))?;
+        fsutil::atomic_write(path, text.as_bytes())
     }
 }
 
@@ -800,16 +804,17 @@ mod tests {
         f.labels.gesture.insert(2, "Nod".into());
         f.params.splits.insert("story1".into(), Split::Test);
         let p = Path::new("w.json");
-        let back = WorkspaceFile::parse(&f.to_json(), p).unwrap();
+        let back = WorkspaceFile::parse(&f.to_json().unwrap(), p).unwrap();
         assert_eq!(back, f);
         let v2 = f
             .to_json()
+            .unwrap()
             .replace("\"format_version\": 1", "\"format_version\": 2");
         assert!(matches!(
             WorkspaceFile::parse(&v2, p),
             Err(WorkspaceError::Version { found: 2, .. })
         ));
-        let typo = f.to_json().replace("\"tracked\"", "\"trakced\"");
+        let typo = f.to_json().unwrap().replace("\"tracked\"", "\"trakced\"");
         let e = WorkspaceFile::parse(&typo, p).unwrap_err().to_string();
         assert!(e.contains("trakced"), "{e}");
         assert!(WorkspaceFile::parse("{}", p).is_err());
@@ -870,7 +875,7 @@ mod tests {
         };
         good.params.stage1.gesture_m = Some(4);
         good.save(&autosave_path(&path)).unwrap();
-        let damaged = good.to_json()[..60].to_owned();
+        let damaged = good.to_json().unwrap()[..60].to_owned();
         std::fs::write(&path, &damaged).unwrap();
         let e = Workspace::open(&path).unwrap_err();
         assert!(matches!(e, WorkspaceError::Parse { .. }), "{e}");
@@ -953,8 +958,11 @@ mod tests {
     #[test]
     fn a_field_of_the_wrong_type_is_named_with_its_line() {
         let f = WorkspaceFile::default();
-        let text = f.to_json().replace("\"m_max\": 8", "\"m_max\": \"twelve\"");
-        assert_ne!(text, f.to_json(), "the test's edit applies");
+        let text = f
+            .to_json()
+            .unwrap()
+            .replace("\"m_max\": 8", "\"m_max\": \"twelve\"");
+        assert_ne!(text, f.to_json().unwrap(), "the test's edit applies");
         let e = WorkspaceFile::parse(&text, Path::new("w.json"))
             .unwrap_err()
             .to_string();
