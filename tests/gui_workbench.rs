@@ -361,6 +361,66 @@ fn quitting_with_unsaved_changes_asks_first() {
     );
 }
 
+/// Opening another workspace with unsaved changes: "Save as…" in the dialog refuses the very file the
+/// switch is about to open (the switch would open these edits in its place, and its content would be
+/// gone), keeps the dialog, and then saves elsewhere and opens the other workspace as it was.
+#[test]
+fn save_as_before_a_switch_refuses_the_workspace_being_opened() {
+    use headgesture::app::panels::Pick;
+    use headgesture::app::workbench::Action;
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (dir, ws_path) = workspace_copy();
+    let other = dir.path().join("other.json");
+    let mut other_file = WorkspaceFile::load(&ws_path).unwrap();
+    other_file.params.stage1.m_max = 9;
+    other_file.save(&other).unwrap();
+    let other_text = std::fs::read_to_string(&other).unwrap();
+    let mut h = harness(Start::File(ws_path.clone()), SIZE);
+    settle(&mut h);
+    wb(&mut h).state.ws.file.params.stage1.m_max = 11;
+    h.run_steps(2);
+    wb(&mut h).state.actions.push(Action::Open(other.clone()));
+    h.run_steps(2);
+    assert!(h.query_by_label("Unsaved changes").is_some());
+    // The file dialog is off in tests: its answer is queued as the dialog would.
+    let answer = |h: &mut Bench<'_>, path: std::path::PathBuf| {
+        h.get_by_label("Save as…").click();
+        h.run_steps(2);
+        wb(h)
+            .state
+            .actions
+            .push(Action::Picked(Pick::SaveWorkspaceAsThenGo, path));
+        h.run_steps(3);
+    };
+    answer(&mut h, other.clone());
+    the_error(&mut h, "about to be opened");
+    assert!(
+        h.query_by_label("Unsaved changes").is_some(),
+        "the dialog stays"
+    );
+    assert_eq!(std::fs::read_to_string(&other).unwrap(), other_text);
+    assert_eq!(wb(&mut h).state.ws.path.as_deref(), Some(ws_path.as_path()));
+
+    let rescued = dir.path().join("rescued.json");
+    answer(&mut h, rescued.clone());
+    settle(&mut h);
+    assert!(h.query_by_label("Unsaved changes").is_none());
+    assert_eq!(
+        WorkspaceFile::load(&rescued).unwrap().params.stage1.m_max,
+        11
+    );
+    let w = wb(&mut h);
+    assert_eq!(
+        w.state.ws.path.as_deref(),
+        Some(other.as_path()),
+        "switched"
+    );
+    assert_eq!(w.state.ws.file.params.stage1.m_max, 9);
+    assert_eq!(std::fs::read_to_string(&other).unwrap(), other_text);
+}
+
 #[test]
 fn an_autosaved_copy_is_offered_for_recovery() {
     if gpu_or_skip().is_none() {

@@ -441,7 +441,24 @@ impl Workbench {
                 Action::Show(p) => self.panel = p,
                 Action::Picked(panels::Pick::SaveWorkspaceAsThenGo, path) => {
                     let asked = std::mem::take(&mut self.guard_save_as);
-                    if panels::save_workspace_as(&mut self.state, &mut self.jobs, &path) {
+                    // Not over the workspace the switch is about to open: the switch would then
+                    // open this one's edits in its place, and its own content would be gone.
+                    let next = match self.guard.as_ref() {
+                        Some(Some(Action::Open(p))) => Some(p.clone()),
+                        Some(Some(Action::OpenDemo)) => Some(demo::workspace_path()),
+                        _ => None,
+                    };
+                    if asked && next.is_some_and(|next| crate::fsutil::same_file(&path, &next)) {
+                        self.jobs.report_error(
+                            "Saving the workspace",
+                            format!(
+                                "{}: it is the workspace about to be opened; choose another file \
+                                 (nothing was written)",
+                                path.display()
+                            ),
+                        );
+                        self.show_errors = true;
+                    } else if panels::save_workspace_as(&mut self.state, &mut self.jobs, &path) {
                         self.guard_saved = asked && self.guard.is_some();
                     } else {
                         // The dialog stays (a save as over a file the workspace reads, or one
