@@ -859,8 +859,9 @@ fn a_saved_model_trained_with_other_parameters_is_not_reused() {
 
 /// The saved model's fingerprint names its inputs, not where the workspace file refers to them from. A
 /// "Save as" into another folder rewrites every path the workspace stores, and the copy opened from
-/// there reloads the model without Stage I. A speech file written again (a new modification time) is a
-/// new input: the model is then stale.
+/// there reloads the model without Stage I, until the model file it names is replaced by another
+/// training. A speech file written again (a new modification time) is a new input: the model is then
+/// stale.
 #[test]
 fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_changes() {
     if gpu_or_skip().is_none() {
@@ -876,7 +877,6 @@ fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_cha
     // The paths really were rewritten (the corpus, the model, the tracked angles), the fingerprint not.
     assert_ne!(after.corpus, before.corpus);
     assert_ne!(after.models.analysis, before.models.analysis);
-    assert_eq!(after.models.fingerprint, before.models.fingerprint);
     assert!(
         !before.tracked.is_empty(),
         "the demo's true angles are tracked"
@@ -906,7 +906,52 @@ fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_cha
     assert_eq!(chosen_m_labels(&mut h), labels);
     drop(h);
 
-    // The same bytes written again: the speech file's stamp changes, and the model is not trusted.
+    // The copy names the original's model file. The original retrains Γgp with another M and writes
+    // that file: the copy's inputs have not changed, nor has any parameter the model file records,
+    // but the file is no longer the copy's model.
+    let shared = ws.parent().unwrap().join(engine::MODEL_FILE);
+    let first = AnalysisModel::load(&shared).unwrap();
+    let [_, _, mj] = first.pattern_counts();
+    let other_mj = first
+        .joint
+        .swept
+        .iter()
+        .map(|(m, _)| *m)
+        .find(|&m| m != mj)
+        .expect("two joint M swept");
+    let mut file = headgesture::app::workspace::WorkspaceFile::load(&ws).unwrap();
+    file.params.stage2.joint_m = Some(other_mj);
+    file.save(&ws).unwrap();
+    let mut h = analysing(Start::File(ws.clone()));
+    settle(&mut h);
+    assert!(wb(&mut h).jobs.errors().is_empty());
+    drop(h);
+    let retrained = AnalysisModel::load(&shared).unwrap();
+    assert_eq!(
+        retrained.pattern_counts()[2],
+        other_mj,
+        "the original wrote it"
+    );
+    assert_eq!(retrained.params, first.params);
+    let (h, note) = reopened_and_rerun(moved.clone());
+    assert!(
+        note.contains("not the one this workspace recorded"),
+        "{note:?}"
+    );
+    drop(h);
+    // The copy has now trained and saved its own model, beside it: reused on the next open.
+    let recorded = headgesture::app::workspace::WorkspaceFile::load(&moved).unwrap();
+    assert_eq!(
+        recorded.models.analysis.as_deref(),
+        Some(engine::model_file(&moved).as_str())
+    );
+    let mut h = analysing(Start::File(moved.clone()));
+    settle(&mut h);
+    assert_eq!(wb(&mut h).state.analysis.engine.stage1_starts(), 0);
+    drop(h);
+
+    // The speech file's modification time changes (as when it is written again): the model is
+    // not trusted.
     let corpus = true_angle_corpus(&ws);
     let story = &corpus.manifest.stories[0];
     let audio = corpus.dir.join(&story.audio);

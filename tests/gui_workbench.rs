@@ -381,9 +381,6 @@ fn save_as_before_a_switch_refuses_the_workspace_being_opened() {
     settle(&mut h);
     wb(&mut h).state.ws.file.params.stage1.m_max = 11;
     h.run_steps(2);
-    wb(&mut h).state.actions.push(Action::Open(other.clone()));
-    h.run_steps(2);
-    assert!(h.query_by_label("Unsaved changes").is_some());
     // The file dialog is off in tests: its answer is queued as the dialog would.
     let answer = |h: &mut Bench<'_>, path: std::path::PathBuf| {
         h.get_by_label("Save as…").click();
@@ -394,7 +391,23 @@ fn save_as_before_a_switch_refuses_the_workspace_being_opened() {
             .push(Action::Picked(Pick::SaveWorkspaceAsThenGo, path));
         h.run_steps(3);
     };
+    // A workspace to open that does not exist yet: not written either.
+    let missing = dir.path().join("missing.json");
+    wb(&mut h).state.actions.push(Action::Open(missing.clone()));
+    h.run_steps(2);
+    answer(&mut h, missing.clone());
+    the_error(&mut h, "about to be opened");
+    assert!(!missing.exists());
+    h.get_by_label("Cancel").click();
+    h.run_steps(2);
+
+    wb(&mut h).state.actions.push(Action::Open(other.clone()));
+    h.run_steps(2);
+    assert!(h.query_by_label("Unsaved changes").is_some());
     answer(&mut h, other.clone());
+    the_error(&mut h, "about to be opened");
+    // Also when it is named another way.
+    answer(&mut h, dir.path().join(".").join("other.json"));
     the_error(&mut h, "about to be opened");
     assert!(
         h.query_by_label("Unsaved changes").is_some(),

@@ -307,6 +307,12 @@ pub struct AnalysisModel {
     /// What in the corpus analysed without error but deserves a look (silent speech, a still head).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
+    /// The fingerprint of the inputs the workbench trained this model from, the one its workspace file
+    /// records beside the model's path. A workspace reloads the model only when both match its inputs:
+    /// a model file that a later training replaced (a workspace and its "Save as" copy can name the
+    /// same file) carries another. None from `headgesture analyze`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inputs_fingerprint: Option<String>,
 }
 
 /// Per axis [min, max] of the stories' angles (degrees).
@@ -401,6 +407,7 @@ impl AnalysisModel {
             mean_pose_deg,
             recovery,
             warnings: data.warnings.clone(),
+            inputs_fingerprint: None,
         })
     }
 

@@ -358,8 +358,8 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
     if models.fingerprint.as_deref() != Some(t.fingerprint.as_str()) {
         state.analysis.model_note = Some(format!(
             "The saved model {} was trained from other inputs (the corpus, a speech or angle \
-             file, a split, a parameter or this version's analysis has changed); running the analysis \
-             again.",
+             file, a split or a parameter has changed, or an older version saved the workspace); \
+             running the analysis again.",
             path.display()
         ));
         return false;
@@ -386,6 +386,16 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
             return false;
         }
     };
+    // The workspace file names the model's path, and another workspace (a "Save as" copy) or
+    // `headgesture analyze --out` may have written another model there since.
+    if model.inputs_fingerprint.as_deref() != Some(t.fingerprint.as_str()) {
+        state.analysis.model_note = Some(format!(
+            "The saved model {} is not the one this workspace recorded (another training has \
+             written it since); running the analysis again.",
+            path.display()
+        ));
+        return false;
+    }
     let Some(view) = CorpusView::of(state) else {
         return false;
     };
@@ -490,10 +500,11 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
 /// Returns what to apply on the UI thread; a failed save or record is an error for the error list
 /// (the model stays in use).
 fn save_trained(
-    model: &AnalysisModel,
+    model: &mut AnalysisModel,
     target: Option<(std::path::PathBuf, String)>,
     fingerprint: String,
 ) -> impl FnOnce(&mut State) -> anyhow::Result<()> + Send + 'static {
+    model.inputs_fingerprint = Some(fingerprint.clone());
     let saved = target.map(|(dir, rel)| {
         let path = dir.join(&rel);
         model
@@ -683,9 +694,9 @@ fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     jobs.spawn(STAGE2, "Stage II sweep (joint model)", move |ctl| {
         let sweep2 = analysis::stage2_sweep(&data, &s1, &params, &ctl)?;
         let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
-        let model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
+        let mut model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
         let joint = joint_result(&data, &model)?;
-        let record = save_trained(&model, dir, fingerprint);
+        let record = save_trained(&mut model, dir, fingerprint);
         let (sweep2, model) = (Arc::new(sweep2), Arc::new(model));
         Ok(apply(move |s: &mut State| {
             let recorded = record(s);
@@ -716,9 +727,9 @@ fn start_choose2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     let (dir, fingerprint) = (model_dir(state), t.fingerprint.clone());
     jobs.spawn(STAGE2, "Stage II: retrain with the chosen M", move |ctl| {
         let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
-        let model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
+        let mut model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
         let joint = joint_result(&data, &model)?;
-        let record = save_trained(&model, dir, fingerprint);
+        let record = save_trained(&mut model, dir, fingerprint);
         let model = Arc::new(model);
         Ok(apply(move |s: &mut State| {
             let recorded = record(s);

@@ -441,14 +441,15 @@ impl Workbench {
                 Action::Show(p) => self.panel = p,
                 Action::Picked(panels::Pick::SaveWorkspaceAsThenGo, path) => {
                     let asked = std::mem::take(&mut self.guard_save_as);
-                    // Not over the workspace the switch is about to open: the switch would then
-                    // open this one's edits in its place, and its own content would be gone.
+                    // Not over the workspace the switch is about to open (nor where it will be
+                    // made, for a demo not generated yet): the switch would then open this one's
+                    // edits in its place, and its own content would be gone.
                     let next = match self.guard.as_ref() {
                         Some(Some(Action::Open(p))) => Some(p.clone()),
                         Some(Some(Action::OpenDemo)) => Some(demo::workspace_path()),
                         _ => None,
                     };
-                    if asked && next.is_some_and(|next| crate::fsutil::same_file(&path, &next)) {
+                    if asked && next.is_some_and(|next| crate::fsutil::same_target(&path, &next)) {
                         self.jobs.report_error(
                             "Saving the workspace",
                             format!(
