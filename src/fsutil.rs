@@ -15,6 +15,17 @@ use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+/// FNV-1a, 64 bits: a hash of `bytes` that stays the same across builds and platforms (for
+/// fingerprints that are saved, not for security).
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
 /// An I/O error that names the file it concerns.
 #[derive(Debug, thiserror::Error)]
 #[error("{action} {}: {source}", path.display())]
@@ -325,6 +336,14 @@ mod tests {
                 .to_string();
             assert!(e.contains("/dev/zero") && e.contains("64 KiB"), "{e}");
         }
+    }
+
+    /// The published FNV-1a 64 test vectors (Fowler, Noll and Vo's reference table).
+    #[test]
+    fn fnv1a64_gives_the_reference_values() {
+        assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(fnv1a64(b"foobar"), 0x8594_4171_f739_67e8);
     }
 
     #[test]

@@ -860,8 +860,8 @@ fn a_saved_model_trained_with_other_parameters_is_not_reused() {
 /// The saved model's fingerprint names its inputs, not where the workspace file refers to them from. A
 /// "Save as" into another folder rewrites every path the workspace stores, and the copy opened from
 /// there reloads the model without Stage I, until the model file it names is replaced by another
-/// training. A speech file written again (a new modification time) is a new input: the model is then
-/// stale.
+/// training. A speech file with other bytes is a new input, and the model is then stale; one only
+/// touched is not.
 #[test]
 fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_changes() {
     if gpu_or_skip().is_none() {
@@ -950,8 +950,8 @@ fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_cha
     assert_eq!(wb(&mut h).state.analysis.engine.stage1_starts(), 0);
     drop(h);
 
-    // The speech file's modification time changes (as when it is written again): the model is
-    // not trusted.
+    // A speech file touched (a new modification time, as a copy or a checkout gives) is the same
+    // input; one with a sample changed (the same length) is not.
     let corpus = true_angle_corpus(&ws);
     let story = &corpus.manifest.stories[0];
     let audio = corpus.dir.join(&story.audio);
@@ -962,6 +962,14 @@ fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_cha
         .unwrap()
         .set_modified(later)
         .unwrap();
+    let mut h = analysing(Start::File(moved.clone()));
+    settle(&mut h);
+    assert_eq!(wb(&mut h).state.analysis.engine.stage1_starts(), 0);
+    drop(h);
+    let mut bytes = std::fs::read(&audio).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 0x01;
+    std::fs::write(&audio, bytes).unwrap();
     let (_h, note) = reopened_and_rerun(moved);
     assert!(note.contains("other inputs"), "{note:?}");
 }

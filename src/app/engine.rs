@@ -20,7 +20,7 @@
 //! **The saved model.** When Stage II finishes, the model is saved atomically as [`model_file`] next to
 //! the workspace (the `headgesture analyze` format, which `synthesize --model` reads) and recorded in the
 //! workspace file with a fingerprint of its inputs (corpus manifest, per-story splits, every analysis
-//! parameter and chosen M, and the size and modification time of every speech and angle file read). It
+//! parameter and chosen M, and the length and hash of every speech and angle file read). It
 //! names no path, so a "Save as" into another folder keeps the model current. On open, before any Stage I, a recorded model whose fingerprint matches is
 //! loaded and the panels are filled from it (the corpus data are loaded for decoding the test stories);
 //! a stale, missing or unreadable model is named with the reason in the Patterns panel and the analysis
@@ -165,14 +165,9 @@ struct Tokens {
     fingerprint: String,
 }
 
-/// FNV-1a, 64 bits: a hash that stays the same across builds and platforms.
+/// The saved form of a fingerprint ([`crate::fsutil::fnv1a64`]).
 fn fnv1a_hex(text: &str) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    format!("fnv1a64:{h:016x}")
+    format!("fnv1a64:{:016x}", crate::fsutil::fnv1a64(text.as_bytes()))
 }
 
 /// The settings only Stage II reads: Γgp's own and the synthesis settings (for its held-out ε_n). They are

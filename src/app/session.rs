@@ -132,7 +132,7 @@ pub struct StoryData {
     pub angles: Option<Arc<AnglesData>>,
     /// Why there are no angles (e.g. "not tracked yet").
     pub angles_note: Option<String>,
-    /// Size and modification time of the speech file and of the angle file read (an imported angles
+    /// Length and content hash of the speech file and of the angle file read (an imported angles
     /// file, the workspace's tracked angles or the corpus's `tracked/` file), so that a re-recorded or
     /// re-tracked file makes a saved model stale. They stand for the files in the model's fingerprint,
     /// which names no path: a "Save as" into another folder rewrites the paths, not the inputs.
@@ -414,18 +414,14 @@ pub fn story_prosody(
     Ok(prosody_features(audio, params, &ctl)?)
 }
 
-/// `length@mtime` of a file (None when it cannot be read).
+/// `length:hash` of a file's bytes (None when it cannot be read). By content, not by modification
+/// time: a corpus copied, cloned or unpacked elsewhere keeps its stamps, and a file written again
+/// with other bytes of the same length does not.
 fn file_stamp(path: &Path) -> Option<String> {
-    let m = std::fs::metadata(path).ok()?;
-    let t = m
-        .modified()
-        .ok()?
-        .duration_since(std::time::UNIX_EPOCH)
-        .ok()?;
+    let bytes = std::fs::read(path).ok()?;
     Some(format!(
-        "{}@{}.{:09}",
-        m.len(),
-        t.as_secs(),
-        t.subsec_nanos()
+        "{}:{:016x}",
+        bytes.len(),
+        crate::fsutil::fnv1a64(&bytes)
     ))
 }
