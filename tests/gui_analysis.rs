@@ -973,3 +973,86 @@ fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_cha
     let (_h, note) = reopened_and_rerun(moved);
     assert!(note.contains("other inputs"), "{note:?}");
 }
+
+/// Opens a fresh copy of the small workspace, waits until Stage II trains, and saves the workspace as
+/// `elsewhere/copy.json` in that moment (with `edit` applied to it too); then lets it settle. Returns
+/// the copy's folder, the old workspace, and the moved one.
+fn saved_as_while_stage_two_trains(
+    edit: impl FnOnce(&mut headgesture::app::workspace::WorkspaceFile),
+) -> (tempfile::TempDir, std::path::PathBuf, std::path::PathBuf) {
+    let (dir, ws) = workspace_copy();
+    let moved = dir.path().join("elsewhere/copy.json");
+    std::fs::create_dir_all(moved.parent().unwrap()).unwrap();
+    let mut h = analysing(Start::File(ws.clone()));
+    let start = Instant::now();
+    while !wb(&mut h).jobs.is_busy(engine::STAGE2) {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "Stage II never ran"
+        );
+        wb(&mut h).pump();
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // Between frames: the job's result is applied on a later frame, after this save.
+    edit(&mut wb(&mut h).state.ws.file);
+    wb(&mut h).state.ws.save_as(&moved).expect("saved as");
+    settle(&mut h);
+    let w = wb(&mut h);
+    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    (dir, ws, moved)
+}
+
+/// A "Save as" into another folder while Stage II trains: the model is saved beside the old file (where
+/// the job was told to), and, since the inputs have not changed, recorded in the new one, which then
+/// reloads it without Stage I. Had an input changed with the save, that model is not recorded: the
+/// analysis runs again and the new model, saved beside the moved file, is the one recorded.
+#[test]
+fn a_model_trained_while_the_workspace_moved_is_recorded_in_the_moved_file() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws, moved) = saved_as_while_stage_two_trains(|_| {});
+    let old_model = ws.parent().unwrap().join(engine::MODEL_FILE);
+    assert!(
+        AnalysisModel::load(&old_model).is_ok(),
+        "saved where the job began"
+    );
+    let recorded = headgesture::app::workspace::WorkspaceFile::load(&moved).unwrap();
+    let rel = recorded
+        .models
+        .analysis
+        .expect("recorded in the moved file");
+    assert!(headgesture::fsutil::same_file(
+        &moved.parent().unwrap().join(rel),
+        &old_model
+    ));
+    let mut h = analysing(Start::File(moved));
+    settle(&mut h);
+    let w = wb(&mut h);
+    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    assert_eq!(
+        w.state.analysis.engine.stage1_starts(),
+        0,
+        "{:?}",
+        w.state.analysis.model_note
+    );
+    drop(h);
+
+    let (_dir, ws, moved) =
+        saved_as_while_stage_two_trains(|f| f.params.stage2.kappa_prosody = 0.9);
+    let recorded = headgesture::app::workspace::WorkspaceFile::load(&moved).unwrap();
+    assert_eq!(
+        recorded.models.analysis.as_deref(),
+        Some(engine::model_file(&moved).as_str()),
+        "the retrained model, beside the moved file"
+    );
+    let own = AnalysisModel::load(&moved.parent().unwrap().join(engine::model_file(&moved)))
+        .unwrap()
+        .inputs_fingerprint;
+    let old = AnalysisModel::load(&ws.parent().unwrap().join(engine::MODEL_FILE))
+        .unwrap()
+        .inputs_fingerprint;
+    assert!(own.is_some() && old.is_some() && own != old);
+    assert_eq!(own, recorded.models.fingerprint);
+}

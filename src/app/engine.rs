@@ -508,13 +508,21 @@ fn save_trained(
             .map_err(|e| e.to_string())
     });
     move |s: &mut State| match saved {
-        // The workspace was saved elsewhere ("Save as") while the model trained: its file does not
-        // record a model saved for the old place.
+        // The workspace was saved elsewhere ("Save as") while the model trained. The fingerprint
+        // names no path, so while the inputs are still those the model was trained from, it is
+        // recorded where it was saved, as seen from the workspace's new folder.
         Some(Ok(at)) if model_dir(s).as_ref() != Some(&at) => {
+            let file = at.0.join(&at.1);
+            if model_dir(s).is_some() && tokens(s).fingerprint == fingerprint {
+                let rel = super::workspace::relative_to(&s.ws.dir(), &file);
+                return s.ws.record_model(&rel, &fingerprint).map_err(|e| {
+                    anyhow::anyhow!("the model is in use, but could not be recorded: {e}")
+                });
+            }
             s.messages.push(format!(
-                "the trained model was saved as {}, but the workspace has moved since: not \
-                 recorded (Run analysis saves it beside the workspace)",
-                at.0.join(&at.1).display()
+                "the trained model was saved as {}, but the workspace has moved or changed since: \
+                 not recorded (Run analysis saves it beside the workspace)",
+                file.display()
             ));
             Ok(())
         }
