@@ -102,6 +102,64 @@ fn analyze_synthesize_evaluate_export() {
     ]);
     assert!(!ok && err.contains("`mine`: use `own` or `model`"), "{err}");
 
+    // A model whose synthesis settings differ (as a workbench with other filter settings trains it):
+    // synthesize uses them unless told otherwise, as `evaluate` and the workbench do. The oracle is
+    // the core's synthesis with those settings.
+    let mut other = headgesture::analysis::AnalysisModel::load(&model).unwrap();
+    other.params.synthesis.overlap_frames = 5;
+    other.params.synthesis.median_width = 7;
+    let other_path = dir.path().join("model_other.json");
+    other.save(&other_path).unwrap();
+    let angles_o = dir.path().join("angles_other.csv");
+    let synth = |model: &std::path::Path, out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "synthesize",
+            "--model",
+            model.to_str().unwrap(),
+            "--wav",
+            wav.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--seed",
+            "3",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let (ok, out_s, err) = run(&args);
+        assert!(ok, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out_s).unwrap();
+        (
+            v,
+            headgesture::gesture::angles::HeadAngles::read_csv(out).unwrap(),
+        )
+    };
+    let (v, got) = synth(&other_path, &angles_o, &[]);
+    assert_eq!(v["overlap_frames"], 5);
+    let audio = headgesture::audio::load_wav(&wav).unwrap();
+    let params = headgesture::synthesis::SynthesisParams {
+        seed: 3,
+        ..other.params.synthesis.clone()
+    };
+    let want = headgesture::synthesis::synthesize(
+        &other,
+        &audio,
+        &params,
+        &headgesture::progress::Control::none(),
+    )
+    .unwrap()
+    .angles;
+    assert_eq!(got.len(), want.len());
+    for (g, w) in got.deg.iter().zip(&want.deg) {
+        for a in 0..3 {
+            assert!((g[a] - w[a]).abs() < 1e-5, "{g:?} vs {w:?}");
+        }
+    }
+    let first = headgesture::gesture::angles::HeadAngles::read_csv(&angles).unwrap();
+    assert_ne!(got.deg, first.deg, "the settings made a difference");
+    // --overlap still overrides the model's.
+    let (v, _) = synth(&other_path, &angles_o, &["--overlap", "2"]);
+    assert_eq!(v["overlap_frames"], 2);
+
     let (ok, out, err) = run(&[
         "evaluate", "--model", model_s, "--corpus", m, "--trials", "3", "--json",
     ]);

@@ -75,7 +75,11 @@ pub fn generate(
         ..WorkspaceFile::default()
     };
     // The synthetic speaker planted 5 gesture and 5 prosody patterns; the analyst still chooses M.
+    // Narrower sweeps and fewer restarts than `headgesture analyze` (a new workspace's defaults), so
+    // that the first launch fills every panel within a minute.
     file.params.stage1.m_max = 8;
+    file.params.stage1.restarts = 3;
+    file.params.stage2.m_max = 10;
     // Test synthesis on the test story's speech by default.
     if let Some(test) = report
         .stories

@@ -1177,6 +1177,23 @@ mod tests {
         assert_eq!(s.rows[1].alpha, -2.0);
     }
 
+    /// A new workspace analyses and synthesizes as the CLI does with its defaults, so that
+    /// `headgesture analyze`, `synthesize` and `evaluate` reproduce what the workbench shows.
+    #[test]
+    fn a_new_workspace_has_the_cli_defaults() {
+        let f = WorkspaceFile::default();
+        assert_eq!(analysis_params(&f), AnalysisParams::default());
+        assert_eq!(
+            synthesis_params(&f),
+            crate::synthesis::SynthesisParams::default()
+        );
+        let e = crate::analysis::evaluate::EvaluateParams::default();
+        assert_eq!(
+            (f.params.synthesis.trials, f.params.synthesis.seed),
+            (e.trials, e.seed)
+        );
+    }
+
     #[test]
     fn workspace_parameters_reach_the_analysis() {
         let mut f = WorkspaceFile::default();

@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::analysis::AnalysisParams;
 use crate::corpus::Split;
 use crate::fsutil::{self, FileError};
 use crate::prosody::ProsodyParams;
@@ -60,19 +61,24 @@ pub struct Stage1Params {
     pub seed: u64,
 }
 
+/// A new workspace analyses a corpus as `headgesture analyze` does with its defaults (the same
+/// model, byte for byte): every default below is the core's. The demo workspace narrows the sweeps
+/// to fill its panels sooner ([`super::demo`]).
 impl Default for Stage1Params {
     fn default() -> Self {
+        let a = AnalysisParams::default();
+        let (g, p) = (a.gesture_range, a.prosody_range);
         Self {
-            gesture_states: 10,
-            prosody_states: 5,
-            m_min: 2,
-            m_max: 8,
-            prosody_m_min: None,
-            prosody_m_max: None,
+            gesture_states: a.gesture_states,
+            prosody_states: a.prosody_states,
+            m_min: g.min,
+            m_max: g.max,
+            prosody_m_min: (p != g).then_some(p.min),
+            prosody_m_max: (p != g).then_some(p.max),
             gesture_m: None,
             prosody_m: None,
-            restarts: 3,
-            seed: 1,
+            restarts: a.restarts,
+            seed: a.seed,
         }
     }
 }
@@ -89,19 +95,35 @@ pub struct Stage2Params {
     /// Stream weights κg, κp of eq. 18.
     pub kappa_gesture: f64,
     pub kappa_prosody: f64,
-    pub seed: u64,
+    /// Written by earlier versions, and never used: the analysis has one seed, Stage I's
+    /// (`stage1.seed`, as `headgesture analyze --seed`), from which Stage II's fits derive theirs.
+    /// Read, so that those files open; not written.
+    #[serde(rename = "seed", skip_serializing)]
+    unused_seed: Option<u64>,
+}
+
+impl Stage2Params {
+    /// The defaults, with the chosen M kept (the settings' "Defaults" button).
+    pub fn reset_keeping_choice(&mut self) {
+        *self = Self {
+            joint_m: self.joint_m,
+            unused_seed: self.unused_seed,
+            ..Self::default()
+        };
+    }
 }
 
 impl Default for Stage2Params {
     fn default() -> Self {
+        let a = AnalysisParams::default();
         Self {
-            states: 4,
-            m_min: 2,
-            m_max: 10,
+            states: a.joint_states,
+            m_min: a.joint_range.min,
+            m_max: a.joint_range.max,
             joint_m: None,
-            kappa_gesture: 1.0,
-            kappa_prosody: 1.0,
-            seed: 1,
+            kappa_gesture: a.stream_weights[0],
+            kappa_prosody: a.stream_weights[1],
+            unused_seed: None,
         }
     }
 }
@@ -124,16 +146,18 @@ pub struct SynthesisParams {
     pub speech_stats: crate::synthesis::SpeechStats,
 }
 
+/// The defaults of `headgesture synthesize` and `evaluate`.
 impl Default for SynthesisParams {
     fn default() -> Self {
+        let s = crate::synthesis::SynthesisParams::default();
         Self {
-            overlap_frames: 2,
-            median_frames: 11,
-            gaussian_frames: 15,
-            trials: 100,
-            seed: 1,
-            label_decoding: Default::default(),
-            speech_stats: Default::default(),
+            overlap_frames: s.overlap_frames,
+            median_frames: s.median_width,
+            gaussian_frames: s.gaussian_width,
+            trials: crate::analysis::evaluate::EvaluateParams::default().trials,
+            seed: s.seed,
+            label_decoding: s.label_decoding,
+            speech_stats: s.speech_stats,
         }
     }
 }
@@ -955,13 +979,37 @@ mod tests {
         assert_eq!(WorkspaceFile::load(&path).unwrap().params.stage1.m_max, 7);
     }
 
+    /// Earlier versions wrote a Stage II seed that nothing used: their files still open, and it is no
+    /// longer written.
+    #[test]
+    fn the_unused_stage_two_seed_of_older_files_is_read_and_dropped() {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&WorkspaceFile::default().to_json().unwrap()).unwrap();
+        assert!(v["params"]["stage2"].get("seed").is_none());
+        v["params"]["stage2"]["seed"] = 7.into();
+        let f = WorkspaceFile::parse(&v.to_string(), Path::new("old.json")).unwrap();
+        let again: serde_json::Value = serde_json::from_str(&f.to_json().unwrap()).unwrap();
+        assert!(again["params"]["stage2"].get("seed").is_none());
+        assert_eq!(
+            again["params"]["stage2"]["m_max"],
+            v["params"]["stage2"]["m_max"]
+        );
+        assert!(
+            WorkspaceFile::parse(
+                &v.to_string().replace("\"seed\":7", "\"seeds\":7"),
+                Path::new("old.json")
+            )
+            .is_err()
+        );
+    }
+
     #[test]
     fn a_field_of_the_wrong_type_is_named_with_its_line() {
         let f = WorkspaceFile::default();
         let text = f
             .to_json()
             .unwrap()
-            .replace("\"m_max\": 8", "\"m_max\": \"twelve\"");
+            .replace("\"m_max\": 12", "\"m_max\": \"twelve\"");
         assert_ne!(text, f.to_json().unwrap(), "the test's edit applies");
         let e = WorkspaceFile::parse(&text, Path::new("w.json"))
             .unwrap_err()
@@ -983,7 +1031,7 @@ mod tests {
         ws.path = Some(path.clone());
         ws.save().unwrap();
         assert!(!ws.is_dirty());
-        ws.file.params.stage1.m_max = 12;
+        ws.file.params.stage1.m_max = 11;
         assert!(ws.is_dirty());
         let t0 = Instant::now();
         assert!(ws.tick(t0, Duration::from_secs(5)).is_none());
@@ -993,7 +1041,7 @@ mod tests {
         // Reopening offers the autosaved edit.
         let reopened = Workspace::open(&path).unwrap();
         let rec = reopened.recoverable().expect("autosave offered");
-        assert_eq!(rec.params.stage1.m_max, 12);
+        assert_eq!(rec.params.stage1.m_max, 11);
         // Saving removes the autosave copy.
         ws.save().unwrap();
         assert!(!autosave_path(&path).exists());

@@ -29,9 +29,10 @@ pub struct Args {
     /// Seed of the Gaussian draws; the same seed gives the same angles.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Δ, overlapping frames at each segment boundary.
-    #[arg(long, default_value_t = 3)]
-    pub overlap: usize,
+    /// Δ, overlapping frames at each segment boundary. Default: the model's own setting (3, unless a
+    /// workbench with another Δ trained it), as the median and Gaussian filter lengths are.
+    #[arg(long)]
+    pub overlap: Option<usize>,
     /// Draw the state durations instead of using the expected occupancy.
     #[arg(long)]
     pub sampled_durations: bool,
@@ -80,6 +81,8 @@ struct Summary {
     frames: usize,
     rate_hz: f64,
     seed: u64,
+    /// Δ used (given, or the model's).
+    overlap_frames: usize,
     /// Whose statistics normalised the speech (`own` or `model`).
     speech_stats: SpeechStats,
     gesture_segments: usize,
@@ -101,19 +104,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let start = Instant::now();
     let model = AnalysisModel::load(&args.model)?;
     let audio = load_wav(&args.wav).with_context(|| format!("reading {}", args.wav.display()))?;
+    // The model's synthesis settings (those its Stage II scored ε_n with), with what was asked for.
+    let own = &model.params.synthesis;
     let params = SynthesisParams {
         seed: args.seed,
-        overlap_frames: args.overlap,
+        overlap_frames: args.overlap.unwrap_or(own.overlap_frames),
         durations: if args.sampled_durations {
             DurationRule::Sampled
         } else {
-            DurationRule::ExpectedOccupancy
+            own.durations
         },
-        label_decoding: args
-            .label_decoding
-            .unwrap_or(model.params.synthesis.label_decoding),
+        label_decoding: args.label_decoding.unwrap_or(own.label_decoding),
         speech_stats: args.speech_stats,
-        ..SynthesisParams::default()
+        ..own.clone()
     };
     let bar = TermProgress::new();
     let sink = |p| bar.report(p);
@@ -150,6 +153,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         frames: s.angles.len(),
         rate_hz: s.angles.rate_hz,
         seed: args.seed,
+        overlap_frames: params.overlap_frames,
         speech_stats: args.speech_stats,
         gesture_segments: s.generated.segments.len(),
         gesture_frames: count(&s.gesture_labels, mg),

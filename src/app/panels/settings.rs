@@ -171,11 +171,7 @@ pub fn stage2(ui: &mut egui::Ui, draft: &mut Draft<Stage2Params>, current: &mut 
                     );
                     ui.end_row();
                 });
-            buttons(ui, &RETRAIN, d, current, |d| {
-                let keep = (d.joint_m, d.seed);
-                *d = Stage2Params::default();
-                (d.joint_m, d.seed) = keep;
-            });
+            buttons(ui, &RETRAIN, d, current, Stage2Params::reset_keeping_choice);
         });
 }
 
