@@ -62,7 +62,7 @@ pub struct Stage1Params {
 }
 
 /// A new workspace analyses a corpus as `headgesture analyze` does with its defaults (the same
-/// model, byte for byte): every default below is the core's. The demo workspace narrows the sweeps
+/// model; the workbench adds its inputs' fingerprint): every default below is the core's. The demo workspace narrows the sweeps
 /// to fill its panels sooner ([`super::demo`]).
 impl Default for Stage1Params {
     fn default() -> Self {
