@@ -134,6 +134,13 @@ impl MRange {
     }
 }
 
+/// `2..12`, as `analyze --gesture-range` reads it.
+impl std::fmt::Display for MRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}..{}", self.min, self.max)
+    }
+}
+
 /// Every setting of the analysis (defaults in brackets: the paper's values where it gives them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AnalysisParams {

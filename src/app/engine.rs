@@ -129,9 +129,11 @@ pub fn analysis_params(f: &WorkspaceFile) -> AnalysisParams {
         stream_weights: [p.stage2.kappa_gesture, p.stage2.kappa_prosody],
         prosody: p.prosody.clone(),
         // The speech normalisation only concerns new speech (Stage II scores its held-out ε_n on
-        // features made with the model's statistics): it is not an analysis input.
+        // features made with the model's statistics), and Stage II's synthesis trials draw their
+        // seeds from the analysis seed: neither is an analysis input.
         synthesis: crate::synthesis::SynthesisParams {
             speech_stats: Default::default(),
+            seed: Default::default(),
             ..synthesis_params(f)
         },
         ..AnalysisParams::default()
@@ -1202,12 +1204,15 @@ mod tests {
         f.params.stage1.restarts = 2;
         f.params.stage2.m_max = 9;
         f.params.synthesis.median_frames = 7;
+        f.params.synthesis.seed = 9;
         let p = analysis_params(&f);
         assert_eq!(p.gesture_range, MRange::new(3, 7));
         assert_eq!(p.prosody_range, MRange::new(3, 7));
         assert_eq!(p.joint_range, MRange::new(2, 9));
         assert_eq!(p.restarts, 2);
         assert_eq!(p.synthesis.median_width, 7);
+        // The synthesis seed is not the analysis's (Stage II seeds its trials from `seed`).
+        assert_eq!(p.synthesis.seed, AnalysisParams::default().synthesis.seed);
         assert_eq!(choice(None), PatternChoice::Auto);
         assert_eq!(choice(Some(4)), PatternChoice::Fixed(4));
     }

@@ -170,10 +170,14 @@ impl<S: 'static> Jobs<S> {
         }
     }
 
-    /// Cancels everything (on quit).
+    /// Cancels everything (on quit, and before another workspace opens): the running jobs, and the
+    /// results that finished but wait to be applied, which belong to what is being left.
     pub fn cancel_all(&mut self) {
         for r in &self.running {
             r.cancel.store(true, Ordering::Relaxed);
+        }
+        for (_, _, outcome) in &mut self.ready {
+            *outcome = Outcome::Cancelled;
         }
     }
 
@@ -348,6 +352,35 @@ mod tests {
         assert_eq!(state, vec![1]);
         assert!(j.errors().is_empty());
         assert_eq!(j.finished().len(), 1);
+    }
+
+    /// A result that finished but was not applied yet (the drain's time budget ran out) is dropped
+    /// by `cancel_all`, as a running job's is: after a switch it would land in the next workspace.
+    #[test]
+    fn cancel_all_drops_results_waiting_to_be_applied() {
+        let mut j = jobs();
+        let mut state = Vec::new();
+        for v in [1, 2] {
+            j.ready.push((
+                format!("k{v}"),
+                format!("job {v}"),
+                Outcome::Done(apply(move |s: &mut Vec<i32>| {
+                    s.push(v);
+                    Ok(())
+                })),
+            ));
+        }
+        assert_eq!(
+            j.drain(&mut state, Duration::ZERO),
+            1,
+            "one per call at least"
+        );
+        assert!(j.is_busy("k2"));
+        j.cancel_all();
+        assert_eq!(j.drain(&mut state, Duration::from_secs(1)), 0);
+        assert_eq!(state, vec![1]);
+        assert!(j.errors().is_empty());
+        assert_eq!(j.pending(), 0);
     }
 
     #[test]

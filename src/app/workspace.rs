@@ -84,7 +84,7 @@ impl Default for Stage1Params {
 }
 
 /// Stage II (§3.2): the joint multistream discrete HMM Γgp.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Stage2Params {
     /// States per branch (paper: 4).
@@ -100,6 +100,27 @@ pub struct Stage2Params {
     /// Read, so that those files open; not written.
     #[serde(rename = "seed", skip_serializing)]
     unused_seed: Option<u64>,
+}
+
+/// Every field but the unused seed, which is not written: a file read with it equals its copy saved
+/// without it (no edit to undo, no autosave to recover).
+impl PartialEq for Stage2Params {
+    fn eq(&self, other: &Self) -> bool {
+        // Spelt out, so that a new field must be added here (the pattern would not compile).
+        let key = |p: &Self| {
+            let Self {
+                states,
+                m_min,
+                m_max,
+                joint_m,
+                kappa_gesture,
+                kappa_prosody,
+                unused_seed: _,
+            } = *p;
+            (states, m_min, m_max, joint_m, kappa_gesture, kappa_prosody)
+        };
+        key(self) == key(other)
+    }
 }
 
 impl Stage2Params {
@@ -990,6 +1011,11 @@ mod tests {
         let f = WorkspaceFile::parse(&v.to_string(), Path::new("old.json")).unwrap();
         let again: serde_json::Value = serde_json::from_str(&f.to_json().unwrap()).unwrap();
         assert!(again["params"]["stage2"].get("seed").is_none());
+        let saved = WorkspaceFile::parse(&again.to_string(), Path::new("new.json")).unwrap();
+        assert_eq!(
+            saved, f,
+            "the same document, with or without the unused seed"
+        );
         assert_eq!(
             again["params"]["stage2"]["m_max"],
             v["params"]["stage2"]["m_max"]

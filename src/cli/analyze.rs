@@ -35,26 +35,28 @@ pub struct Args {
     /// Number of joint patterns M of Γgp (auto: near the crossing, ≥ M of Λg, smallest held-out ε_n).
     #[arg(long, default_value = "auto")]
     pub joint_patterns: PatternChoice,
+    // The defaults are the core's (`AnalysisParams::default()`), which a new workbench workspace
+    // has too.
     /// Swept M range of Λg, e.g. 2..12.
-    #[arg(long, default_value = "2..12", value_parser = parse_range)]
+    #[arg(long, default_value_t = AnalysisParams::default().gesture_range, value_parser = parse_range)]
     pub gesture_range: MRange,
     /// Swept M range of Λp.
-    #[arg(long, default_value = "2..12", value_parser = parse_range)]
+    #[arg(long, default_value_t = AnalysisParams::default().prosody_range, value_parser = parse_range)]
     pub prosody_range: MRange,
     /// Swept M range of Γgp.
-    #[arg(long, default_value = "2..12", value_parser = parse_range)]
+    #[arg(long, default_value_t = AnalysisParams::default().joint_range, value_parser = parse_range)]
     pub joint_range: MRange,
     /// Seeded restarts of every HMM fit.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = AnalysisParams::default().restarts)]
     pub restarts: usize,
     /// Base seed of every fit.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = AnalysisParams::default().seed)]
     pub seed: u64,
     /// Stream weight κ_g of the gesture labels in training Γgp (eq. 18).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = AnalysisParams::default().stream_weights[0], allow_negative_numbers = true)]
     pub kappa_gesture: f64,
     /// Stream weight κ_p of the prosody labels in Γgp (eq. 18).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = AnalysisParams::default().stream_weights[1], allow_negative_numbers = true)]
     pub kappa_prosody: f64,
     /// Print the JSON summary on stdout.
     #[arg(long)]

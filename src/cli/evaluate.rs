@@ -28,10 +28,10 @@ pub struct Args {
     #[arg(long, default_value = "test", value_parser = parse_split)]
     pub split: Split,
     /// Synthesis trials per method.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = EvaluateParams::default().trials)]
     pub trials: usize,
     /// Base seed (trial t uses seed + t).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = EvaluateParams::default().seed)]
     pub seed: u64,
     /// IOHMM states (default M·N of Γgp).
     #[arg(long)]

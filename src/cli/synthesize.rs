@@ -27,7 +27,7 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// Seed of the Gaussian draws; the same seed gives the same angles.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = SynthesisParams::default().seed)]
     pub seed: u64,
     /// Δ, overlapping frames at each segment boundary. Default: the model's own setting (3, unless a
     /// workbench with another Δ trained it), as the median and Gaussian filter lengths are.

@@ -50,8 +50,8 @@ const RETRAIN: ButtonLabels = ButtonLabels {
     apply: "Apply and retrain",
     apply_hover: None,
     reset: "Paper defaults",
-    reset_hover: "The paper's N = 10 (Λg), 5 (Λp), 4 (Γgp) and κ = 1, with the workspace's default M \
-                  ranges and restarts; the chosen M's and the seed are kept",
+    reset_hover: "The paper's N = 10 (Λg), 5 (Λp), 4 (Γgp) and κ = 1, with the M ranges and restarts \
+                  of headgesture analyze; the chosen M's and Stage I's seed are kept",
 };
 
 /// The buttons under a draft: "apply" writes the draft into `current`; "reset" resets the draft with
