@@ -20,9 +20,10 @@
 //! **The saved model.** When Stage II finishes, the model is saved atomically as [`model_file`] next to
 //! the workspace (the `headgesture analyze` format, which `synthesize --model` reads) and recorded in the
 //! workspace file with a fingerprint of its inputs (corpus manifest, per-story splits, every analysis
-//! parameter and chosen M, and the length and hash of every speech and angle file read). It
-//! names no path, so a "Save as" into another folder keeps the model current. On open, before any Stage I, a recorded model whose fingerprint matches is
-//! loaded and the panels are filled from it (the corpus data are loaded for decoding the test stories);
+//! parameter and chosen M, and the length and hash of every speech and angle file read), which the
+//! model file also carries. It names no path, so a "Save as" into another folder keeps the model
+//! current. On open, before any Stage I, a recorded model whose fingerprint matches (in the workspace
+//! file and in the model file) is loaded and the panels are filled from it (the corpus data are loaded for decoding the test stories);
 //! a stale, missing or unreadable model is named with the reason in the Patterns panel and the analysis
 //! runs as usual. The model keeps every swept fit, so the sweeps are rebuilt from it and choosing another
 //! M takes the sweep's own fit; only a model saved without them (older versions) runs the Stage I sweep

@@ -62,8 +62,8 @@ pub struct Stage1Params {
 }
 
 /// A new workspace analyses a corpus as `headgesture analyze` does with its defaults (the same
-/// model; the workbench adds its inputs' fingerprint): every default below is the core's. The demo workspace narrows the sweeps
-/// to fill its panels sooner ([`super::demo`]).
+/// model; the workbench adds its inputs' fingerprint): every default below is the core's. The demo
+/// workspace narrows the sweeps to fill its panels sooner ([`super::demo`]).
 impl Default for Stage1Params {
     fn default() -> Self {
         let a = AnalysisParams::default();
