@@ -728,6 +728,22 @@ fn reopened_and_rerun(ws: std::path::PathBuf) -> (Bench<'static>, String) {
     (h, note)
 }
 
+/// Opens the workspace again, lets it settle and checks that the saved model was reused: no job
+/// failed and no Stage I ran (the Patterns panel's note on the model is shown when it did).
+fn reopened_and_reused(ws: std::path::PathBuf) -> Bench<'static> {
+    let mut h = analysing(Start::File(ws));
+    settle(&mut h);
+    let w = wb(&mut h);
+    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    assert_eq!(
+        w.state.analysis.engine.stage1_starts(),
+        0,
+        "the model was reused: {:?}",
+        w.state.analysis.model_note
+    );
+    h
+}
+
 #[test]
 fn reopening_a_workspace_reloads_its_trained_model_without_stage_one() {
     if gpu_or_skip().is_none() {
@@ -890,19 +906,8 @@ fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_cha
         "tracked paths rebased"
     );
 
-    let mut h = analysing(Start::File(moved.clone()));
-    settle(&mut h);
-    {
-        let w = wb(&mut h);
-        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
-        assert_eq!(
-            w.state.analysis.engine.stage1_starts(),
-            0,
-            "the model was reused: {:?}",
-            w.state.analysis.model_note
-        );
-        assert!(w.state.analysis.engine.model().is_some());
-    }
+    let mut h = reopened_and_reused(moved.clone());
+    assert!(wb(&mut h).state.analysis.engine.model().is_some());
     assert_eq!(chosen_m_labels(&mut h), labels);
     drop(h);
 
@@ -945,10 +950,7 @@ fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_cha
         recorded.models.analysis.as_deref(),
         Some(engine::model_file(&moved).as_str())
     );
-    let mut h = analysing(Start::File(moved.clone()));
-    settle(&mut h);
-    assert_eq!(wb(&mut h).state.analysis.engine.stage1_starts(), 0);
-    drop(h);
+    drop(reopened_and_reused(moved.clone()));
 
     // A speech file touched (a new modification time, as a copy or a checkout gives) is the same
     // input; one with a sample changed (the same length) is not.
@@ -962,10 +964,7 @@ fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_cha
         .unwrap()
         .set_modified(later)
         .unwrap();
-    let mut h = analysing(Start::File(moved.clone()));
-    settle(&mut h);
-    assert_eq!(wb(&mut h).state.analysis.engine.stage1_starts(), 0);
-    drop(h);
+    drop(reopened_and_reused(moved.clone()));
     let mut bytes = std::fs::read(&audio).unwrap();
     let last = bytes.len() - 1;
     bytes[last] ^= 0x01;
@@ -1027,17 +1026,7 @@ fn a_model_trained_while_the_workspace_moved_is_recorded_in_the_moved_file() {
         &moved.parent().unwrap().join(rel),
         &old_model
     ));
-    let mut h = analysing(Start::File(moved));
-    settle(&mut h);
-    let w = wb(&mut h);
-    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
-    assert_eq!(
-        w.state.analysis.engine.stage1_starts(),
-        0,
-        "{:?}",
-        w.state.analysis.model_note
-    );
-    drop(h);
+    drop(reopened_and_reused(moved));
 
     let (_dir, ws, moved) =
         saved_as_while_stage_two_trains(|f| f.params.stage2.kappa_prosody = 0.9);
