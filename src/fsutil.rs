@@ -52,6 +52,13 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
     atomic_write_with(path, |w| w.write_all(bytes))
 }
 
+/// Copies the file `from` to `to` atomically ([`atomic_write`]: a reader of `to` sees the old file or
+/// the whole copy, never a part), creating `to`'s folder.
+pub fn atomic_copy(from: &Path, to: &Path) -> Result<(), FileError> {
+    let bytes = fs::read(from).map_err(|e| FileError::new("reading", from, e))?;
+    atomic_write(to, &bytes)
+}
+
 /// Atomically writes whatever `fill` writes into the buffered writer it is given.
 pub fn atomic_write_with(
     path: &Path,

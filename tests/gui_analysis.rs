@@ -874,12 +874,13 @@ fn a_saved_model_trained_with_other_parameters_is_not_reused() {
 }
 
 /// The saved model's fingerprint names its inputs, not where the workspace file refers to them from. A
-/// "Save as" into another folder rewrites every path the workspace stores, and the copy opened from
-/// there reloads the model without Stage I, until the model file it names is replaced by another
-/// training. A speech file with other bytes is a new input, and the model is then stale; one only
-/// touched is not.
+/// "Save as" into another folder rewrites every path the workspace stores and copies the model beside
+/// the new file; the copy opened from there reloads it without Stage I, also after the original
+/// retrained. A copy that names the original's model file refuses it once another training replaced
+/// it. A speech file with other bytes is a new input, and the model is then stale; one only touched
+/// is not.
 #[test]
-fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_changes() {
+fn a_workspace_saved_into_another_folder_takes_its_model_along_until_a_speech_file_changes() {
     if gpu_or_skip().is_none() {
         return;
     }
@@ -906,15 +907,22 @@ fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_cha
         "tracked paths rebased"
     );
 
+    // The model went with the copy: its own model file, beside it, with the original's bytes.
+    let shared = ws.parent().unwrap().join(engine::MODEL_FILE);
+    let own = moved.parent().unwrap().join(engine::model_file(&moved));
+    assert_eq!(
+        after.models.analysis.as_deref(),
+        Some(engine::model_file(&moved).as_str())
+    );
+    let copied = std::fs::read(&own).expect("the model copied beside the copy");
+    assert_eq!(copied, std::fs::read(&shared).unwrap());
     let mut h = reopened_and_reused(moved.clone());
     assert!(wb(&mut h).state.analysis.engine.model().is_some());
     assert_eq!(chosen_m_labels(&mut h), labels);
     drop(h);
 
-    // The copy names the original's model file. The original retrains Γgp with another M and writes
-    // that file: the copy's inputs have not changed, nor has any parameter the model file records,
-    // but the file is no longer the copy's model.
-    let shared = ws.parent().unwrap().join(engine::MODEL_FILE);
+    // The original retrains Γgp with another M and writes its model file: the copy's own is untouched
+    // and still reused.
     let first = AnalysisModel::load(&shared).unwrap();
     let [_, _, mj] = first.pattern_counts();
     let other_mj = first
@@ -938,6 +946,21 @@ fn a_workspace_saved_into_another_folder_keeps_its_model_until_a_speech_file_cha
         "the original wrote it"
     );
     assert_eq!(retrained.params, first.params);
+    assert_eq!(std::fs::read(&own).unwrap(), copied);
+    let mut h = reopened_and_reused(moved.clone());
+    assert_eq!(chosen_m_labels(&mut h), labels);
+    drop(h);
+
+    // A copy that names the original's model file (as an older build's "Save as" left it, or one
+    // whose model could not be copied) finds there a model trained for other choices: its inputs have
+    // not changed, nor has any parameter the model file records, but the file is no longer its model.
+    let mut file = headgesture::app::workspace::WorkspaceFile::load(&moved).unwrap();
+    file.models.analysis = Some(headgesture::app::workspace::relative_to(
+        moved.parent().unwrap(),
+        &shared,
+    ));
+    file.save(&moved).unwrap();
+    std::fs::remove_file(&own).unwrap();
     let (h, note) = reopened_and_rerun(moved.clone());
     assert!(
         note.contains("not the one this workspace recorded"),
@@ -1003,8 +1026,8 @@ fn saved_as_while_stage_two_trains(
 }
 
 /// A "Save as" into another folder while Stage II trains: the model is saved beside the old file (where
-/// the job was told to), and, since the inputs have not changed, recorded in the new one, which then
-/// reloads it without Stage I. Had an input changed with the save, that model is not recorded: the
+/// the job was told to), and, since the inputs have not changed, copied beside the new one and recorded
+/// there, which then reloads it without Stage I. Had an input changed with the save, that model is not recorded: the
 /// analysis runs again and the new model, saved beside the moved file, is the one recorded.
 #[test]
 fn a_model_trained_while_the_workspace_moved_is_recorded_in_the_moved_file() {
@@ -1017,15 +1040,18 @@ fn a_model_trained_while_the_workspace_moved_is_recorded_in_the_moved_file() {
         AnalysisModel::load(&old_model).is_ok(),
         "saved where the job began"
     );
+    // Copied beside the moved file, as a "Save as" takes a model along, and recorded there.
     let recorded = headgesture::app::workspace::WorkspaceFile::load(&moved).unwrap();
-    let rel = recorded
-        .models
-        .analysis
-        .expect("recorded in the moved file");
-    assert!(headgesture::fsutil::same_file(
-        &moved.parent().unwrap().join(rel),
-        &old_model
-    ));
+    assert_eq!(
+        recorded.models.analysis.as_deref(),
+        Some(engine::model_file(&moved).as_str())
+    );
+    let own = moved.parent().unwrap().join(engine::model_file(&moved));
+    assert!(!headgesture::fsutil::same_file(&own, &old_model));
+    assert_eq!(
+        std::fs::read(&own).unwrap(),
+        std::fs::read(&old_model).unwrap()
+    );
     drop(reopened_and_reused(moved));
 
     let (_dir, ws, moved) =

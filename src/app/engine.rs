@@ -22,7 +22,8 @@
 //! workspace file with a fingerprint of its inputs (corpus manifest, per-story splits, every analysis
 //! parameter and chosen M, and the length and hash of every speech and angle file read), which the
 //! model file also carries. It names no path, so a "Save as" into another folder keeps the model
-//! current. On open, before any Stage I, a recorded model whose fingerprint matches (in the workspace
+//! current; the "Save as" copies the model file beside the new workspace file
+//! ([`super::workspace::Workspace::save_as`]), so that the two workspaces do not share one. On open, before any Stage I, a recorded model whose fingerprint matches (in the workspace
 //! file and in the model file) is loaded and the panels are filled from it (the corpus data are loaded for decoding the test stories);
 //! a stale, missing or unreadable model is named with the reason in the Patterns panel and the analysis
 //! runs as usual. The model keeps every swept fit, so the sweeps are rebuilt from it and choosing another
@@ -59,19 +60,7 @@ pub const SYNTHESIS: &str = "synthesis";
 pub const EVALUATE: &str = "evaluate";
 pub const SAVED_MODEL: &str = "saved_model";
 
-/// Where the trained model of a workspace named `workspace.json` is kept, relative to its folder
-/// (other workspaces: [`model_file`]).
-pub const MODEL_FILE: &str = "models/analysis.json";
-
-/// Where the trained model of the workspace file `ws` is kept, relative to its folder:
-/// [`MODEL_FILE`] for `workspace.json`, `models/<name>.analysis.json` for `<name>.json`, so that two
-/// workspaces in one folder (a "Save as" to compare settings) do not write over each other's model.
-pub fn model_file(ws: &std::path::Path) -> String {
-    match ws.file_stem().and_then(|s| s.to_str()) {
-        None | Some("workspace") => MODEL_FILE.to_owned(),
-        Some(stem) => format!("models/{stem}.analysis.json"),
-    }
-}
+pub use super::workspace::{MODEL_FILE, model_file};
 
 /// The core's intermediate results, kept so that a re-choice of M needs no new sweep.
 #[derive(Default, Clone)]
@@ -512,12 +501,26 @@ fn save_trained(
     });
     move |s: &mut State| match saved {
         // The workspace was saved elsewhere ("Save as") while the model trained. The fingerprint
-        // names no path, so while the inputs are still those the model was trained from, it is
-        // recorded where it was saved, as seen from the workspace's new folder.
+        // names no path, so while the inputs are still those the model was trained from, it goes
+        // with the workspace as a "Save as" takes a model along: copied to the moved file's own
+        // model file and recorded there (or, when it cannot be copied, recorded where it was
+        // saved, as seen from the workspace's new folder).
         Some(Ok(at)) if model_dir(s).as_ref() != Some(&at) => {
             let file = at.0.join(&at.1);
-            if model_dir(s).is_some() && tokens(s).fingerprint == fingerprint {
-                let rel = super::workspace::relative_to(&s.ws.dir(), &file);
+            if let Some((dir, own)) = model_dir(s)
+                && tokens(s).fingerprint == fingerprint
+            {
+                let rel = match crate::fsutil::atomic_copy(&file, &dir.join(&own)) {
+                    Ok(()) => own,
+                    Err(e) => {
+                        s.messages.push(format!(
+                            "the trained model could not be copied beside the moved workspace \
+                             ({e}); it names {}",
+                            file.display()
+                        ));
+                        super::workspace::relative_to(&dir, &file)
+                    }
+                };
                 return s.ws.record_model(&rel, &fingerprint).map_err(|e| {
                     anyhow::anyhow!("the model is in use, but could not be recorded: {e}")
                 });

@@ -197,6 +197,20 @@ pub struct Params {
     pub splits: BTreeMap<String, Split>,
 }
 
+/// Where the trained model of a workspace named `workspace.json` is kept, relative to its folder
+/// (other workspaces: [`model_file`]).
+pub const MODEL_FILE: &str = "models/analysis.json";
+
+/// Where the trained model of the workspace file `ws` is kept, relative to its folder:
+/// [`MODEL_FILE`] for `workspace.json`, `models/<name>.analysis.json` for `<name>.json`, so that two
+/// workspaces in one folder (a "Save as" to compare settings) do not write over each other's model.
+pub fn model_file(ws: &std::path::Path) -> String {
+    match ws.file_stem().and_then(|s| s.to_str()) {
+        None | Some("workspace") => MODEL_FILE.to_owned(),
+        Some(stem) => format!("models/{stem}.analysis.json"),
+    }
+}
+
 /// Trained models saved next to the workspace (relative paths).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
@@ -428,6 +442,17 @@ pub fn relative_to(base: &Path, target: &Path) -> String {
     rel.to_string_lossy().replace('\\', "/")
 }
 
+/// What [`Workspace::save_as`] wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SavedAs {
+    /// The workspace file.
+    pub path: PathBuf,
+    /// The trained model's copy beside it, or why there is none (`Err`: the saved file names the
+    /// original's model file). `None` when no model was recorded, or it is already the new file's
+    /// own model file.
+    pub model: Option<Result<PathBuf, String>>,
+}
+
 /// An open workspace: the document, where it lives, what was last saved, and the edit history.
 #[derive(Debug, Clone)]
 pub struct Workspace {
@@ -585,12 +610,19 @@ impl Workspace {
         Ok(())
     }
 
-    /// Saves under a new path; relative paths are rewritten to stay valid from the new folder.
-    pub fn save_as(&mut self, path: &Path) -> Result<PathBuf, FileError> {
+    /// Saves under a new path; relative paths are rewritten to stay valid from the new folder. The
+    /// trained model goes with the workspace: the recorded model file is copied to the new file's own
+    /// model file ([`model_file`], in the new folder), which the saved file then names, so the copy
+    /// does not depend on the original's model file (which the original's next training replaces) nor
+    /// on the two folders staying where they are. The model file carries the fingerprint of its inputs,
+    /// so a copy of a stale model is found stale on open, as the original would be. When it cannot be
+    /// copied, the saved file names the original's model file, as seen from the new folder, and
+    /// [`SavedAs::model`] says why.
+    pub fn save_as(&mut self, path: &Path) -> Result<SavedAs, FileError> {
         // Never over a file the workspace reads (the corpus manifest, a model, a tracked file, …).
-        if let Some((what, _)) = self
-            .referenced_files()
-            .into_iter()
+        let referenced = self.referenced_files();
+        if let Some((what, _)) = referenced
+            .iter()
             .find(|(_, p)| crate::fsutil::same_file(path, p))
         {
             return Err(FileError::new(
@@ -631,13 +663,51 @@ impl Workspace {
                 .1
                 .as_deref()
                 .is_some_and(|old| crate::fsutil::same_file(path, old));
+        // The model's copy, once the workspace is saved (a failed save writes nothing): from, to, and
+        // the name the saved file gives it.
+        let model = before.0.models.analysis.as_deref().and_then(|rel| {
+            let from = old_dir.join(rel);
+            let own = model_file(path);
+            let to = new_dir.join(&own);
+            // Saved over itself (or where its model already is, under the new file's name).
+            (!fsutil::same_target(&from, &to)).then_some((from, to, own))
+        });
+        let fallback = self.file.models.analysis.clone();
+        if let Some((_, _, own)) = &model {
+            self.file.models.analysis = Some(own.clone());
+        }
         self.path = Some(path.to_path_buf());
         self.protected = None;
-        let saved = self.save_keeping(keep_autosave);
-        if saved.is_err() {
-            (self.file, self.path, self.protected) = before;
-        }
-        saved
+        let saved = match self.save_keeping(keep_autosave) {
+            Ok(p) => p,
+            Err(e) => {
+                (self.file, self.path, self.protected) = before;
+                return Err(e);
+            }
+        };
+        let model = model.map(|(from, to, _)| {
+            let copied = match referenced
+                .iter()
+                .find(|(what, p)| *what != "analysis model" && fsutil::same_file(&to, p))
+            {
+                Some((what, _)) => Err(format!(
+                    "{} is the workspace's {what}, not written over",
+                    to.display()
+                )),
+                None => fsutil::atomic_copy(&from, &to).map_err(|e| e.to_string()),
+            };
+            copied.map(|()| to).map_err(|e| {
+                // Not copied: the saved file names the original's model file instead.
+                self.file.models.analysis = fallback;
+                match self.save_keeping(keep_autosave) {
+                    Ok(_) => e,
+                    Err(again) => {
+                        format!("{e}; and naming the original's model file instead failed: {again}")
+                    }
+                }
+            })
+        });
+        Ok(SavedAs { path: saved, model })
     }
 
     /// Call once per frame: records parameter edits in the history and writes the autosave copy after
@@ -1187,6 +1257,100 @@ mod tests {
             ws.file.params.tracking.cascade.as_deref(),
             Some(Path::new("../../a/corpus/face.xml")),
             "the cascade follows the workspace"
+        );
+    }
+
+    /// A workspace in `a/ws.json` whose recorded model `a/models/ws.analysis.json` holds `model`.
+    fn workspace_with_a_model(dir: &Path, model: &str) -> Workspace {
+        std::fs::create_dir_all(dir.join("a/models")).unwrap();
+        std::fs::write(dir.join("a/models/ws.analysis.json"), model).unwrap();
+        let mut ws = Workspace::new(
+            WorkspaceFile {
+                models: Models {
+                    analysis: Some("models/ws.analysis.json".into()),
+                    fingerprint: Some("fnv1a64:0123".into()),
+                    ..Default::default()
+                },
+                ..Default::default()
+            },
+            Some(dir.join("a/ws.json")),
+        );
+        ws.save().unwrap();
+        ws
+    }
+
+    #[test]
+    fn save_as_takes_the_trained_model_along() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let mut ws = workspace_with_a_model(d, "the model");
+        std::fs::create_dir_all(d.join("b")).unwrap();
+        // Into another folder: the copy has its own model file, with the same bytes.
+        let saved = ws.save_as(&d.join("b/copy.json")).unwrap();
+        let own = d.join("b/models/copy.analysis.json");
+        assert_eq!(saved.model, Some(Ok(own.clone())));
+        assert_eq!(std::fs::read_to_string(&own).unwrap(), "the model");
+        let written = WorkspaceFile::load(&d.join("b/copy.json")).unwrap();
+        assert_eq!(
+            written.models.analysis.as_deref(),
+            Some("models/copy.analysis.json")
+        );
+        assert_eq!(written.models.fingerprint.as_deref(), Some("fnv1a64:0123"));
+        assert_eq!(ws.file, written);
+        // Another model written by the original now is not the copy's.
+        std::fs::write(d.join("a/models/ws.analysis.json"), "retrained").unwrap();
+        assert_eq!(std::fs::read_to_string(&own).unwrap(), "the model");
+        // Into the same folder under another name, then over itself (no copy onto itself).
+        let saved = ws.save_as(&d.join("b/second.json")).unwrap();
+        assert_eq!(
+            saved.model,
+            Some(Ok(d.join("b/models/second.analysis.json")))
+        );
+        assert_eq!(ws.save_as(&d.join("b/second.json")).unwrap().model, None);
+        assert_eq!(
+            std::fs::read_to_string(d.join("b/models/second.analysis.json")).unwrap(),
+            "the model"
+        );
+    }
+
+    #[test]
+    fn a_model_that_cannot_be_copied_is_named_where_it_is_and_a_failed_save_copies_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let mut ws = workspace_with_a_model(d, "the model");
+        // The new folder's `models` is a file: the model cannot go there. The saved file names the
+        // original's model file, as seen from the new folder.
+        std::fs::create_dir_all(d.join("b")).unwrap();
+        std::fs::write(d.join("b/models"), "not a folder").unwrap();
+        let saved = ws.save_as(&d.join("b/copy.json")).unwrap();
+        let why = saved.model.unwrap().unwrap_err();
+        assert!(why.contains("models"), "{why}");
+        let written = WorkspaceFile::load(&d.join("b/copy.json")).unwrap();
+        assert_eq!(
+            written.models.analysis.as_deref(),
+            Some("../a/models/ws.analysis.json")
+        );
+        assert_eq!(ws.file, written);
+        assert!(!ws.is_dirty());
+        // No model file where one is recorded: not copied, said so, and still named.
+        std::fs::remove_file(d.join("a/models/ws.analysis.json")).unwrap();
+        std::fs::create_dir_all(d.join("c")).unwrap();
+        let saved = ws.save_as(&d.join("c/copy.json")).unwrap();
+        let why = saved.model.unwrap().unwrap_err();
+        assert!(why.contains("ws.analysis.json"), "{why}");
+        assert!(!d.join("c/models").exists());
+        assert_eq!(
+            ws.file.models.analysis.as_deref(),
+            Some("../a/models/ws.analysis.json")
+        );
+        // A save that fails (the name is a folder) writes no model either.
+        let mut ws = workspace_with_a_model(d, "the model");
+        std::fs::create_dir_all(d.join("e/ws.json")).unwrap();
+        assert!(ws.save_as(&d.join("e/ws.json")).is_err());
+        assert!(!d.join("e/models").exists());
+        assert_eq!(
+            ws.file.models.analysis.as_deref(),
+            Some("models/ws.analysis.json")
         );
     }
 

@@ -152,8 +152,20 @@ pub fn save_workspace_as(
     path: &std::path::Path,
 ) -> bool {
     match state.ws.save_as(path) {
-        Ok(p) => {
-            state.messages.push(format!("Saved {}", p.display()));
+        Ok(saved) => {
+            state.messages.push(match &saved.model {
+                None => format!("Saved {}", saved.path.display()),
+                Some(Ok(model)) => format!(
+                    "Saved {}, with a copy of its trained model ({})",
+                    saved.path.display(),
+                    model.display()
+                ),
+                Some(Err(e)) => format!(
+                    "Saved {}; its trained model could not be copied beside it ({e}), so it names \
+                     the original's model file",
+                    saved.path.display()
+                ),
+            });
             true
         }
         Err(e) => {
