@@ -88,7 +88,7 @@ pub const MAX_SAMPLE_RATE_HZ: u32 = 1_000_000;
 /// odd size followed by its RIFF pad byte (e.g. an odd-sized `LIST` chunk before `data`), a PCM or float
 /// `fmt ` chunk of a size or form hound refuses (an odd size; a 32-bit PCM in an 18-byte WAVEFORMATEX),
 /// and a `data` chunk whose size is a streaming placeholder (as written to a pipe). 64-bit float
-/// samples, which hound does not read, are decoded here ([`decode_f64`]: NumPy/SciPy, ffmpeg and
+/// samples, which hound does not read, are decoded here (`decode_f64`: NumPy/SciPy, ffmpeg and
 /// libsndfile write them). A `data` chunk that claims more bytes than the file holds is still an error:
 /// that file is truncated.
 pub fn load_wav(path: &Path) -> Result<Audio, AudioError> {
@@ -140,7 +140,7 @@ fn starts_as_wave(path: &Path) -> bool {
         && &head[8..12] == b"WAVE"
 }
 
-/// The chunks of a RIFF/WAVE file that decoding needs, found by [`walk_riff`].
+/// The chunks of a RIFF/WAVE file that decoding needs, found by `walk_riff`.
 struct RiffChunks<'a> {
     /// The `fmt ` chunk's body, as in the file.
     fmt: &'a [u8],
@@ -223,7 +223,7 @@ fn walk_riff(bytes: &[u8]) -> Option<RiffChunks<'_>> {
     None
 }
 
-/// The `fmt ` and `data` chunks of a RIFF/WAVE file ([`walk_riff`]), rebuilt as a canonical WAV that
+/// The `fmt ` and `data` chunks of a RIFF/WAVE file (`walk_riff`), rebuilt as a canonical WAV that
 /// `hound` reads: chunks of odd size and placeholder `data` sizes are resolved, and a PCM or float
 /// `fmt ` of a form hound refuses is cut to its 16-byte core (PCM: any size but 16, 18 and 40, and an
 /// 18- or 40-byte one of other than 8, 16 or 24 bits; float: any size but 16, and 18 with a zero

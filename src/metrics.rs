@@ -198,7 +198,7 @@ pub fn correlation(a: &[f64], b: &[f64]) -> f64 {
     }
 }
 
-/// The lag (in frames) within ±`max_lag` maximising corr(motion[k + lag], speech[k]), and that correlation.
+/// The lag (in frames) within ±`max_lag` maximising `corr(motion[k + lag], speech[k])`, and that correlation.
 /// A positive lag means the motion follows the speech feature. Both series are at the same rate.
 pub fn best_lag(motion: &[f64], speech: &[f64], max_lag: usize) -> Option<(i64, f64)> {
     let n = motion.len().min(speech.len());

@@ -53,15 +53,15 @@ use crate::time::{PROSODY_RATE_HZ, resample_nearest};
 /// Settings of the evaluation (defaults in brackets).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvaluateParams {
-    /// Synthesis trials per method [100].
+    /// Synthesis trials per method (default 100).
     pub trials: usize,
-    /// Base seed; trial t uses `seed + t` [0].
+    /// Base seed; trial t uses `seed + t` (default 0).
     pub seed: u64,
     /// Synthesis settings (Δ, filters, duration rule); the seed field is ignored [model's].
     pub synthesis: SynthesisParams,
     /// IOHMM states; None = M_Γgp · N_Γgp (the paper: 24 = 6 · 4).
     pub iohmm_states: Option<usize>,
-    /// Largest lag searched for the motion–intensity correlation (s) [1.0].
+    /// Largest lag searched for the motion–intensity correlation (s) (default 1.0).
     pub max_lag_s: f64,
     /// Keep probabilities of the degraded-oracle rows (module docs) [0.75, 0.5, 0.25]; empty = none.
     pub oracle_keep: Vec<f64>,

@@ -144,32 +144,32 @@ impl std::fmt::Display for MRange {
 /// Every setting of the analysis (defaults in brackets: the paper's values where it gives them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AnalysisParams {
-    /// N of Λg [10]: the minimum gesture duration in frames (1/3 s at 30 fps, §3.1).
+    /// N of Λg (default 10): the minimum gesture duration in frames (1/3 s at 30 fps, §3.1).
     pub gesture_states: usize,
-    /// N of Λp [5] (§3.1).
+    /// N of Λp (default 5; §3.1).
     pub prosody_states: usize,
-    /// N of Γgp [4] (§5.2.3).
+    /// N of Γgp (default 4; §5.2.3).
     pub joint_states: usize,
-    /// Swept M of Λg [2..=12].
+    /// Swept M of Λg (default 2..=12).
     pub gesture_range: MRange,
-    /// Swept M of Λp [2..=12].
+    /// Swept M of Λp (default 2..=12).
     pub prosody_range: MRange,
-    /// Swept M of Γgp [2..=12].
+    /// Swept M of Γgp (default 2..=12).
     pub joint_range: MRange,
-    /// Seeded restarts of every HMM fit [4].
+    /// Seeded restarts of every HMM fit (default 4).
     pub restarts: usize,
-    /// Baum–Welch iteration cap of every HMM fit [100].
+    /// Baum–Welch iteration cap of every HMM fit (default 100).
     pub max_iterations: usize,
-    /// Convergence tolerance of every HMM fit, nats per frame [1e-4]. The restarts of one M differ by
+    /// Convergence tolerance of every HMM fit, nats per frame (default 1e-4). The restarts of one M differ by
     /// 10⁻¹ nats per frame, so iterating past 10⁻⁴ buys nothing visible and costs half the sweep.
     pub tolerance: f64,
-    /// Base seed of every fit (and of the held-out synthesis of Stage II) [0].
+    /// Base seed of every fit (and of the held-out synthesis of Stage II) (default 0).
     pub seed: u64,
     /// Prosody stream settings (§2.2); the pooled statistics are filled in by the analysis.
     pub prosody: ProsodyParams,
     /// Synthesis settings used for the held-out ε_n of the Stage II sweep (§4).
     pub synthesis: SynthesisParams,
-    /// Synthesis trials averaged per M for the held-out ε_n [5].
+    /// Synthesis trials averaged per M for the held-out ε_n (default 5).
     pub eps_n_trials: usize,
     /// Stream weights [κ_g, κ_p] of Γgp's joint emission, eq. 18 [1, 1] ("which may be set to unity").
     /// They weight the gesture and prosody label streams in training Γgp (and its α, β); the one-stream

@@ -4,7 +4,7 @@
 //!
 //! Sweeps run every (M, restart) fit in parallel ([`crate::hmm::HmmParams::sweep`]); then, M by M, the
 //! fit of M is replaced by a refined split of the model of M − 1 when that has the higher likelihood
-//! ([`super::split`]: smooth, nearly monotone α, fewer local-optimum jumps in β). The gesture and
+//! (`split`: smooth, nearly monotone α, fewer local-optimum jumps in β). The gesture and
 //! prosody sweeps run side by side. The sweep keeps
 //! every M's model in memory, so choosing another M in the sweep's range needs no refit; an M outside it
 //! is fitted with the same settings ("choose M and retrain").

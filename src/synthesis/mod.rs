@@ -142,13 +142,13 @@ impl SpeechStats {
 /// Settings of synthesis (defaults in brackets).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SynthesisParams {
-    /// Seed of the Gaussian draws (and of sampled durations) [0].
+    /// Seed of the Gaussian draws (and of sampled durations) (default 0).
     pub seed: u64,
-    /// Δ, overlapping frames on each side of a segment [3] (the paper gives no value; 0.1 s at 30 fps).
+    /// Δ, overlapping frames on each side of a segment (default 3; the paper gives no value, 0.1 s at 30 fps).
     pub overlap_frames: usize,
-    /// Median filter width in frames [11] (§4.1.5).
+    /// Median filter width in frames (default 11; §4.1.5).
     pub median_width: usize,
-    /// Gaussian smoothing width in frames [15] (§4.1.5).
+    /// Gaussian smoothing width in frames (default 15; §4.1.5).
     pub gaussian_width: usize,
     pub durations: DurationRule,
     /// How ℓ^g is found from ℓ^p [Viterbi, the paper's].
