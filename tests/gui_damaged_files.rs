@@ -16,18 +16,6 @@ use headgesture::progress::Control;
 
 const SIZE: [f32; 2] = [1280.0, 800.0];
 
-/// Steps the harness, pumping jobs, until `done` or 5 s.
-fn run_until(h: &mut Bench<'_>, done: impl Fn(&mut Bench<'_>) -> bool) {
-    for _ in 0..250 {
-        wb(h).pump();
-        h.run_steps(1);
-        if done(h) {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
 #[test]
 fn a_damaged_workspace_is_left_as_it_is_and_its_autosave_is_offered() {
     if gpu_or_skip().is_none() {

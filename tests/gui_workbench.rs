@@ -385,6 +385,8 @@ fn save_as_before_a_switch_refuses_the_workspace_being_opened() {
     let answer = |h: &mut Bench<'_>, path: std::path::PathBuf| {
         h.get_by_label("Save as…").click();
         h.run_steps(2);
+        // The file-dialog job (with its own Cancel in the status bar) ends without an answer here.
+        run_until(h, |h| !wb(h).jobs.is_busy("dialog"));
         wb(h)
             .state
             .actions

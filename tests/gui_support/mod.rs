@@ -126,6 +126,18 @@ pub fn settle(h: &mut Bench<'_>) {
     );
 }
 
+/// Steps the harness, pumping jobs, until `done` or 5 s.
+pub fn run_until(h: &mut Bench<'_>, done: impl Fn(&mut Bench<'_>) -> bool) {
+    for _ in 0..250 {
+        wb(h).pump();
+        h.run_steps(1);
+        if done(h) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 /// Steps twice (so queued actions start their jobs), settles, and checks that no job failed.
 pub fn settle_ok(h: &mut Bench<'_>) {
     h.run_steps(2);
