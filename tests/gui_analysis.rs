@@ -889,7 +889,9 @@ fn a_workspace_saved_into_another_folder_takes_its_model_along_until_a_speech_fi
     std::fs::create_dir_all(moved.parent().unwrap()).unwrap();
     let mut opened = headgesture::app::workspace::Workspace::open(&ws).expect("workspace opens");
     let before = opened.file.clone();
-    opened.save_as(&moved).expect("saved as");
+    let saved = opened.save_as(&moved).expect("saved as");
+    let own = moved.parent().unwrap().join(engine::model_file(&moved));
+    assert_eq!(saved.model, Some(Ok(own.clone())));
     let after = headgesture::app::workspace::WorkspaceFile::load(&moved).unwrap();
     // The paths really were rewritten (the corpus, the model, the tracked angles), the fingerprint not.
     assert_ne!(after.corpus, before.corpus);
@@ -909,7 +911,6 @@ fn a_workspace_saved_into_another_folder_takes_its_model_along_until_a_speech_fi
 
     // The model went with the copy: its own model file, beside it, with the original's bytes.
     let shared = ws.parent().unwrap().join(engine::MODEL_FILE);
-    let own = moved.parent().unwrap().join(engine::model_file(&moved));
     assert_eq!(
         after.models.analysis.as_deref(),
         Some(engine::model_file(&moved).as_str())

@@ -309,8 +309,8 @@ pub struct AnalysisModel {
     pub warnings: Vec<String>,
     /// The fingerprint of the inputs the workbench trained this model from, the one its workspace file
     /// records beside the model's path. A workspace reloads the model only when both match its inputs:
-    /// a model file that a later training replaced (a workspace and its "Save as" copy can name the
-    /// same file) carries another. None from `headgesture analyze`.
+    /// a model file that a later training replaced (a workspace and a copy that names its model file,
+    /// as a "Save as" of an older build left it) carries another. None from `headgesture analyze`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inputs_fingerprint: Option<String>,
 }

@@ -22,8 +22,9 @@
 //! workspace file with a fingerprint of its inputs (corpus manifest, per-story splits, every analysis
 //! parameter and chosen M, and the length and hash of every speech and angle file read), which the
 //! model file also carries. It names no path, so a "Save as" into another folder keeps the model
-//! current; the "Save as" copies the model file beside the new workspace file
-//! ([`super::workspace::Workspace::save_as`]), so that the two workspaces do not share one. On open, before any Stage I, a recorded model whose fingerprint matches (in the workspace
+//! current. The "Save as" copies the model file beside the new workspace file
+//! ([`super::workspace::Workspace::save_as`]), so that the two workspaces do not share one. On open,
+//! before any Stage I, a recorded model whose fingerprint matches (in the workspace
 //! file and in the model file) is loaded and the panels are filled from it (the corpus data are loaded for decoding the test stories);
 //! a stale, missing or unreadable model is named with the reason in the Patterns panel and the analysis
 //! runs as usual. The model keeps every swept fit, so the sweeps are rebuilt from it and choosing another
@@ -373,8 +374,9 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
             return false;
         }
     };
-    // The workspace file names the model's path, and another workspace (a "Save as" copy) or
-    // `headgesture analyze --out` may have written another model there since.
+    // The workspace file names the model's path, and another workspace (one that a "Save as" of an
+    // older build, or one that could not copy the model, left naming this file) or `headgesture
+    // analyze --out` may have written another model there since.
     if model.inputs_fingerprint.as_deref() != Some(t.fingerprint.as_str()) {
         state.analysis.model_note = Some(format!(
             "The saved model {} is not the one this workspace recorded (another training has \
@@ -507,23 +509,17 @@ fn save_trained(
         // saved, as seen from the workspace's new folder).
         Some(Ok(at)) if model_dir(s).as_ref() != Some(&at) => {
             let file = at.0.join(&at.1);
-            if let Some((dir, own)) = model_dir(s)
-                && tokens(s).fingerprint == fingerprint
-            {
-                let rel = match crate::fsutil::atomic_copy(&file, &dir.join(&own)) {
-                    Ok(()) => own,
-                    Err(e) => {
-                        s.messages.push(format!(
-                            "the trained model could not be copied beside the moved workspace \
-                             ({e}); it names {}",
-                            file.display()
-                        ));
-                        super::workspace::relative_to(&dir, &file)
-                    }
-                };
-                return s.ws.record_model(&rel, &fingerprint).map_err(|e| {
+            if model_dir(s).is_some() && tokens(s).fingerprint == fingerprint {
+                let why = s.ws.take_model_along(&file, &fingerprint).map_err(|e| {
                     anyhow::anyhow!("the model is in use, but could not be recorded: {e}")
-                });
+                })?;
+                if let Some(why) = why {
+                    s.messages.push(format!(
+                        "the moved workspace names the trained model {}: {why}",
+                        file.display()
+                    ));
+                }
+                return Ok(());
             }
             s.messages.push(format!(
                 "the trained model was saved as {}, but the workspace has moved or changed since: \

@@ -442,14 +442,66 @@ pub fn relative_to(base: &Path, target: &Path) -> String {
     rel.to_string_lossy().replace('\\', "/")
 }
 
+/// Whether a model file must be copied to go with a workspace ([`model_copy_needed`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ModelCopyNeeded {
+    Yes,
+    /// Nothing to copy: it is there already (the same file, or one with the same bytes), or there is
+    /// no model file to take along and nothing at the new name.
+    No,
+}
+
+/// Whether the model file `from` can be copied to `to` (a workspace's own model file), which must
+/// not be one of the `forbidden` files (those the workspace reads, the workspace files themselves).
+/// A file already at `to` with other bytes is not written over, unless it is the model the
+/// workspace records (`recorded`, which its next training would replace too): it may be a model
+/// another workspace names, or one from a newer build that could not be read. `Err` says why not,
+/// in words.
+fn model_copy_needed(
+    from: &Path,
+    to: &Path,
+    recorded: Option<&Path>,
+    forbidden: &[PathBuf],
+) -> Result<ModelCopyNeeded, String> {
+    if fsutil::same_target(from, to) {
+        return Ok(ModelCopyNeeded::No);
+    }
+    if forbidden.iter().any(|p| fsutil::same_target(to, p)) {
+        return Err(format!(
+            "its trained model was not copied: {} is a file the workspace reads or is",
+            to.display()
+        ));
+    }
+    if to.symlink_metadata().is_err() {
+        // No model file to take along (deleted, or moved aside as unreadable): the new file names
+        // its own, which its next training writes.
+        return Ok(if from.symlink_metadata().is_ok() {
+            ModelCopyNeeded::Yes
+        } else {
+            ModelCopyNeeded::No
+        });
+    }
+    if recorded.is_some_and(|r| fsutil::same_target(r, to)) {
+        return Ok(ModelCopyNeeded::Yes);
+    }
+    match (std::fs::read(from), std::fs::read(to)) {
+        (Ok(a), Ok(b)) if a == b => Ok(ModelCopyNeeded::No),
+        _ => Err(format!(
+            "its trained model was not copied: {} already holds another file, which is not \
+             written over",
+            to.display()
+        )),
+    }
+}
+
 /// What [`Workspace::save_as`] wrote.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SavedAs {
     /// The workspace file.
     pub path: PathBuf,
-    /// The trained model's copy beside it, or why there is none (`Err`: the saved file names the
-    /// original's model file). `None` when no model was recorded, or it is already the new file's
-    /// own model file.
+    /// The trained model's copy beside it, or, as a sentence, why there is none and which model file
+    /// the saved file names. `None` when no model was recorded, or the new file's own model file is
+    /// already it.
     pub model: Option<Result<PathBuf, String>>,
 }
 
@@ -663,17 +715,24 @@ impl Workspace {
                 .1
                 .as_deref()
                 .is_some_and(|old| crate::fsutil::same_file(path, old));
-        // The model's copy, once the workspace is saved (a failed save writes nothing): from, to, and
-        // the name the saved file gives it.
-        let model = before.0.models.analysis.as_deref().and_then(|rel| {
+        // The model's copy: decided now, made once the workspace is saved (a failed save writes
+        // nothing), from the recorded model file to the new file's own.
+        let fallback = self.file.models.analysis.clone();
+        let mut forbidden: Vec<PathBuf> = referenced
+            .iter()
+            .filter(|(what, _)| *what != "analysis model")
+            .map(|(_, p)| p.clone())
+            .collect();
+        forbidden.extend(before.1.iter().flat_map(|p| [p.clone(), autosave_path(p)]));
+        forbidden.extend([path.to_path_buf(), autosave_path(path)]);
+        let copy = before.0.models.analysis.as_deref().map(|rel| {
             let from = old_dir.join(rel);
             let own = model_file(path);
             let to = new_dir.join(&own);
-            // Saved over itself (or where its model already is, under the new file's name).
-            (!fsutil::same_target(&from, &to)).then_some((from, to, own))
+            // (The recorded model is `from` itself, not a file at the new name.)
+            model_copy_needed(&from, &to, None, &forbidden).map(|needed| (from, to, own, needed))
         });
-        let fallback = self.file.models.analysis.clone();
-        if let Some((_, _, own)) = &model {
+        if let Some(Ok((_, _, own, _))) = &copy {
             self.file.models.analysis = Some(own.clone());
         }
         self.path = Some(path.to_path_buf());
@@ -685,29 +744,80 @@ impl Workspace {
                 return Err(e);
             }
         };
-        let model = model.map(|(from, to, _)| {
-            let copied = match referenced
-                .iter()
-                .find(|(what, p)| *what != "analysis model" && fsutil::same_file(&to, p))
-            {
-                Some((what, _)) => Err(format!(
-                    "{} is the workspace's {what}, not written over",
-                    to.display()
-                )),
-                None => fsutil::atomic_copy(&from, &to).map_err(|e| e.to_string()),
-            };
-            copied.map(|()| to).map_err(|e| {
-                // Not copied: the saved file names the original's model file instead.
-                self.file.models.analysis = fallback;
-                match self.save_keeping(keep_autosave) {
-                    Ok(_) => e,
-                    Err(again) => {
-                        format!("{e}; and naming the original's model file instead failed: {again}")
+        let model = match copy {
+            None | Some(Ok((_, _, _, ModelCopyNeeded::No))) => None,
+            Some(Ok((from, to, _, ModelCopyNeeded::Yes))) => {
+                Some(match fsutil::atomic_copy(&from, &to) {
+                    Ok(()) => Ok(to),
+                    Err(e) => {
+                        // Not copied: the saved file names the original's model file instead.
+                        self.file.models.analysis = fallback;
+                        Err(match self.save_keeping(keep_autosave) {
+                            Ok(_) => format!(
+                                "its trained model could not be copied beside it ({e}), so it \
+                                 names the original's model file {}",
+                                from.display()
+                            ),
+                            Err(again) => format!(
+                                "its trained model could not be copied beside it ({e}), and \
+                                 naming the original's model file instead failed ({again}): the \
+                                 saved file names {}, which does not hold the model",
+                                to.display()
+                            ),
+                        })
                     }
-                }
-            })
-        });
+                })
+            }
+            Some(Err(why)) => Some(Err(format!(
+                "{why}, so it names the original's model file{}",
+                fallback
+                    .as_deref()
+                    .map(|r| format!(" {}", self.resolve(r).display()))
+                    .unwrap_or_default()
+            ))),
+        };
         Ok(SavedAs { path: saved, model })
+    }
+
+    /// Takes the model file `from` along to this workspace's own model file ([`model_file`]), as
+    /// [`Self::save_as`] does, and records it with `fingerprint`: for a model that finished training
+    /// for the workspace's old folder after a "Save as". Where it cannot (see [`model_copy_needed`]),
+    /// `from` is recorded as it is, and the reason is returned.
+    pub fn take_model_along(
+        &mut self,
+        from: &Path,
+        fingerprint: &str,
+    ) -> Result<Option<String>, FileError> {
+        let path = self
+            .path
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("workspace.json"));
+        let own = model_file(&path);
+        let to = self.dir().join(&own);
+        let mut forbidden: Vec<PathBuf> = self
+            .referenced_files()
+            .into_iter()
+            .filter(|(what, _)| *what != "analysis model")
+            .map(|(_, p)| p)
+            .collect();
+        forbidden.extend([autosave_path(&path), path]);
+        let recorded = self
+            .file
+            .models
+            .analysis
+            .as_deref()
+            .map(|r| self.resolve(r));
+        let why = match model_copy_needed(from, &to, recorded.as_deref(), &forbidden) {
+            Ok(ModelCopyNeeded::No) => None,
+            Ok(ModelCopyNeeded::Yes) => fsutil::atomic_copy(from, &to).err().map(|e| e.to_string()),
+            Err(why) => Some(why),
+        };
+        let rel = match &why {
+            None => own,
+            Some(_) => relative_to(&self.dir(), from),
+        };
+        self.record_model(&rel, fingerprint)?;
+        Ok(why)
     }
 
     /// Call once per frame: records parameter edits in the history and writes the autosave copy after
@@ -1317,32 +1427,88 @@ mod tests {
     fn a_model_that_cannot_be_copied_is_named_where_it_is_and_a_failed_save_copies_nothing() {
         let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
-        let mut ws = workspace_with_a_model(d, "the model");
+        let original = d.join("a/models/ws.analysis.json");
+        let names_original = |ws: &Workspace, at: &str| {
+            let written = WorkspaceFile::load(&d.join(at)).unwrap();
+            assert_eq!(ws.file, written);
+            assert!(!ws.is_dirty());
+            assert!(fsutil::same_file(
+                &ws.resolve(written.models.analysis.as_deref().unwrap()),
+                &original
+            ));
+        };
         // The new folder's `models` is a file: the model cannot go there. The saved file names the
         // original's model file, as seen from the new folder.
+        let mut ws = workspace_with_a_model(d, "the model");
         std::fs::create_dir_all(d.join("b")).unwrap();
         std::fs::write(d.join("b/models"), "not a folder").unwrap();
-        let saved = ws.save_as(&d.join("b/copy.json")).unwrap();
-        let why = saved.model.unwrap().unwrap_err();
-        assert!(why.contains("models"), "{why}");
-        let written = WorkspaceFile::load(&d.join("b/copy.json")).unwrap();
-        assert_eq!(
-            written.models.analysis.as_deref(),
-            Some("../a/models/ws.analysis.json")
+        let why = ws.save_as(&d.join("b/copy.json")).unwrap().model;
+        let why = why.unwrap().unwrap_err();
+        assert!(
+            why.contains("could not be copied")
+                && why.contains(&d.join("b/models").display().to_string())
+                && why.contains(&original.display().to_string()),
+            "{why}"
         );
-        assert_eq!(ws.file, written);
-        assert!(!ws.is_dirty());
-        // No model file where one is recorded: not copied, said so, and still named.
-        std::fs::remove_file(d.join("a/models/ws.analysis.json")).unwrap();
-        std::fs::create_dir_all(d.join("c")).unwrap();
-        let saved = ws.save_as(&d.join("c/copy.json")).unwrap();
-        let why = saved.model.unwrap().unwrap_err();
-        assert!(why.contains("ws.analysis.json"), "{why}");
-        assert!(!d.join("c/models").exists());
+        names_original(&ws, "b/copy.json");
+        assert_eq!(
+            std::fs::read_to_string(d.join("b/models")).unwrap(),
+            "not a folder"
+        );
+
+        // Another file already at the new name (another workspace's model, say) is not written over.
+        let mut ws = workspace_with_a_model(d, "the model");
+        std::fs::create_dir_all(d.join("c/models")).unwrap();
+        std::fs::write(d.join("c/models/copy.analysis.json"), "another model").unwrap();
+        let why = ws.save_as(&d.join("c/copy.json")).unwrap().model;
+        let why = why.unwrap().unwrap_err();
+        assert!(why.contains("already holds another file"), "{why}");
+        names_original(&ws, "c/copy.json");
+        assert_eq!(
+            std::fs::read_to_string(d.join("c/models/copy.analysis.json")).unwrap(),
+            "another model"
+        );
+        // The same bytes there already: nothing to copy, and the copy names its own.
+        std::fs::write(d.join("c/models/same.analysis.json"), "the model").unwrap();
+        assert_eq!(ws.save_as(&d.join("c/same.json")).unwrap().model, None);
         assert_eq!(
             ws.file.models.analysis.as_deref(),
-            Some("../a/models/ws.analysis.json")
+            Some("models/same.analysis.json")
         );
+
+        // The new name is a file the workspace reads (here its tracked angles): not written over.
+        let mut ws = workspace_with_a_model(d, "the model");
+        std::fs::create_dir_all(d.join("f/models")).unwrap();
+        std::fs::write(d.join("f/models/copy.analysis.json"), "t,yaw\n").unwrap();
+        ws.file.tracked.insert(
+            "story1".into(),
+            TrackedAngles {
+                path: "../f/models/copy.analysis.json".into(),
+                source: AnglesSource::Tracker,
+                lost_frames: Vec::new(),
+            },
+        );
+        let why = ws.save_as(&d.join("f/copy.json")).unwrap().model;
+        let why = why.unwrap().unwrap_err();
+        assert!(why.contains("a file the workspace reads"), "{why}");
+        names_original(&ws, "f/copy.json");
+        assert_eq!(
+            std::fs::read_to_string(d.join("f/models/copy.analysis.json")).unwrap(),
+            "t,yaw\n"
+        );
+
+        // No model file where one is recorded (deleted, or moved aside): nothing to take along, no
+        // message, and the copy names its own, which its next training writes.
+        let mut ws = workspace_with_a_model(d, "the model");
+        std::fs::remove_file(&original).unwrap();
+        std::fs::create_dir_all(d.join("g")).unwrap();
+        assert_eq!(ws.save_as(&d.join("g/copy.json")).unwrap().model, None);
+        assert!(!d.join("g/models").exists());
+        assert_eq!(
+            ws.file.models.analysis.as_deref(),
+            Some("models/copy.analysis.json")
+        );
+
         // A save that fails (the name is a folder) writes no model either.
         let mut ws = workspace_with_a_model(d, "the model");
         std::fs::create_dir_all(d.join("e/ws.json")).unwrap();
@@ -1352,6 +1518,67 @@ mod tests {
             ws.file.models.analysis.as_deref(),
             Some("models/ws.analysis.json")
         );
+    }
+
+    #[test]
+    fn a_model_trained_for_the_old_folder_is_taken_along_or_named_where_it_is() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let mut ws = workspace_with_a_model(d, "old");
+        std::fs::create_dir_all(d.join("b")).unwrap();
+        ws.save_as(&d.join("b/copy.json")).unwrap();
+        // The model that finished training for the old folder, after the "Save as" (which took the
+        // old one along): it replaces the copy's own model file.
+        assert_eq!(
+            std::fs::read_to_string(d.join("b/models/copy.analysis.json")).unwrap(),
+            "old"
+        );
+        std::fs::write(d.join("a/models/ws.analysis.json"), "new").unwrap();
+        let why = ws
+            .take_model_along(&d.join("a/models/ws.analysis.json"), "fnv1a64:4567")
+            .unwrap();
+        assert_eq!(why, None);
+        let own = d.join("b/models/copy.analysis.json");
+        assert_eq!(std::fs::read_to_string(&own).unwrap(), "new");
+        let written = WorkspaceFile::load(&d.join("b/copy.json")).unwrap();
+        assert_eq!(
+            written.models.analysis.as_deref(),
+            Some("models/copy.analysis.json")
+        );
+        assert_eq!(written.models.fingerprint.as_deref(), Some("fnv1a64:4567"));
+        // Another file at the new name that the workspace does not record is not written over.
+        let mut other = workspace_with_a_model(d, "new");
+        other.path = Some(d.join("c/other.json"));
+        std::fs::create_dir_all(d.join("c/models")).unwrap();
+        std::fs::write(d.join("c/models/other.analysis.json"), "another model").unwrap();
+        other.file.models.analysis = None;
+        let why = other
+            .take_model_along(&d.join("a/models/ws.analysis.json"), "fnv1a64:4567")
+            .unwrap()
+            .expect("not taken along");
+        assert!(why.contains("already holds another file"), "{why}");
+        assert_eq!(
+            std::fs::read_to_string(d.join("c/models/other.analysis.json")).unwrap(),
+            "another model"
+        );
+        assert_eq!(
+            other.file.models.analysis.as_deref(),
+            Some("../a/models/ws.analysis.json")
+        );
+        // Where it cannot go (a folder in the way), it is recorded where it is.
+        std::fs::remove_file(&own).unwrap();
+        std::fs::create_dir_all(&own).unwrap();
+        let why = ws
+            .take_model_along(&d.join("a/models/ws.analysis.json"), "fnv1a64:89ab")
+            .unwrap()
+            .expect("not taken along");
+        assert!(why.contains("copy.analysis.json"), "{why}");
+        let written = WorkspaceFile::load(&d.join("b/copy.json")).unwrap();
+        assert_eq!(
+            written.models.analysis.as_deref(),
+            Some("../a/models/ws.analysis.json")
+        );
+        assert_eq!(written.models.fingerprint.as_deref(), Some("fnv1a64:89ab"));
     }
 
     #[test]

@@ -160,11 +160,7 @@ pub fn save_workspace_as(
                     saved.path.display(),
                     model.display()
                 ),
-                Some(Err(e)) => format!(
-                    "Saved {}; its trained model could not be copied beside it ({e}), so it names \
-                     the original's model file",
-                    saved.path.display()
-                ),
+                Some(Err(e)) => format!("Saved {}; {e}", saved.path.display()),
             });
             true
         }
