@@ -55,8 +55,24 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
 /// Copies the file `from` to `to` atomically ([`atomic_write`]: a reader of `to` sees the old file or
 /// the whole copy, never a part), creating `to`'s folder.
 pub fn atomic_copy(from: &Path, to: &Path) -> Result<(), FileError> {
-    let bytes = fs::read(from).map_err(|e| FileError::new("reading", from, e))?;
+    let bytes = read_file_capped(from, MAX_TEXT_BYTES)?;
     atomic_write(to, &bytes)
+}
+
+/// The bytes of the regular file `path` (not a device, a pipe or a folder), refused above `max`.
+pub fn read_file_capped(path: &Path, max: u64) -> Result<Vec<u8>, FileError> {
+    let err = |e| FileError::new("reading", path, e);
+    let m = fs::metadata(path).map_err(err)?;
+    if !m.is_file() {
+        return Err(err(io::Error::other("it is not a regular file")));
+    }
+    if m.len() > max {
+        return Err(err(io::Error::other(format!(
+            "the file is larger than {}",
+            human_bytes(max)
+        ))));
+    }
+    fs::read(path).map_err(err)
 }
 
 /// Atomically writes whatever `fill` writes into the buffered writer it is given.
@@ -138,11 +154,17 @@ pub fn atomic_write_with(
 /// `name.unreadable.json`, or `name.unreadable.2.json`, `.3`, … when an older such copy is there (it
 /// is kept: each may hold work). Returns where it went.
 pub fn move_aside_unreadable(path: &Path) -> Result<PathBuf, FileError> {
+    move_aside(path, "unreadable")
+}
+
+/// Moves a file out of the way of a new one, as [`move_aside_unreadable`] does, under
+/// `name.<tag>.json` (`name.<tag>.2.json`, … beside older ones).
+pub fn move_aside(path: &Path, tag: &str) -> Result<PathBuf, FileError> {
     let taken = |p: &Path| p.symlink_metadata().is_ok();
-    let mut aside = path.with_extension("unreadable.json");
+    let mut aside = path.with_extension(format!("{tag}.json"));
     let mut k = 2u32;
     while taken(&aside) {
-        aside = path.with_extension(format!("unreadable.{k}.json"));
+        aside = path.with_extension(format!("{tag}.{k}.json"));
         k += 1;
     }
     fs::rename(path, &aside).map_err(|e| FileError::new("moving aside", path, e))?;

@@ -961,14 +961,16 @@ fn a_workspace_saved_into_another_folder_takes_its_model_along_until_a_speech_fi
         &shared,
     ));
     file.save(&moved).unwrap();
-    std::fs::remove_file(&own).unwrap();
     let (h, note) = reopened_and_rerun(moved.clone());
     assert!(
         note.contains("not the one this workspace recorded"),
         "{note:?}"
     );
     drop(h);
-    // The copy has now trained and saved its own model, beside it: reused on the next open.
+    // The copy has now trained and saved its own model, beside it, after moving aside the model
+    // file it found there and did not record: reused on the next open.
+    let aside = own.with_extension("replaced.json");
+    assert_eq!(std::fs::read(&aside).unwrap(), copied, "kept aside");
     let recorded = headgesture::app::workspace::WorkspaceFile::load(&moved).unwrap();
     assert_eq!(
         recorded.models.analysis.as_deref(),

@@ -491,17 +491,59 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
 fn save_trained(
     model: &mut AnalysisModel,
     target: Option<(std::path::PathBuf, String)>,
+    recorded: Option<std::path::PathBuf>,
     fingerprint: String,
 ) -> impl FnOnce(&mut State) -> anyhow::Result<()> + Send + 'static {
     model.inputs_fingerprint = Some(fingerprint.clone());
+    let mut kept = None;
     let saved = target.map(|(dir, rel)| {
         let path = dir.join(&rel);
+        kept = set_aside_unrecorded(&path, recorded.as_deref());
         model
             .save(&path)
             .map(|()| (dir, rel))
             .map_err(|e| e.to_string())
     });
-    move |s: &mut State| match saved {
+    move |s: &mut State| {
+        if let Some(kept) = kept {
+            s.messages.push(kept);
+        }
+        record_saved(s, saved, fingerprint)
+    }
+}
+
+/// Before a trained model is saved at `path`: a file there that is not the model the workspace
+/// records (`recorded`) is moved aside rather than replaced (one that cannot be read as a model to
+/// `*.unreadable.json`, another model to `*.replaced.json`): it may be one from a newer build, or a
+/// model another workspace or `headgesture analyze --out` put there. Returns what was done, in words.
+fn set_aside_unrecorded(path: &Path, recorded: Option<&Path>) -> Option<String> {
+    if !path.exists() || recorded.is_some_and(|r| crate::fsutil::same_target(r, path)) {
+        return None;
+    }
+    let tag = match AnalysisModel::load(path) {
+        Ok(_) => "replaced",
+        Err(_) => "unreadable",
+    };
+    Some(match crate::fsutil::move_aside(path, tag) {
+        Ok(aside) => format!(
+            "{} held a model this workspace does not record; it is kept as {}",
+            path.display(),
+            aside.display()
+        ),
+        Err(e) => format!(
+            "{} could not be moved aside ({e}); it is replaced",
+            path.display()
+        ),
+    })
+}
+
+/// Records a model that [`save_trained`] saved (or reports why it was not saved).
+fn record_saved(
+    s: &mut State,
+    saved: Option<Result<(std::path::PathBuf, String), String>>,
+    fingerprint: String,
+) -> anyhow::Result<()> {
+    match saved {
         // The workspace was saved elsewhere ("Save as") while the model trained. The fingerprint
         // names no path, so while the inputs are still those the model was trained from, it goes
         // with the workspace as a "Save as" takes a model along: copied to the moved file's own
@@ -537,6 +579,17 @@ fn save_trained(
         )),
         None => Ok(()),
     }
+}
+
+/// The model file the workspace records, as a path.
+fn recorded_model(state: &State) -> Option<std::path::PathBuf> {
+    state
+        .ws
+        .file
+        .models
+        .analysis
+        .as_deref()
+        .map(|r| state.ws.resolve(r))
 }
 
 /// The folder a trained model is saved in and its name there ([`model_file`]): the workspace's, once
@@ -695,13 +748,17 @@ fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         .engine
         .started
         .insert(STAGE2, k_sweep.clone());
-    let (dir, fingerprint) = (model_dir(state), t.fingerprint.clone());
+    let (dir, recorded, fingerprint) = (
+        model_dir(state),
+        recorded_model(state),
+        t.fingerprint.clone(),
+    );
     jobs.spawn(STAGE2, "Stage II sweep (joint model)", move |ctl| {
         let sweep2 = analysis::stage2_sweep(&data, &s1, &params, &ctl)?;
         let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
         let mut model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
         let joint = joint_result(&data, &model)?;
-        let record = save_trained(&mut model, dir, fingerprint);
+        let record = save_trained(&mut model, dir, recorded, fingerprint);
         let (sweep2, model) = (Arc::new(sweep2), Arc::new(model));
         Ok(apply(move |s: &mut State| {
             let recorded = record(s);
@@ -729,12 +786,16 @@ fn start_choose2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     let cj = choice(state.ws.file.params.stage2.joint_m);
     let key = t.choose2.clone();
     state.analysis.engine.started.insert(STAGE2, key.clone());
-    let (dir, fingerprint) = (model_dir(state), t.fingerprint.clone());
+    let (dir, recorded, fingerprint) = (
+        model_dir(state),
+        recorded_model(state),
+        t.fingerprint.clone(),
+    );
     jobs.spawn(STAGE2, "Stage II: retrain with the chosen M", move |ctl| {
         let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
         let mut model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
         let joint = joint_result(&data, &model)?;
-        let record = save_trained(&mut model, dir, fingerprint);
+        let record = save_trained(&mut model, dir, recorded, fingerprint);
         let model = Arc::new(model);
         Ok(apply(move |s: &mut State| {
             let recorded = record(s);
@@ -1117,6 +1178,28 @@ fn joint_result(
 mod tests {
     use super::*;
     use crate::analysis::{CurvePoint, Suggestion};
+
+    #[test]
+    fn a_file_the_workspace_does_not_record_is_set_aside_before_a_model_is_saved_there() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("models/ws.analysis.json");
+        assert_eq!(set_aside_unrecorded(&path, None), None, "nothing there");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, "{ from a newer build").unwrap();
+        // The workspace's own recorded model is simply replaced by the next training.
+        assert_eq!(set_aside_unrecorded(&path, Some(&path)), None);
+        assert!(path.is_file());
+        // Recorded elsewhere (or not at all): kept aside, and said so.
+        let other = dir.path().join("elsewhere.json");
+        let said = set_aside_unrecorded(&path, Some(&other)).expect("set aside");
+        let aside = dir.path().join("models/ws.analysis.unreadable.json");
+        assert!(said.contains(&aside.display().to_string()), "{said}");
+        assert!(!path.exists());
+        assert_eq!(
+            std::fs::read_to_string(&aside).unwrap(),
+            "{ from a newer build"
+        );
+    }
 
     #[test]
     fn each_workspace_of_a_folder_has_its_own_model_file() {

@@ -454,9 +454,9 @@ enum ModelCopyNeeded {
 /// Whether the model file `from` can be copied to `to` (a workspace's own model file), which must
 /// not be one of the `forbidden` files (those the workspace reads, the workspace files themselves).
 /// A file already at `to` with other bytes is not written over, unless it is the model the
-/// workspace records (`recorded`, which its next training would replace too): it may be a model
-/// another workspace names, or one from a newer build that could not be read. `Err` says why not,
-/// in words.
+/// workspace records (`recorded`): it may be a model another workspace names, or one from a newer
+/// build that could not be read. (The workspace's next training moves such a file aside before it
+/// saves there: `engine::save_trained`.) `Err` says why not, in words.
 fn model_copy_needed(
     from: &Path,
     to: &Path,
@@ -472,26 +472,39 @@ fn model_copy_needed(
             to.display()
         ));
     }
-    if to.symlink_metadata().is_err() {
+    if !from.exists() {
         // No model file to take along (deleted, or moved aside as unreadable): the new file names
-        // its own, which its next training writes.
-        return Ok(if from.symlink_metadata().is_ok() {
-            ModelCopyNeeded::Yes
-        } else {
-            ModelCopyNeeded::No
-        });
+        // its own, which its next training writes (setting aside what it finds there).
+        return Ok(ModelCopyNeeded::No);
     }
-    if recorded.is_some_and(|r| fsutil::same_target(r, to)) {
+    if !to.exists() || recorded.is_some_and(|r| fsutil::same_target(r, to)) {
         return Ok(ModelCopyNeeded::Yes);
     }
-    match (std::fs::read(from), std::fs::read(to)) {
-        (Ok(a), Ok(b)) if a == b => Ok(ModelCopyNeeded::No),
-        _ => Err(format!(
-            "its trained model was not copied: {} already holds another file, which is not \
-             written over",
-            to.display()
-        )),
+    let same_bytes = || {
+        let len = |p: &Path| {
+            std::fs::metadata(p)
+                .ok()
+                .filter(|m| m.is_file())
+                .map(|m| m.len())
+        };
+        len(from).is_some()
+            && len(from) == len(to)
+            && matches!(
+                (
+                    fsutil::read_file_capped(from, fsutil::MAX_TEXT_BYTES),
+                    fsutil::read_file_capped(to, fsutil::MAX_TEXT_BYTES),
+                ),
+                (Ok(a), Ok(b)) if a == b
+            )
+    };
+    if same_bytes() {
+        return Ok(ModelCopyNeeded::No);
     }
+    Err(format!(
+        "its trained model was not copied: {} already holds another file (the workspace's next \
+         training sets it aside)",
+        to.display()
+    ))
 }
 
 /// What [`Workspace::save_as`] wrote.
@@ -500,7 +513,8 @@ pub struct SavedAs {
     /// The workspace file.
     pub path: PathBuf,
     /// The trained model's copy beside it, or, as a sentence, why there is none and which model file
-    /// the saved file names. `None` when no model was recorded, or the new file's own model file is
+    /// the saved file names. `None` when no model was recorded, the recorded model file is not there
+    /// (nothing to take along: the saved file names its own), or the new file's own model file is
     /// already it.
     pub model: Option<Result<PathBuf, String>>,
 }
@@ -725,6 +739,12 @@ impl Workspace {
             .collect();
         forbidden.extend(before.1.iter().flat_map(|p| [p.clone(), autosave_path(p)]));
         forbidden.extend([path.to_path_buf(), autosave_path(path)]);
+        let before_model = before
+            .0
+            .models
+            .analysis
+            .as_deref()
+            .map(|rel| old_dir.join(rel));
         let copy = before.0.models.analysis.as_deref().map(|rel| {
             let from = old_dir.join(rel);
             let own = model_file(path);
@@ -769,10 +789,11 @@ impl Workspace {
                 })
             }
             Some(Err(why)) => Some(Err(format!(
-                "{why}, so it names the original's model file{}",
-                fallback
+                "{why}, so it names the original's model file {}",
+                before_model
                     .as_deref()
-                    .map(|r| format!(" {}", self.resolve(r).display()))
+                    .map(Path::display)
+                    .map(|d| d.to_string())
                     .unwrap_or_default()
             ))),
         };
@@ -781,7 +802,7 @@ impl Workspace {
 
     /// Takes the model file `from` along to this workspace's own model file ([`model_file`]), as
     /// [`Self::save_as`] does, and records it with `fingerprint`: for a model that finished training
-    /// for the workspace's old folder after a "Save as". Where it cannot (see [`model_copy_needed`]),
+    /// for the workspace's old folder after a "Save as". Where it cannot (see `model_copy_needed`),
     /// `from` is recorded as it is, and the reason is returned.
     pub fn take_model_along(
         &mut self,
@@ -809,7 +830,9 @@ impl Workspace {
             .map(|r| self.resolve(r));
         let why = match model_copy_needed(from, &to, recorded.as_deref(), &forbidden) {
             Ok(ModelCopyNeeded::No) => None,
-            Ok(ModelCopyNeeded::Yes) => fsutil::atomic_copy(from, &to).err().map(|e| e.to_string()),
+            Ok(ModelCopyNeeded::Yes) => fsutil::atomic_copy(from, &to)
+                .err()
+                .map(|e| format!("its trained model could not be copied beside it ({e})")),
             Err(why) => Some(why),
         };
         let rel = match &why {
@@ -1546,12 +1569,17 @@ mod tests {
             Some("models/copy.analysis.json")
         );
         assert_eq!(written.models.fingerprint.as_deref(), Some("fnv1a64:4567"));
-        // Another file at the new name that the workspace does not record is not written over.
+        // Another file at the new name that the workspace does not record is not written over,
+        // neither by the "Save as" nor after it.
         let mut other = workspace_with_a_model(d, "new");
-        other.path = Some(d.join("c/other.json"));
         std::fs::create_dir_all(d.join("c/models")).unwrap();
         std::fs::write(d.join("c/models/other.analysis.json"), "another model").unwrap();
-        other.file.models.analysis = None;
+        let why = other.save_as(&d.join("c/other.json")).unwrap().model;
+        assert!(
+            why.unwrap()
+                .unwrap_err()
+                .contains("already holds another file")
+        );
         let why = other
             .take_model_along(&d.join("a/models/ws.analysis.json"), "fnv1a64:4567")
             .unwrap()
@@ -1561,10 +1589,13 @@ mod tests {
             std::fs::read_to_string(d.join("c/models/other.analysis.json")).unwrap(),
             "another model"
         );
+        let written = WorkspaceFile::load(&d.join("c/other.json")).unwrap();
         assert_eq!(
-            other.file.models.analysis.as_deref(),
+            written.models.analysis.as_deref(),
             Some("../a/models/ws.analysis.json")
         );
+        assert_eq!(written.models.fingerprint.as_deref(), Some("fnv1a64:4567"));
+        assert_eq!(other.file, written);
         // Where it cannot go (a folder in the way), it is recorded where it is.
         std::fs::remove_file(&own).unwrap();
         std::fs::create_dir_all(&own).unwrap();
