@@ -1033,3 +1033,65 @@ fn a_corpus_is_created_from_talking_heads_clips_and_from_a_synthetic_speaker() {
         assert_eq!(loaded_ids(&mut h), ["story1", "story2"]);
     }
 }
+
+/// "Workspace → Open recent": the workspaces opened and saved, most recent first, kept for the next
+/// window; a missing one is greyed out and does nothing; clicking another opens it.
+#[test]
+fn recent_workspaces_are_kept_listed_and_opened() {
+    use headgesture::app::Options;
+    use headgesture::app::panels::Pick;
+    use headgesture::app::recent::Recent;
+    use headgesture::app::workbench::Action;
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (dir, ws_path) = workspace_copy();
+    let recent = dir.path().join("data/recent.json");
+    let opts = |start| Options {
+        start,
+        analyse: false,
+        recent_file: Some(recent.clone()),
+        ..Options::default()
+    };
+    let listed = || Recent::load(Some(recent.clone())).0.entries().to_vec();
+    let mut h = harness_with(opts(Start::File(ws_path.clone())), SIZE);
+    settle(&mut h);
+    assert_eq!(listed(), std::slice::from_ref(&ws_path), "opened");
+    let copy = dir.path().join("copy.json");
+    wb(&mut h)
+        .state
+        .actions
+        .push(Action::Picked(Pick::SaveWorkspaceAs, copy.clone()));
+    h.run_steps(3);
+    assert_eq!(listed(), [copy.clone(), ws_path.clone()], "saved as");
+    drop(h);
+
+    // One that has gone since, listed first.
+    let gone = dir.path().join("gone.json");
+    Recent::load(Some(recent.clone())).0.add(&gone).unwrap();
+    let mut h = harness_with(opts(Start::File(copy.clone())), SIZE);
+    settle(&mut h);
+    assert_eq!(listed(), [copy.clone(), gone.clone(), ws_path.clone()]);
+    let open_menu = |h: &mut Bench<'_>| {
+        h.get_by_label("Workspace").click();
+        h.run_steps(2);
+        h.get_by_label_contains("Open recent").hover();
+        h.run_steps(2);
+    };
+    open_menu(&mut h);
+    h.get_by_label_contains("gone.json").click();
+    h.run_steps(3);
+    assert_eq!(wb(&mut h).state.ws.path.as_deref(), Some(copy.as_path()));
+    assert!(wb(&mut h).state.actions.is_empty());
+    if h.query_by_label_contains("gone.json").is_none() {
+        open_menu(&mut h);
+    }
+    h.get_by_label_contains("workspace.json").click();
+    settle_ok(&mut h);
+    assert_eq!(
+        wb(&mut h).state.ws.path.as_deref(),
+        Some(ws_path.as_path()),
+        "opened from the list"
+    );
+    assert_eq!(listed(), [ws_path, copy, gone]);
+}

@@ -7,7 +7,8 @@
 //! - [`panels`]: one file per panel.
 //! - [`jobs`]: named background tasks with progress, cancel and an error list; the UI never blocks.
 //! - [`motion`]: saving head motion (angle CSV, BVH, glTF, video) from the Synthesis and Transplant panels.
-//! - [`workspace`]: the workspace file (format_version, relative paths, atomic save, autosave, undo).
+//! - [`workspace`]: the workspace file (format_version, relative paths, atomic save, autosave, undo);
+//!   [`recent`]: the list of recently used workspaces.
 //! - [`session`]: the loaded corpus; [`demo`]: the built-in demo speaker; [`playback`]: one transport
 //!   with sound; [`frames`]: video frames through ffmpeg; [`plots`], [`theme`]: shared drawing.
 //!
@@ -23,6 +24,7 @@ pub mod motion;
 pub mod panels;
 pub mod playback;
 pub mod plots;
+pub mod recent;
 pub mod session;
 pub mod theme;
 pub mod workbench;
@@ -80,6 +82,7 @@ pub fn run_with(start: Start, panel: Option<Panel>, size: Option<[f32; 2]>) -> a
                     panel,
                     ready_file: std::env::var_os("HEADGESTURE_READY_FILE").map(Into::into),
                     background_by_clear_color: true,
+                    recent_file: Some(demo::data_dir().join("recent.json")),
                     ..Options::default()
                 },
             );

@@ -136,6 +136,9 @@ pub struct Options {
     /// rasterise (about 44 ms a frame at 1600×1000 on lavapipe). Off where nothing clears to that colour
     /// (egui_kittest snapshots clear to transparent).
     pub background_by_clear_color: bool,
+    /// Where the list of recent workspaces is kept ([`super::recent`]; `None`: in memory only, as in
+    /// tests; the window keeps it in the user's data folder).
+    pub recent_file: Option<PathBuf>,
 }
 
 /// The central panel's background.
@@ -152,6 +155,7 @@ impl Default for Options {
             ready_file: None,
             analyse: true,
             background_by_clear_color: false,
+            recent_file: None,
         }
     }
 }
@@ -196,6 +200,21 @@ pub struct State {
     pub errors: Vec<(String, String)>,
     /// The analysis results (Stage I, II, synthesis) of this session.
     pub analysis: panels::AnalysisState,
+    /// The recently used workspaces ("Open recent").
+    pub recent: super::recent::Recent,
+}
+
+impl State {
+    /// Puts a workspace just opened from its file or saved first in the recent list (not the demo,
+    /// which has its own menu item); a list that cannot be read or saved goes to the error list.
+    pub fn note_recent(&mut self, path: &std::path::Path) {
+        if crate::fsutil::same_target(path, &demo::workspace_path()) {
+            return;
+        }
+        if let Err(e) = self.recent.add(path) {
+            self.errors.push(("Recent workspaces".into(), e));
+        }
+    }
 }
 
 /// The shared head meshes of the 3D views (present when the wgpu renderer is).
@@ -263,6 +282,7 @@ impl Workbench {
         });
         let c2 = ctx.clone();
         let waker: Waker = Arc::new(move || c2.request_repaint());
+        let (recent, recent_problem) = super::recent::Recent::load(opts.recent_file.clone());
         let mut wb = Self {
             state: State {
                 ws: Workspace::new(WorkspaceFile::default(), None),
@@ -270,8 +290,12 @@ impl Workbench {
                 actions: Vec::new(),
                 generating_demo: false,
                 messages: Vec::new(),
-                errors: Vec::new(),
+                errors: recent_problem
+                    .map(|e| ("Recent workspaces".to_owned(), e))
+                    .into_iter()
+                    .collect(),
                 analysis: panels::AnalysisState::default(),
+                recent,
             },
             jobs: Jobs::new(waker.clone()),
             panel: opts.panel.unwrap_or(Panel::Prosody),
@@ -338,6 +362,7 @@ impl Workbench {
         match Workspace::open(&path) {
             Ok(ws) => {
                 self.state.ws = ws;
+                self.state.note_recent(&path);
                 self.offer_recovery();
                 self.state.actions.push(Action::LoadCorpus);
             }
@@ -741,10 +766,49 @@ impl Workbench {
         ctx.send_viewport_cmd(egui::ViewportCommand::Fullscreen(on));
     }
 
+    /// The "Open recent" submenu: the recent workspaces (a missing one greyed out), then "Clear".
+    fn recent_menu(&mut self, ui: &mut egui::Ui) {
+        let entries = self.state.recent.entries().to_vec();
+        if entries.is_empty() {
+            ui.weak("No workspace opened or saved yet");
+        }
+        for p in entries {
+            let folder = p
+                .parent()
+                .and_then(|d| d.file_name())
+                .map(|d| format!("  ({})", d.to_string_lossy()))
+                .unwrap_or_default();
+            let label = format!("{}{folder}", short(&p));
+            let there = p.is_file();
+            let r = ui
+                .add_enabled(there, egui::Button::new(label))
+                .on_hover_text(p.display().to_string())
+                .on_disabled_hover_text(format!("{} is not there (moved or deleted)", p.display()));
+            if r.clicked() {
+                self.state.actions.push(Action::Open(p));
+                ui.close();
+            }
+        }
+        ui.separator();
+        if ui
+            .add_enabled(
+                !self.state.recent.entries().is_empty(),
+                egui::Button::new("Clear the list"),
+            )
+            .clicked()
+        {
+            if let Err(e) = self.state.recent.clear() {
+                self.jobs.report_error("Recent workspaces", e);
+            }
+            ui.close();
+        }
+    }
+
     /// Saves the workspace; false (with the error in the list) when it was not saved.
     fn save(&mut self) -> bool {
         match self.state.ws.save() {
             Ok(p) => {
+                self.state.note_recent(&p);
                 self.state.messages.push(format!("Saved {}", p.display()));
                 true
             }
@@ -992,6 +1056,7 @@ impl Workbench {
                             self.state.actions.push(Action::OpenDemo);
                             ui.close();
                         }
+                        ui.menu_button("Open recent", |ui| self.recent_menu(ui));
                         ui.separator();
                         if ui
                             .add(egui::Button::new("Save").shortcut_text("Ctrl+S"))

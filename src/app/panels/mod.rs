@@ -153,6 +153,7 @@ pub fn save_workspace_as(
 ) -> bool {
     match state.ws.save_as(path) {
         Ok(saved) => {
+            state.note_recent(&saved.path);
             state.messages.push(match &saved.model {
                 None => format!("Saved {}", saved.path.display()),
                 Some(Ok(model)) => format!(
