@@ -1068,7 +1068,7 @@ fn recent_workspaces_are_kept_listed_and_opened() {
 
     // One that has gone since, listed first.
     let gone = dir.path().join("gone.json");
-    Recent::load(Some(recent.clone())).0.add(&gone).unwrap();
+    assert_eq!(Recent::load(Some(recent.clone())).0.add(&gone), None);
     let mut h = harness_with(opts(Start::File(copy.clone())), SIZE);
     settle(&mut h);
     assert_eq!(listed(), [copy.clone(), gone.clone(), ws_path.clone()]);

@@ -498,7 +498,7 @@ fn save_trained(
     let mut kept = None;
     let saved = target.map(|(dir, rel)| {
         let path = dir.join(&rel);
-        kept = set_aside_unrecorded(&path, recorded.as_deref());
+        kept = set_aside_unrecorded(&path, recorded.as_deref())?;
         model
             .save(&path)
             .map(|()| (dir, rel))
@@ -512,29 +512,30 @@ fn save_trained(
     }
 }
 
-/// Before a trained model is saved at `path`: a file there that is not the model the workspace
-/// records (`recorded`) is moved aside rather than replaced (one that cannot be read as a model to
+/// Before a model is saved at `path`: a file there that is not the model the workspace records
+/// (`recorded`) is moved aside rather than replaced (one that cannot be read as a model to
 /// `*.unreadable.json`, another model to `*.replaced.json`): it may be one from a newer build, or a
-/// model another workspace or `headgesture analyze --out` put there. Returns what was done, in words.
-fn set_aside_unrecorded(path: &Path, recorded: Option<&Path>) -> Option<String> {
+/// model another workspace or `headgesture analyze --out` put there. `Ok(Some(_))` says what was
+/// done, in words; `Err` when it could not be moved (then nothing may be saved there).
+fn set_aside_unrecorded(path: &Path, recorded: Option<&Path>) -> Result<Option<String>, String> {
     if !path.exists() || recorded.is_some_and(|r| crate::fsutil::same_target(r, path)) {
-        return None;
+        return Ok(None);
     }
-    let tag = match AnalysisModel::load(path) {
-        Ok(_) => "replaced",
-        Err(_) => "unreadable",
+    let (tag, what) = match AnalysisModel::load(path) {
+        Ok(_) => ("replaced", "a model this workspace does not record"),
+        Err(_) => ("unreadable", "a file that cannot be read as a model"),
     };
-    Some(match crate::fsutil::move_aside(path, tag) {
-        Ok(aside) => format!(
-            "{} held a model this workspace does not record; it is kept as {}",
+    match crate::fsutil::move_aside(path, tag) {
+        Ok(aside) => Ok(Some(format!(
+            "{} held {what}; it is kept as {}",
             path.display(),
             aside.display()
-        ),
-        Err(e) => format!(
-            "{} could not be moved aside ({e}); it is replaced",
+        ))),
+        Err(e) => Err(format!(
+            "{} holds {what}, which could not be moved aside ({e}), so nothing was saved over it",
             path.display()
-        ),
-    })
+        )),
+    }
 }
 
 /// Records a model that [`save_trained`] saved (or reports why it was not saved).
@@ -758,6 +759,8 @@ fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
         let mut model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
         let joint = joint_result(&data, &model)?;
+        // A cancelled (superseded) job saves nothing: its result would not be applied.
+        ctl.check()?;
         let record = save_trained(&mut model, dir, recorded, fingerprint);
         let (sweep2, model) = (Arc::new(sweep2), Arc::new(model));
         Ok(apply(move |s: &mut State| {
@@ -795,6 +798,8 @@ fn start_choose2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
         let mut model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
         let joint = joint_result(&data, &model)?;
+        // A cancelled (superseded) job saves nothing: its result would not be applied.
+        ctl.check()?;
         let record = save_trained(&mut model, dir, recorded, fingerprint);
         let model = Arc::new(model);
         Ok(apply(move |s: &mut State| {
@@ -905,8 +910,10 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
         );
         return;
     };
+    let recorded = recorded_model(state);
     jobs.spawn("export", "Saving the model and TextGrids", move |ctl| {
         let path = dir.join(rel);
+        let kept = set_aside_unrecorded(&path, recorded.as_deref()).map_err(anyhow::Error::msg)?;
         model.save(&path)?;
         let ids: Vec<String> = model.labels.iter().map(|l| l.id.clone()).collect();
         for (i, id) in ids.iter().enumerate() {
@@ -916,10 +923,11 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
             grid.write(&dir.join("exports").join(format!("{id}.TextGrid")))?;
         }
         let message = format!(
-            "saved {} and {} TextGrid(s) in {}",
+            "saved {} and {} TextGrid(s) in {}{}",
             path.display(),
             ids.len(),
-            dir.join("exports").display()
+            dir.join("exports").display(),
+            kept.map(|k| format!(" ({k})")).unwrap_or_default()
         );
         Ok(apply(move |s: &mut State| {
             s.messages.push(message);
@@ -1183,15 +1191,18 @@ mod tests {
     fn a_file_the_workspace_does_not_record_is_set_aside_before_a_model_is_saved_there() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("models/ws.analysis.json");
-        assert_eq!(set_aside_unrecorded(&path, None), None, "nothing there");
+        assert_eq!(set_aside_unrecorded(&path, None), Ok(None), "nothing there");
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         std::fs::write(&path, "{ from a newer build").unwrap();
         // The workspace's own recorded model is simply replaced by the next training.
-        assert_eq!(set_aside_unrecorded(&path, Some(&path)), None);
+        assert_eq!(set_aside_unrecorded(&path, Some(&path)), Ok(None));
         assert!(path.is_file());
         // Recorded elsewhere (or not at all): kept aside, and said so.
         let other = dir.path().join("elsewhere.json");
-        let said = set_aside_unrecorded(&path, Some(&other)).expect("set aside");
+        let said = set_aside_unrecorded(&path, Some(&other))
+            .unwrap()
+            .expect("set aside");
+        assert!(said.contains("cannot be read as a model"), "{said}");
         let aside = dir.path().join("models/ws.analysis.unreadable.json");
         assert!(said.contains(&aside.display().to_string()), "{said}");
         assert!(!path.exists());

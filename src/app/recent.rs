@@ -6,17 +6,22 @@
 //! ```
 //!
 //! A workspace joins the list when it is opened from its file or saved (also by "Save as…"); the demo
-//! has its own menu item and is not listed. Paths are absolute (made so from the working folder, links
-//! not followed) and listed once; at most [`MAX_ENTRIES`]. Each change re-reads the file first, so two
-//! windows add to one list instead of dropping each other's entries, and saves it atomically. A list
-//! file that cannot be read (damaged, or from a newer build) is moved aside to `recent.unreadable.json`
-//! before anything replaces it, and the window says so; the list then starts empty.
+//! has its own menu item and is not listed. Paths are absolute (the folder made canonical, the file
+//! name kept) and listed once; at most [`MAX_ENTRIES`]. Each change re-reads the file first, so two
+//! windows add to one list instead of dropping each other's entries (there is no lock: two changes
+//! in the same instant can still lose one), and saves it atomically; the menu re-reads it every few
+//! seconds while it is open. Fields this build does not know are ignored. A list from a newer build
+//! (a higher `format_version`) is read but not written. A list that cannot be read (damaged) is moved
+//! aside to `recent.unreadable.json` before anything replaces it, and the next change writes a new
+//! one from the list in memory. Each kind of problem is reported once per window, not at every open
+//! and save.
 
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use crate::fsutil::{self, FileError};
+use crate::fsutil;
 
 /// Version of `recent.json`.
 pub const FORMAT_VERSION: u32 = 1;
@@ -24,8 +29,10 @@ pub const FORMAT_VERSION: u32 = 1;
 /// How many workspaces the list keeps.
 pub const MAX_ENTRIES: usize = 10;
 
+/// How long the open menu trusts its copy of the list (and of which entries exist).
+const REFRESH: Duration = Duration::from_secs(2);
+
 #[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 struct RecentFile {
     format_version: u32,
     workspaces: Vec<PathBuf>,
@@ -36,17 +43,24 @@ struct RecentFile {
 pub struct Recent {
     file: Option<PathBuf>,
     entries: Vec<PathBuf>,
+    /// Which entries are files, as of `checked`.
+    exists: Vec<bool>,
+    checked: Option<Instant>,
+    /// The file was written by a newer build: read, never written.
+    newer: bool,
+    /// A problem was reported already (later ones are not).
+    reported: bool,
 }
 
 impl Recent {
-    /// The list kept in `file`. A file that does not exist is an empty list; one that cannot be read
-    /// is moved aside, and the second value says where and why (for the error list).
+    /// The list kept in `file`. A file that does not exist is an empty list; the second value is a
+    /// problem to report (a list moved aside as unreadable, or one from a newer build).
     pub fn load(file: Option<PathBuf>) -> (Self, Option<String>) {
         let mut r = Self {
             file,
-            entries: Vec::new(),
+            ..Self::default()
         };
-        let problem = r.reread().err();
+        let problem = r.reread().err().and_then(|e| r.once(e));
         (r, problem)
     }
 
@@ -55,26 +69,54 @@ impl Recent {
         &self.entries
     }
 
-    /// Puts `workspace` first in the list and saves it. `Err` (in words) when the list could not be
-    /// read or saved; the list in memory has the workspace first either way.
-    pub fn add(&mut self, workspace: &Path) -> Result<(), String> {
-        let problem = self.reread().err();
-        let p = std::path::absolute(workspace).unwrap_or_else(|_| workspace.to_path_buf());
+    /// The entries with whether each is a file, re-read from the list file (and checked on disk) when
+    /// the last look is older than a few seconds: for the open menu, which is drawn every frame.
+    pub fn refreshed(&mut self) -> (Vec<(PathBuf, bool)>, Option<String>) {
+        let stale = self.checked.is_none_or(|t| t.elapsed() >= REFRESH);
+        let mut problem = None;
+        if stale {
+            problem = self.reread().err().and_then(|e| self.once(e));
+            self.exists = self.entries.iter().map(|p| p.is_file()).collect();
+            self.checked = Some(Instant::now());
+        }
+        let listed = self
+            .entries
+            .iter()
+            .cloned()
+            .zip(self.exists.iter().copied().chain(std::iter::repeat(false)))
+            .collect();
+        (listed, problem)
+    }
+
+    /// Puts `workspace` first in the list and saves it. Returns a problem to report (the list could
+    /// not be read or saved), the first time one occurs; the list in memory has the workspace first
+    /// either way.
+    pub fn add(&mut self, workspace: &Path) -> Option<String> {
+        let read = self.reread().err();
+        let p = absolute(workspace);
         self.entries
             .retain(|e| e != &p && !fsutil::same_file(e, &p));
         self.entries.insert(0, p);
         self.entries.truncate(MAX_ENTRIES);
+        self.checked = None;
         let saved = self.save().err();
-        match (problem, saved) {
-            (None, None) => Ok(()),
-            (a, b) => Err(a.into_iter().chain(b).collect::<Vec<_>>().join("; ")),
+        let problem: Vec<String> = read.into_iter().chain(saved).collect();
+        if problem.is_empty() {
+            None
+        } else {
+            self.once(problem.join("; "))
         }
     }
 
-    /// Empties the list and saves it.
+    /// Empties the list and saves it; `Err` says why it could not be saved.
     pub fn clear(&mut self) -> Result<(), String> {
         self.entries.clear();
+        self.checked = None;
         self.save()
+    }
+
+    fn once(&mut self, problem: String) -> Option<String> {
+        (!std::mem::replace(&mut self.reported, true)).then_some(problem)
     }
 
     /// Replaces the list in memory by the file's (nothing when there is no file or no list file yet).
@@ -89,14 +131,22 @@ impl Recent {
             .map_err(|e| e.to_string())
             .and_then(|text| parse(&text).map_err(|e| format!("{}: {e}", file.display())));
         match read {
-            Ok(entries) => {
+            Ok((version, entries)) => {
                 self.entries = entries;
+                self.newer = version > FORMAT_VERSION;
+                if self.newer {
+                    return Err(format!(
+                        "{} was written by a newer headgesture (format_version {version}): it is \
+                         read, and this window does not change it",
+                        file.display()
+                    ));
+                }
                 Ok(())
             }
             Err(why) => Err(match fsutil::move_aside_unreadable(&file) {
                 Ok(aside) => format!(
-                    "The list of recent workspaces cannot be read ({why}); it is kept as {} and a \
-                     new list begins",
+                    "The list of recent workspaces cannot be read ({why}); it is kept as {}, and \
+                     the next change writes a new list",
                     aside.display()
                 ),
                 Err(e) => format!(
@@ -111,6 +161,12 @@ impl Recent {
         let Some(file) = &self.file else {
             return Ok(());
         };
+        if self.newer {
+            return Err(format!(
+                "{} is from a newer headgesture: not written",
+                file.display()
+            ));
+        }
         // Not over a list that could not be read nor moved aside.
         if file.symlink_metadata().is_ok()
             && fsutil::read_to_string(file).is_ok_and(|t| parse(&t).is_err())
@@ -126,21 +182,24 @@ impl Recent {
         };
         let mut text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
         text.push('\n');
-        fsutil::atomic_write(file, text.as_bytes()).map_err(|e: FileError| e.to_string())
+        fsutil::atomic_write(file, text.as_bytes()).map_err(|e| e.to_string())
     }
 }
 
-fn parse(text: &str) -> Result<Vec<PathBuf>, String> {
-    let doc: RecentFile = serde_json::from_str(text).map_err(|e| e.to_string())?;
-    if doc.format_version != FORMAT_VERSION {
-        return Err(format!(
-            "format_version {} (this build reads {FORMAT_VERSION})",
-            doc.format_version
-        ));
+/// `p` made absolute: its folder canonical (links and `..` resolved) when it exists, the file name
+/// kept as it is; else made absolute from the working folder by text.
+fn absolute(p: &Path) -> PathBuf {
+    let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    match (abs.parent().map(std::fs::canonicalize), abs.file_name()) {
+        (Some(Ok(dir)), Some(name)) => dir.join(name),
+        _ => abs,
     }
-    let mut v = doc.workspaces;
-    v.truncate(MAX_ENTRIES);
-    Ok(v)
+}
+
+/// The format version and the workspaces of a list file.
+fn parse(text: &str) -> Result<(u32, Vec<PathBuf>), String> {
+    let doc: RecentFile = serde_json::from_str(text).map_err(|e| e.to_string())?;
+    Ok((doc.format_version, doc.workspaces))
 }
 
 #[cfg(test)]
@@ -155,85 +214,136 @@ mod tests {
         assert!(problem.is_none() && r.entries().is_empty());
         let ws = |k: usize| dir.path().join(format!("w{k}.json"));
         for k in 0..12 {
-            r.add(&ws(k)).unwrap();
+            assert_eq!(r.add(&ws(k)), None);
         }
-        // The same file named another way is not listed twice.
-        std::fs::write(ws(5), "{}").unwrap();
-        r.add(&dir.path().join(".").join("w5.json")).unwrap();
-        let expect: Vec<PathBuf> = [5, 11, 10, 9, 8, 7, 6, 4, 3, 2]
+        // The same file reached through a linked folder, or with `..`, is not listed twice.
+        std::fs::create_dir_all(dir.path().join("sub")).unwrap();
+        std::os::unix::fs::symlink(dir.path(), dir.path().join("link")).unwrap();
+        assert_eq!(r.add(&dir.path().join("link/w5.json")), None);
+        assert_eq!(r.add(&dir.path().join("sub/../w6.json")), None);
+        let expect: Vec<PathBuf> = [6, 5, 11, 10, 9, 8, 7, 4, 3, 2]
             .iter()
             .map(|&k| ws(k))
             .collect();
-        assert_eq!(r.entries().len(), MAX_ENTRIES);
-        assert_eq!(r.entries()[1..], expect[1..]);
-        assert!(fsutil::same_file(&r.entries()[0], &ws(5)));
+        let canonical: Vec<PathBuf> = expect
+            .iter()
+            .map(|p| {
+                std::fs::canonicalize(dir.path())
+                    .unwrap()
+                    .join(p.file_name().unwrap())
+            })
+            .collect();
+        assert_eq!(r.entries(), canonical);
         let (again, problem) = Recent::load(Some(file.clone()));
         assert!(problem.is_none());
         assert_eq!(again.entries(), r.entries());
-        // A relative path is stored absolute.
-        assert!(again.entries().iter().all(|p| p.is_absolute()));
     }
 
     #[test]
-    fn two_windows_add_to_one_list() {
+    fn a_relative_path_is_listed_absolute() {
+        let (mut r, _) = Recent::load(None);
+        r.add(Path::new("some/where/w.json"));
+        let p = &r.entries()[0];
+        assert!(
+            p.is_absolute() && p.ends_with("some/where/w.json"),
+            "{}",
+            p.display()
+        );
+    }
+
+    #[test]
+    fn two_windows_add_to_one_list_and_the_menu_sees_the_other() {
         let dir = tempfile::tempdir().unwrap();
         let file = dir.path().join("recent.json");
         let (mut a, _) = Recent::load(Some(file.clone()));
         let (mut b, _) = Recent::load(Some(file.clone()));
-        a.add(&dir.path().join("a.json")).unwrap();
-        b.add(&dir.path().join("b.json")).unwrap();
-        assert_eq!(
-            b.entries(),
-            [dir.path().join("b.json"), dir.path().join("a.json")]
-        );
-        r_clear_and_reload(&mut b, &file);
-    }
-
-    fn r_clear_and_reload(r: &mut Recent, file: &Path) {
-        r.clear().unwrap();
-        assert!(
-            Recent::load(Some(file.to_path_buf()))
-                .0
-                .entries()
-                .is_empty()
-        );
+        let (wa, wb) = (dir.path().join("a.json"), dir.path().join("b.json"));
+        std::fs::write(&wa, "{}").unwrap();
+        a.add(&wa);
+        b.add(&wb);
+        let canon = |p: &Path| {
+            std::fs::canonicalize(dir.path())
+                .unwrap()
+                .join(p.file_name().unwrap())
+        };
+        assert_eq!(b.entries(), [canon(&wb), canon(&wa)]);
+        // Window a's menu shows b's entry (re-read), and which entry is a file.
+        let (listed, problem) = a.refreshed();
+        assert!(problem.is_none());
+        assert_eq!(listed, [(canon(&wb), false), (canon(&wa), true)]);
+        b.clear().unwrap();
+        assert!(Recent::load(Some(file)).0.entries().is_empty());
     }
 
     #[test]
-    fn an_unreadable_list_is_moved_aside_not_replaced() {
+    fn an_unreadable_list_is_moved_aside_and_reported_once() {
         let dir = tempfile::tempdir().unwrap();
         let file = dir.path().join("recent.json");
-        for bad in [
-            "{ not json",
-            r#"{ "format_version": 2, "workspaces": [] }"#,
-            r#"{ "format_version": 1, "workspaces": [], "pinned": [] }"#,
-        ] {
-            std::fs::write(&file, bad).unwrap();
-            let (mut r, problem) = Recent::load(Some(file.clone()));
-            let problem = problem.expect("said");
-            assert!(
-                problem.contains("cannot be read") && problem.contains("unreadable"),
-                "{problem}"
-            );
-            assert!(r.entries().is_empty());
-            let aside = std::fs::read_dir(dir.path())
-                .unwrap()
-                .filter_map(|e| e.ok())
-                .map(|e| e.path())
-                .filter(|p| p.to_string_lossy().contains("unreadable"))
-                .find(|p| std::fs::read_to_string(p).unwrap() == bad);
-            assert!(aside.is_some(), "{bad} kept aside");
-            r.add(&dir.path().join("w.json")).unwrap();
-            assert_eq!(Recent::load(Some(file.clone())).0.entries().len(), 1);
-            std::fs::remove_file(&file).unwrap();
-        }
+        std::fs::write(&file, "{ not json").unwrap();
+        let (mut r, problem) = Recent::load(Some(file.clone()));
+        let problem = problem.expect("said");
+        assert!(
+            problem.contains("cannot be read") && problem.contains("recent.unreadable.json"),
+            "{problem}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(dir.path().join("recent.unreadable.json")).unwrap(),
+            "{ not json"
+        );
+        assert!(r.entries().is_empty());
+        assert_eq!(r.add(&dir.path().join("w.json")), None);
+        assert_eq!(Recent::load(Some(file.clone())).0.entries().len(), 1);
+        // Damaged again in this window's life: moved aside again, but not reported a second time.
+        std::fs::write(&file, "[]").unwrap();
+        assert_eq!(r.add(&dir.path().join("v.json")), None);
+        assert_eq!(
+            std::fs::read_to_string(dir.path().join("recent.unreadable.2.json")).unwrap(),
+            "[]"
+        );
+        assert_eq!(Recent::load(Some(file)).0.entries().len(), 2);
     }
 
     #[test]
-    fn no_file_keeps_the_list_in_memory() {
-        let (mut r, problem) = Recent::load(None);
+    fn a_newer_list_is_read_not_written_and_unknown_fields_are_ignored() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("recent.json");
+        let newer =
+            r#"{ "format_version": 2, "workspaces": ["/x/a.json"], "pinned": ["/x/b.json"] }"#;
+        std::fs::write(&file, newer).unwrap();
+        let (mut r, problem) = Recent::load(Some(file.clone()));
+        assert!(problem.expect("said").contains("newer headgesture"));
+        assert_eq!(r.entries(), [PathBuf::from("/x/a.json")]);
+        assert_eq!(r.add(&dir.path().join("w.json")), None, "reported once");
+        assert_eq!(
+            std::fs::read_to_string(&file).unwrap(),
+            newer,
+            "not written"
+        );
+        // Same version with a field this build does not know: read, and written without it.
+        std::fs::write(
+            &file,
+            r#"{ "format_version": 1, "workspaces": [], "pinned": [] }"#,
+        )
+        .unwrap();
+        let (mut r, problem) = Recent::load(Some(file.clone()));
         assert!(problem.is_none());
-        r.add(Path::new("/x/w.json")).unwrap();
-        assert_eq!(r.entries(), [PathBuf::from("/x/w.json")]);
+        assert_eq!(r.add(&dir.path().join("w.json")), None);
+        assert_eq!(Recent::load(Some(file)).0.entries().len(), 1);
+    }
+
+    #[test]
+    fn an_unwritable_list_is_reported_once() {
+        let dir = tempfile::tempdir().unwrap();
+        // The list's folder is a file: it cannot be saved.
+        std::fs::write(dir.path().join("data"), "").unwrap();
+        let (mut r, problem) = Recent::load(Some(dir.path().join("data/recent.json")));
+        assert!(problem.is_none());
+        let first = r.add(&dir.path().join("a.json")).expect("said");
+        assert!(
+            first.contains("recent.json") || first.contains("data"),
+            "{first}"
+        );
+        assert_eq!(r.add(&dir.path().join("b.json")), None, "not again");
+        assert_eq!(r.entries().len(), 2, "kept in memory");
     }
 }

@@ -211,7 +211,7 @@ impl State {
         if crate::fsutil::same_target(path, &demo::workspace_path()) {
             return;
         }
-        if let Err(e) = self.recent.add(path) {
+        if let Some(e) = self.recent.add(path) {
             self.errors.push(("Recent workspaces".into(), e));
         }
     }
@@ -768,18 +768,20 @@ impl Workbench {
 
     /// The "Open recent" submenu: the recent workspaces (a missing one greyed out), then "Clear".
     fn recent_menu(&mut self, ui: &mut egui::Ui) {
-        let entries = self.state.recent.entries().to_vec();
+        let (entries, problem) = self.state.recent.refreshed();
+        if let Some(e) = problem {
+            self.jobs.report_error("Recent workspaces", e);
+        }
         if entries.is_empty() {
             ui.weak("No workspace opened or saved yet");
         }
-        for p in entries {
+        for (p, there) in entries {
             let folder = p
                 .parent()
                 .and_then(|d| d.file_name())
                 .map(|d| format!("  ({})", d.to_string_lossy()))
                 .unwrap_or_default();
             let label = format!("{}{folder}", short(&p));
-            let there = p.is_file();
             let r = ui
                 .add_enabled(there, egui::Button::new(label))
                 .on_hover_text(p.display().to_string())

@@ -449,14 +449,17 @@ enum ModelCopyNeeded {
     /// Nothing to copy: it is there already (the same file, or one with the same bytes), or there is
     /// no model file to take along and nothing at the new name.
     No,
+    /// No model file to take along, and another file at the new name: no model is recorded (naming
+    /// that file would let the workspace's next training write over it as its own).
+    Forget,
 }
 
 /// Whether the model file `from` can be copied to `to` (a workspace's own model file), which must
 /// not be one of the `forbidden` files (those the workspace reads, the workspace files themselves).
 /// A file already at `to` with other bytes is not written over, unless it is the model the
 /// workspace records (`recorded`): it may be a model another workspace names, or one from a newer
-/// build that could not be read. (The workspace's next training moves such a file aside before it
-/// saves there: `engine::save_trained`.) `Err` says why not, in words.
+/// build that could not be read. (A training of a workspace that does not record it moves it aside
+/// before saving there: `engine::save_trained`.) `Err` says why not, in words.
 fn model_copy_needed(
     from: &Path,
     to: &Path,
@@ -474,8 +477,12 @@ fn model_copy_needed(
     }
     if !from.exists() {
         // No model file to take along (deleted, or moved aside as unreadable): the new file names
-        // its own, which its next training writes (setting aside what it finds there).
-        return Ok(ModelCopyNeeded::No);
+        // its own, which its next training writes, unless another file is there.
+        return Ok(if to.exists() {
+            ModelCopyNeeded::Forget
+        } else {
+            ModelCopyNeeded::No
+        });
     }
     if !to.exists() || recorded.is_some_and(|r| fsutil::same_target(r, to)) {
         return Ok(ModelCopyNeeded::Yes);
@@ -752,8 +759,13 @@ impl Workspace {
             // (The recorded model is `from` itself, not a file at the new name.)
             model_copy_needed(&from, &to, None, &forbidden).map(|needed| (from, to, own, needed))
         });
-        if let Some(Ok((_, _, own, _))) = &copy {
-            self.file.models.analysis = Some(own.clone());
+        match &copy {
+            Some(Ok((_, _, _, ModelCopyNeeded::Forget))) => {
+                self.file.models.analysis = None;
+                self.file.models.fingerprint = None;
+            }
+            Some(Ok((_, _, own, _))) => self.file.models.analysis = Some(own.clone()),
+            _ => {}
         }
         self.path = Some(path.to_path_buf());
         self.protected = None;
@@ -766,6 +778,12 @@ impl Workspace {
         };
         let model = match copy {
             None | Some(Ok((_, _, _, ModelCopyNeeded::No))) => None,
+            Some(Ok((from, to, _, ModelCopyNeeded::Forget))) => Some(Err(format!(
+                "its recorded model file {} is not there, and {} holds another file: no model is \
+                 recorded (the next analysis saves one beside it)",
+                from.display(),
+                to.display()
+            ))),
             Some(Ok((from, to, _, ModelCopyNeeded::Yes))) => {
                 Some(match fsutil::atomic_copy(&from, &to) {
                     Ok(()) => Ok(to),
@@ -830,6 +848,8 @@ impl Workspace {
             .map(|r| self.resolve(r));
         let why = match model_copy_needed(from, &to, recorded.as_deref(), &forbidden) {
             Ok(ModelCopyNeeded::No) => None,
+            // (`from` was just saved, so it is there; were it not, it is recorded as it is.)
+            Ok(ModelCopyNeeded::Forget) => Some(format!("{} is not there", from.display())),
             Ok(ModelCopyNeeded::Yes) => fsutil::atomic_copy(from, &to)
                 .err()
                 .map(|e| format!("its trained model could not be copied beside it ({e})")),
@@ -1530,6 +1550,24 @@ mod tests {
         assert_eq!(
             ws.file.models.analysis.as_deref(),
             Some("models/copy.analysis.json")
+        );
+
+        // No model file to take along, and another file at the new name: no model is recorded, and
+        // that file is left as it is.
+        let mut ws = workspace_with_a_model(d, "the model");
+        std::fs::remove_file(&original).unwrap();
+        std::fs::create_dir_all(d.join("h/models")).unwrap();
+        std::fs::write(d.join("h/models/copy.analysis.json"), "another model").unwrap();
+        let why = ws.save_as(&d.join("h/copy.json")).unwrap().model;
+        assert!(why.unwrap().unwrap_err().contains("no model is recorded"));
+        let written = WorkspaceFile::load(&d.join("h/copy.json")).unwrap();
+        assert_eq!(
+            (written.models.analysis, written.models.fingerprint),
+            (None, None)
+        );
+        assert_eq!(
+            std::fs::read_to_string(d.join("h/models/copy.analysis.json")).unwrap(),
+            "another model"
         );
 
         // A save that fails (the name is a folder) writes no model either.
