@@ -190,6 +190,21 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
         .count();
     assert!(expected > 0);
     assert_eq!(nods, expected);
+    // Saving again replaces the workspace's own model: nothing is set aside as another's.
+    h.get_by_label("💾 Save model and TextGrids").click();
+    settle_ok(&mut h);
+    let recorded = headgesture::app::workspace::WorkspaceFile::load(&ws).unwrap();
+    assert_eq!(
+        recorded.models.analysis.as_deref(),
+        Some("models/analysis.json")
+    );
+    let aside: Vec<_> = std::fs::read_dir(dir.join("models"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("replaced") || n.contains("unreadable"))
+        .collect();
+    assert!(aside.is_empty(), "{aside:?}");
 }
 
 /// Frame `k` (the middle frame, or the one where the two series differ most) of the side-by-side

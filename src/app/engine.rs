@@ -911,8 +911,9 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
         return;
     };
     let recorded = recorded_model(state);
+    let fingerprint = model.inputs_fingerprint.clone();
     jobs.spawn("export", "Saving the model and TextGrids", move |ctl| {
-        let path = dir.join(rel);
+        let path = dir.join(&rel);
         let kept = set_aside_unrecorded(&path, recorded.as_deref()).map_err(anyhow::Error::msg)?;
         model.save(&path)?;
         let ids: Vec<String> = model.labels.iter().map(|l| l.id.clone()).collect();
@@ -931,7 +932,19 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
         );
         Ok(apply(move |s: &mut State| {
             s.messages.push(message);
-            Ok(())
+            // The file is now the workspace's model (as a training saves it), while it is still
+            // the workspace's own model file and current: recorded, so a later training or export
+            // replaces it instead of setting it aside as another's.
+            match fingerprint {
+                Some(fp)
+                    if model_dir(s) == Some((dir, rel.clone())) && tokens(s).fingerprint == fp =>
+                {
+                    s.ws.record_model(&rel, &fp).map_err(|e| {
+                        anyhow::anyhow!("the model was exported, but could not be recorded: {e}")
+                    })
+                }
+                _ => Ok(()),
+            }
         }))
     });
 }

@@ -46,10 +46,19 @@ pub struct Recent {
     /// Which entries are files, as of `checked`.
     exists: Vec<bool>,
     checked: Option<Instant>,
-    /// The file was written by a newer build: read, never written.
-    newer: bool,
-    /// A problem was reported already (later ones are not).
-    reported: bool,
+    /// The kinds of problem reported already ([`Problem`] bits; each is reported once).
+    reported: u8,
+}
+
+/// The kinds of problem with the list file, each reported once per window.
+#[derive(Debug, Clone, Copy)]
+enum Problem {
+    /// Damaged (moved aside, or not even that).
+    Unreadable = 1,
+    /// From a newer build (read, not written).
+    Newer = 2,
+    /// Could not be saved.
+    Unsaved = 4,
 }
 
 impl Recent {
@@ -60,7 +69,7 @@ impl Recent {
             file,
             ..Self::default()
         };
-        let problem = r.reread().err().and_then(|e| r.once(e));
+        let problem = r.reread().err().and_then(|(k, e)| r.once(k, e));
         (r, problem)
     }
 
@@ -75,7 +84,7 @@ impl Recent {
         let stale = self.checked.is_none_or(|t| t.elapsed() >= REFRESH);
         let mut problem = None;
         if stale {
-            problem = self.reread().err().and_then(|e| self.once(e));
+            problem = self.reread().err().and_then(|(k, e)| self.once(k, e));
             self.exists = self.entries.iter().map(|p| p.is_file()).collect();
             self.checked = Some(Instant::now());
         }
@@ -88,9 +97,9 @@ impl Recent {
         (listed, problem)
     }
 
-    /// Puts `workspace` first in the list and saves it. Returns a problem to report (the list could
-    /// not be read or saved), the first time one occurs; the list in memory has the workspace first
-    /// either way.
+    /// Puts `workspace` first in the list and saves it. Returns the problems to report (the list
+    /// could not be read or saved), each kind the first time it occurs; the list in memory has the
+    /// workspace first either way.
     pub fn add(&mut self, workspace: &Path) -> Option<String> {
         let read = self.reread().err();
         let p = absolute(workspace);
@@ -100,89 +109,117 @@ impl Recent {
         self.entries.truncate(MAX_ENTRIES);
         self.checked = None;
         let saved = self.save().err();
-        let problem: Vec<String> = read.into_iter().chain(saved).collect();
-        if problem.is_empty() {
-            None
-        } else {
-            self.once(problem.join("; "))
-        }
+        let problems: Vec<String> = read
+            .into_iter()
+            .chain(saved)
+            .filter_map(|(k, e)| self.once(k, e))
+            .collect();
+        (!problems.is_empty()).then(|| problems.join("; "))
     }
 
     /// Empties the list and saves it; `Err` says why it could not be saved.
     pub fn clear(&mut self) -> Result<(), String> {
         self.entries.clear();
         self.checked = None;
-        self.save()
+        self.save().map_err(|(_, e)| e)
     }
 
-    fn once(&mut self, problem: String) -> Option<String> {
-        (!std::mem::replace(&mut self.reported, true)).then_some(problem)
+    fn once(&mut self, kind: Problem, problem: String) -> Option<String> {
+        let bit = kind as u8;
+        let first = self.reported & bit == 0;
+        self.reported |= bit;
+        first.then_some(problem)
     }
 
     /// Replaces the list in memory by the file's (nothing when there is no file or no list file yet).
-    fn reread(&mut self) -> Result<(), String> {
+    fn reread(&mut self) -> Result<(), (Problem, String)> {
         let Some(file) = self.file.clone() else {
             return Ok(());
         };
         if file.symlink_metadata().is_err() {
             return Ok(());
         }
-        let read = fsutil::read_to_string(&file)
-            .map_err(|e| e.to_string())
-            .and_then(|text| parse(&text).map_err(|e| format!("{}: {e}", file.display())));
-        match read {
-            Ok((version, entries)) => {
+        let text = fsutil::read_to_string(&file).map_err(|e| e.to_string());
+        // A newer build's list is read as far as this build understands it, and never moved aside
+        // or written, whatever its shape.
+        if let Some(version) = text.as_deref().ok().and_then(version_of)
+            && version > FORMAT_VERSION
+        {
+            if let Some(Ok(entries)) = text.as_deref().ok().map(parse) {
                 self.entries = entries;
-                self.newer = version > FORMAT_VERSION;
-                if self.newer {
-                    return Err(format!(
-                        "{} was written by a newer headgesture (format_version {version}): it is \
-                         read, and this window does not change it",
-                        file.display()
-                    ));
-                }
+            }
+            return Err((
+                Problem::Newer,
+                format!(
+                    "{} was written by a newer headgesture (format_version {version}): it is read, \
+                     and this window does not change it (workspaces opened here are not listed)",
+                    file.display()
+                ),
+            ));
+        }
+        let read = text.and_then(|t| parse(&t).map_err(|e| format!("{}: {e}", file.display())));
+        match read {
+            Ok(entries) => {
+                self.entries = entries;
                 Ok(())
             }
-            Err(why) => Err(match fsutil::move_aside_unreadable(&file) {
-                Ok(aside) => format!(
-                    "The list of recent workspaces cannot be read ({why}); it is kept as {}, and \
-                     the next change writes a new list",
-                    aside.display()
-                ),
-                Err(e) => format!(
-                    "The list of recent workspaces cannot be read ({why}), nor moved aside ({e}); \
-                     it is not written over"
-                ),
-            }),
+            Err(why) => Err((
+                Problem::Unreadable,
+                match fsutil::move_aside_unreadable(&file) {
+                    Ok(aside) => format!(
+                        "The list of recent workspaces cannot be read ({why}); it is kept as {}, \
+                         and the next change writes a new list",
+                        aside.display()
+                    ),
+                    Err(e) => format!(
+                        "The list of recent workspaces cannot be read ({why}), nor moved aside \
+                         ({e}); it is not written over"
+                    ),
+                },
+            )),
         }
     }
 
-    fn save(&mut self) -> Result<(), String> {
-        let Some(file) = &self.file else {
+    /// Writes the list, except over a newer build's list or one that cannot be read (both looked at
+    /// here, since `clear` does not re-read first).
+    fn save(&mut self) -> Result<(), (Problem, String)> {
+        let Some(file) = self.file.clone() else {
             return Ok(());
         };
-        if self.newer {
-            return Err(format!(
-                "{} is from a newer headgesture: not written",
-                file.display()
-            ));
-        }
-        // Not over a list that could not be read nor moved aside.
-        if file.symlink_metadata().is_ok()
-            && fsutil::read_to_string(file).is_ok_and(|t| parse(&t).is_err())
-        {
-            return Err(format!(
-                "{}: the list of recent workspaces cannot be read, so it is not written over",
-                file.display()
-            ));
+        if file.symlink_metadata().is_ok() {
+            let text = fsutil::read_to_string(&file).ok();
+            if text
+                .as_deref()
+                .and_then(version_of)
+                .is_some_and(|v| v > FORMAT_VERSION)
+            {
+                return Err((
+                    Problem::Newer,
+                    format!(
+                        "{} is from a newer headgesture: not written",
+                        file.display()
+                    ),
+                ));
+            }
+            if text.as_deref().is_none_or(|t| parse(t).is_err()) {
+                return Err((
+                    Problem::Unreadable,
+                    format!(
+                        "{}: the list of recent workspaces cannot be read, so it is not written \
+                         over",
+                        file.display()
+                    ),
+                ));
+            }
         }
         let doc = RecentFile {
             format_version: FORMAT_VERSION,
             workspaces: self.entries.clone(),
         };
-        let mut text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
-        text.push('\n');
-        fsutil::atomic_write(file, text.as_bytes()).map_err(|e| e.to_string())
+        let text = serde_json::to_string_pretty(&doc)
+            .map(|t| t + "\n")
+            .map_err(|e| (Problem::Unsaved, e.to_string()))?;
+        fsutil::atomic_write(&file, text.as_bytes()).map_err(|e| (Problem::Unsaved, e.to_string()))
     }
 }
 
@@ -196,10 +233,21 @@ fn absolute(p: &Path) -> PathBuf {
     }
 }
 
-/// The format version and the workspaces of a list file.
-fn parse(text: &str) -> Result<(u32, Vec<PathBuf>), String> {
+/// The `format_version` of a list file, when it has one.
+fn version_of(text: &str) -> Option<u32> {
+    #[derive(Deserialize)]
+    struct Version {
+        format_version: u32,
+    }
+    serde_json::from_str::<Version>(text)
+        .ok()
+        .map(|v| v.format_version)
+}
+
+/// The workspaces of a list file of this build's version.
+fn parse(text: &str) -> Result<Vec<PathBuf>, String> {
     let doc: RecentFile = serde_json::from_str(text).map_err(|e| e.to_string())?;
-    Ok((doc.format_version, doc.workspaces))
+    Ok(doc.workspaces)
 }
 
 #[cfg(test)]
@@ -332,6 +380,31 @@ mod tests {
     }
 
     #[test]
+    fn a_newer_list_of_another_shape_is_left_alone_and_another_problem_is_still_reported() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("recent.json");
+        let newer = r#"{ "format_version": 3, "workspaces": { "pinned": [] } }"#;
+        std::fs::write(&file, newer).unwrap();
+        let (mut r, problem) = Recent::load(Some(file.clone()));
+        assert!(problem.expect("said").contains("newer headgesture"));
+        assert!(r.entries().is_empty());
+        assert!(r.clear().is_err());
+        assert_eq!(
+            std::fs::read_to_string(&file).unwrap(),
+            newer,
+            "not moved nor written"
+        );
+        // Gone, then damaged: writing starts again, and the damage is reported though the newer
+        // list was reported before.
+        std::fs::remove_file(&file).unwrap();
+        assert_eq!(r.add(&dir.path().join("a.json")), None);
+        assert_eq!(Recent::load(Some(file.clone())).0.entries().len(), 1);
+        std::fs::write(&file, "{ damaged").unwrap();
+        let said = r.add(&dir.path().join("b.json")).expect("said");
+        assert!(said.contains("cannot be read"), "{said}");
+    }
+
+    #[test]
     fn an_unwritable_list_is_reported_once() {
         let dir = tempfile::tempdir().unwrap();
         // The list's folder is a file: it cannot be saved.
@@ -339,10 +412,8 @@ mod tests {
         let (mut r, problem) = Recent::load(Some(dir.path().join("data/recent.json")));
         assert!(problem.is_none());
         let first = r.add(&dir.path().join("a.json")).expect("said");
-        assert!(
-            first.contains("recent.json") || first.contains("data"),
-            "{first}"
-        );
+        let list = dir.path().join("data/recent.json").display().to_string();
+        assert!(first.contains(&list), "{first}");
         assert_eq!(r.add(&dir.path().join("b.json")), None, "not again");
         assert_eq!(r.entries().len(), 2, "kept in memory");
     }

@@ -780,7 +780,7 @@ impl Workspace {
             None | Some(Ok((_, _, _, ModelCopyNeeded::No))) => None,
             Some(Ok((from, to, _, ModelCopyNeeded::Forget))) => Some(Err(format!(
                 "its recorded model file {} is not there, and {} holds another file: no model is \
-                 recorded (the next analysis saves one beside it)",
+                 recorded (the next analysis moves that file aside and saves its model there)",
                 from.display(),
                 to.display()
             ))),
