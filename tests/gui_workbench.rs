@@ -1093,5 +1093,14 @@ fn recent_workspaces_are_kept_listed_and_opened() {
         Some(ws_path.as_path()),
         "opened from the list"
     );
-    assert_eq!(listed(), [ws_path, copy, gone]);
+    assert_eq!(listed(), [ws_path.clone(), copy.clone(), gone.clone()]);
+    // Another window lists a workspace meanwhile; Ctrl+S here puts this one first again, above it.
+    let other = dir.path().join("other.json");
+    assert_eq!(Recent::load(Some(recent.clone())).0.add(&other), None);
+    wb(&mut h).state.ws.file.params.stage1.m_max = 11;
+    h.run_steps(2);
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::S);
+    h.run_steps(2);
+    assert!(!wb(&mut h).state.ws.is_dirty(), "saved");
+    assert_eq!(listed(), [ws_path, other, copy, gone]);
 }
