@@ -338,11 +338,10 @@ fn start_first_synthesis(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) 
 /// Returns false, with the reason in [`super::analysis::AnalysisState::model_note`], when there is no
 /// usable model (then the analysis runs as usual).
 fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bool {
-    let models = &state.ws.file.models;
-    let Some(rel) = models.analysis.clone() else {
+    let Some(path) = state.ws.recorded_model() else {
         return false;
     };
-    let path = state.ws.resolve(&rel);
+    let models = &state.ws.file.models;
     if models.fingerprint.as_deref() != Some(t.fingerprint.as_str()) {
         state.analysis.model_note = Some(format!(
             "The saved model {} was trained from other inputs (the corpus, a speech or angle \
@@ -582,17 +581,6 @@ fn record_saved(
     }
 }
 
-/// The model file the workspace records, as a path.
-fn recorded_model(state: &State) -> Option<std::path::PathBuf> {
-    state
-        .ws
-        .file
-        .models
-        .analysis
-        .as_deref()
-        .map(|r| state.ws.resolve(r))
-}
-
 /// The folder a trained model is saved in and its name there ([`model_file`]): the workspace's, once
 /// it has a file (and not while that file is one that could not be opened: its folder's model may be
 /// the good one).
@@ -751,7 +739,7 @@ fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         .insert(STAGE2, k_sweep.clone());
     let (dir, recorded, fingerprint) = (
         model_dir(state),
-        recorded_model(state),
+        state.ws.recorded_model(),
         t.fingerprint.clone(),
     );
     jobs.spawn(STAGE2, "Stage II sweep (joint model)", move |ctl| {
@@ -791,7 +779,7 @@ fn start_choose2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     state.analysis.engine.started.insert(STAGE2, key.clone());
     let (dir, recorded, fingerprint) = (
         model_dir(state),
-        recorded_model(state),
+        state.ws.recorded_model(),
         t.fingerprint.clone(),
     );
     jobs.spawn(STAGE2, "Stage II: retrain with the chosen M", move |ctl| {
@@ -910,7 +898,7 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
         );
         return;
     };
-    let recorded = recorded_model(state);
+    let recorded = state.ws.recorded_model();
     let fingerprint = model.inputs_fingerprint.clone();
     jobs.spawn("export", "Saving the model and TextGrids", move |ctl| {
         let path = dir.join(&rel);

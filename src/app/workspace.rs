@@ -514,6 +514,24 @@ fn model_copy_needed(
     ))
 }
 
+/// The files a workspace's model copy must not be written over: those the workspace reads (but its
+/// model), and each of `workspaces` with its autosave copy.
+fn model_copy_forbidden(
+    referenced: &[(&'static str, PathBuf)],
+    workspaces: &[&Path],
+) -> Vec<PathBuf> {
+    referenced
+        .iter()
+        .filter(|(what, _)| *what != "analysis model")
+        .map(|(_, p)| p.clone())
+        .chain(
+            workspaces
+                .iter()
+                .flat_map(|w| [w.to_path_buf(), autosave_path(w)]),
+        )
+        .collect()
+}
+
 /// What [`Workspace::save_as`] wrote.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SavedAs {
@@ -630,6 +648,15 @@ impl Workspace {
         v
     }
 
+    /// The model file the workspace records, as a path.
+    pub fn recorded_model(&self) -> Option<PathBuf> {
+        self.file
+            .models
+            .analysis
+            .as_deref()
+            .map(|r| self.resolve(r))
+    }
+
     /// A path to store: relative to the workspace folder when possible.
     pub fn store_path(&self, p: &Path) -> String {
         relative_to(&self.dir(), p)
@@ -739,21 +766,20 @@ impl Workspace {
         // The model's copy: decided now, made once the workspace is saved (a failed save writes
         // nothing), from the recorded model file to the new file's own.
         let fallback = self.file.models.analysis.clone();
-        let mut forbidden: Vec<PathBuf> = referenced
+        let workspaces: Vec<&Path> = before
+            .1
             .iter()
-            .filter(|(what, _)| *what != "analysis model")
-            .map(|(_, p)| p.clone())
+            .map(PathBuf::as_path)
+            .chain([path])
             .collect();
-        forbidden.extend(before.1.iter().flat_map(|p| [p.clone(), autosave_path(p)]));
-        forbidden.extend([path.to_path_buf(), autosave_path(path)]);
+        let forbidden = model_copy_forbidden(&referenced, &workspaces);
         let before_model = before
             .0
             .models
             .analysis
             .as_deref()
             .map(|rel| old_dir.join(rel));
-        let copy = before.0.models.analysis.as_deref().map(|rel| {
-            let from = old_dir.join(rel);
+        let copy = before_model.clone().map(|from| {
             let own = model_file(path);
             let to = new_dir.join(&own);
             // (The recorded model is `from` itself, not a file at the new name.)
@@ -833,19 +859,8 @@ impl Workspace {
             .unwrap_or_else(|| PathBuf::from("workspace.json"));
         let own = model_file(&path);
         let to = self.dir().join(&own);
-        let mut forbidden: Vec<PathBuf> = self
-            .referenced_files()
-            .into_iter()
-            .filter(|(what, _)| *what != "analysis model")
-            .map(|(_, p)| p)
-            .collect();
-        forbidden.extend([autosave_path(&path), path]);
-        let recorded = self
-            .file
-            .models
-            .analysis
-            .as_deref()
-            .map(|r| self.resolve(r));
+        let forbidden = model_copy_forbidden(&self.referenced_files(), &[&path]);
+        let recorded = self.recorded_model();
         let why = match model_copy_needed(from, &to, recorded.as_deref(), &forbidden) {
             Ok(ModelCopyNeeded::No) => None,
             // (`from` was just saved, so it is there; were it not, it is recorded as it is.)
