@@ -59,20 +59,17 @@ pub fn atomic_copy(from: &Path, to: &Path) -> Result<(), FileError> {
     atomic_write(to, &bytes)
 }
 
-/// The bytes of the regular file `path` (not a device, a pipe or a folder), refused above `max`.
+/// The bytes of the regular file `path` (not a device, a pipe or a folder), refused above `max` as
+/// [`read_to_string`] refuses text.
 pub fn read_file_capped(path: &Path, max: u64) -> Result<Vec<u8>, FileError> {
-    let err = |e| FileError::new("reading", path, e);
-    let m = fs::metadata(path).map_err(err)?;
-    if !m.is_file() {
-        return Err(err(io::Error::other("it is not a regular file")));
+    let (file, size) = open_capped(path, max, true)?;
+    let mut bytes = Vec::with_capacity(size as usize);
+    io::Read::read_to_end(&mut io::Read::take(file, max + 1), &mut bytes)
+        .map_err(|e| FileError::new("reading", path, e))?;
+    if bytes.len() as u64 > max {
+        return Err(too_large(path, max));
     }
-    if m.len() > max {
-        return Err(err(io::Error::other(format!(
-            "the file is larger than {}",
-            human_bytes(max)
-        ))));
-    }
-    fs::read(path).map_err(err)
+    Ok(bytes)
 }
 
 /// Atomically writes whatever `fill` writes into the buffered writer it is given.
@@ -304,24 +301,41 @@ pub fn read_to_string(path: &Path) -> Result<String, FileError> {
 }
 
 fn read_text_capped(path: &Path, max: u64) -> Result<String, FileError> {
-    let err = |e| FileError::new("reading", path, e);
-    let too_large = || {
-        err(io::Error::other(format!(
-            "the file is larger than {}, more than any text file headgesture reads",
-            human_bytes(max)
-        )))
-    };
-    let file = File::open(path).map_err(err)?;
-    let size = file.metadata().map_err(err)?.len();
-    if size > max {
-        return Err(too_large());
-    }
+    let (file, size) = open_capped(path, max, false)?;
     let mut text = String::with_capacity(size as usize);
-    io::Read::read_to_string(&mut io::Read::take(file, max + 1), &mut text).map_err(err)?;
+    io::Read::read_to_string(&mut io::Read::take(file, max + 1), &mut text)
+        .map_err(|e| FileError::new("reading", path, e))?;
     if text.len() as u64 > max {
-        return Err(too_large());
+        return Err(too_large(path, max));
     }
     Ok(text)
+}
+
+/// `path` opened for reading, with its size, refused when that is above `max` (or, with
+/// `regular_only`, when it is not a regular file: a pipe would block, a device never end).
+fn open_capped(path: &Path, max: u64, regular_only: bool) -> Result<(File, u64), FileError> {
+    let err = |e| FileError::new("reading", path, e);
+    // Looked at before opening: opening a pipe waits for a writer.
+    if regular_only && !fs::metadata(path).map_err(err)?.is_file() {
+        return Err(err(io::Error::other("it is not a regular file")));
+    }
+    let file = File::open(path).map_err(err)?;
+    let meta = file.metadata().map_err(err)?;
+    if meta.len() > max {
+        return Err(too_large(path, max));
+    }
+    Ok((file, meta.len()))
+}
+
+fn too_large(path: &Path, max: u64) -> FileError {
+    FileError::new(
+        "reading",
+        path,
+        io::Error::other(format!(
+            "the file is larger than {}, more than any text file headgesture reads",
+            human_bytes(max)
+        )),
+    )
 }
 
 /// "1 GiB", "64 KiB", "12 bytes".
@@ -364,6 +378,33 @@ mod tests {
                 .unwrap_err()
                 .to_string();
             assert!(e.contains("/dev/zero") && e.contains("64 KiB"), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_byte_reader_takes_regular_files_within_the_bound_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("model.json");
+        fs::write(&p, "x".repeat(4096)).unwrap();
+        assert_eq!(read_file_capped(&p, 4096).unwrap().len(), 4096);
+        let e = read_file_capped(&p, 4095).unwrap_err().to_string();
+        assert!(
+            e.contains("model.json") && e.contains("larger than 4095 bytes"),
+            "{e}"
+        );
+        // A device or a pipe is refused before it is opened (a pipe would wait for a writer).
+        #[cfg(unix)]
+        {
+            let e = read_file_capped(Path::new("/dev/zero"), 1 << 16)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("not a regular file"), "{e}");
+            let fifo = dir.path().join("fifo");
+            let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+            if made.is_ok_and(|s| s.success()) {
+                let e = read_file_capped(&fifo, 1 << 16).unwrap_err().to_string();
+                assert!(e.contains("not a regular file"), "{e}");
+            }
         }
     }
 
