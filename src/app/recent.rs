@@ -69,7 +69,7 @@ impl Recent {
             file,
             ..Self::default()
         };
-        let problem = r.reread().err().and_then(|(k, e)| r.once(k, e));
+        let problem = r.reread().1.and_then(|(k, e)| r.once(k, e));
         (r, problem)
     }
 
@@ -84,7 +84,7 @@ impl Recent {
         let stale = self.checked.is_none_or(|t| t.elapsed() >= REFRESH);
         let mut problem = None;
         if stale {
-            problem = self.reread().err().and_then(|(k, e)| self.once(k, e));
+            problem = self.reread().1.and_then(|(k, e)| self.once(k, e));
             self.exists = self.entries.iter().map(|p| p.is_file()).collect();
             self.checked = Some(Instant::now());
         }
@@ -101,14 +101,14 @@ impl Recent {
     /// could not be read or saved), each kind the first time it occurs; the list in memory has the
     /// workspace first either way.
     pub fn add(&mut self, workspace: &Path) -> Option<String> {
-        let read = self.reread().err();
+        let (writable, read) = self.reread();
         let p = absolute(workspace);
         self.entries
             .retain(|e| e != &p && !fsutil::same_file(e, &p));
         self.entries.insert(0, p);
         self.entries.truncate(MAX_ENTRIES);
         self.checked = None;
-        let saved = self.save().err();
+        let saved = if writable { self.save().err() } else { None };
         let problems: Vec<String> = read
             .into_iter()
             .chain(saved)
@@ -119,8 +119,12 @@ impl Recent {
 
     /// Empties the list and saves it; `Err` says why it could not be saved.
     pub fn clear(&mut self) -> Result<(), String> {
+        let (writable, problem) = self.reread();
         self.entries.clear();
         self.checked = None;
+        if !writable {
+            return Err(problem.map(|(_, e)| e).unwrap_or_default());
+        }
         self.save().map_err(|(_, e)| e)
     }
 
@@ -132,12 +136,14 @@ impl Recent {
     }
 
     /// Replaces the list in memory by the file's (nothing when there is no file or no list file yet).
-    fn reread(&mut self) -> Result<(), (Problem, String)> {
+    /// Returns whether the file may be written (not when it is a newer build's, nor a damaged one
+    /// that could not be moved aside), and the problem found, if any.
+    fn reread(&mut self) -> (bool, Option<(Problem, String)>) {
         let Some(file) = self.file.clone() else {
-            return Ok(());
+            return (true, None);
         };
         if file.symlink_metadata().is_err() {
-            return Ok(());
+            return (true, None);
         }
         let text = fsutil::read_to_string(&file).map_err(|e| e.to_string());
         // A newer build's list is read as far as this build understands it, and never moved aside
@@ -148,70 +154,52 @@ impl Recent {
             if let Some(Ok(entries)) = text.as_deref().ok().map(parse) {
                 self.entries = entries;
             }
-            return Err((
-                Problem::Newer,
-                format!(
-                    "{} was written by a newer headgesture (format_version {version}): it is read, \
-                     and this window does not change it (workspaces opened here are not listed)",
-                    file.display()
-                ),
-            ));
+            let why = format!(
+                "{} was written by a newer headgesture (format_version {version}): it is read, and \
+                 this window does not change it (workspaces opened here are not listed)",
+                file.display()
+            );
+            return (false, Some((Problem::Newer, why)));
         }
         let read = text.and_then(|t| parse(&t).map_err(|e| format!("{}: {e}", file.display())));
-        match read {
+        let why = match read {
             Ok(entries) => {
                 self.entries = entries;
-                Ok(())
+                return (true, None);
             }
-            Err(why) => Err((
-                Problem::Unreadable,
-                match fsutil::move_aside_unreadable(&file) {
-                    Ok(aside) => format!(
+            Err(why) => why,
+        };
+        match fsutil::move_aside_unreadable(&file) {
+            Ok(aside) => (
+                true,
+                Some((
+                    Problem::Unreadable,
+                    format!(
                         "The list of recent workspaces cannot be read ({why}); it is kept as {}, \
                          and the next change writes a new list",
                         aside.display()
                     ),
-                    Err(e) => format!(
+                )),
+            ),
+            Err(e) => (
+                false,
+                Some((
+                    Problem::Unreadable,
+                    format!(
                         "The list of recent workspaces cannot be read ({why}), nor moved aside \
                          ({e}); it is not written over"
                     ),
-                },
-            )),
+                )),
+            ),
         }
     }
 
-    /// Writes the list, except over a newer build's list or one that cannot be read (both looked at
-    /// here, since `clear` does not re-read first).
+    /// Writes the list (callers first [`Self::reread`] it, which says whether the file may be
+    /// written).
     fn save(&mut self) -> Result<(), (Problem, String)> {
         let Some(file) = self.file.clone() else {
             return Ok(());
         };
-        if file.symlink_metadata().is_ok() {
-            let text = fsutil::read_to_string(&file).ok();
-            if text
-                .as_deref()
-                .and_then(version_of)
-                .is_some_and(|v| v > FORMAT_VERSION)
-            {
-                return Err((
-                    Problem::Newer,
-                    format!(
-                        "{} is from a newer headgesture: not written",
-                        file.display()
-                    ),
-                ));
-            }
-            if text.as_deref().is_none_or(|t| parse(t).is_err()) {
-                return Err((
-                    Problem::Unreadable,
-                    format!(
-                        "{}: the list of recent workspaces cannot be read, so it is not written \
-                         over",
-                        file.display()
-                    ),
-                ));
-            }
-        }
         let doc = RecentFile {
             format_version: FORMAT_VERSION,
             workspaces: self.entries.clone(),
