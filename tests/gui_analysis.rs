@@ -727,13 +727,20 @@ fn analysed_workspace() -> (tempfile::TempDir, std::path::PathBuf, Vec<String>) 
     (dir, ws, labels)
 }
 
-/// Opens the workspace again, lets it settle and checks that the saved model was not reused: no job
-/// failed and Stage I ran once more. Returns the harness and the Patterns panel's note on the model.
-fn reopened_and_rerun(ws: std::path::PathBuf) -> (Bench<'static>, String) {
+/// Opens the workspace again and lets it settle; checks that no job failed.
+fn reopened(ws: std::path::PathBuf) -> Bench<'static> {
     let mut h = analysing(Start::File(ws));
     settle(&mut h);
     let w = wb(&mut h);
     assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+    h
+}
+
+/// Opens the workspace again, lets it settle and checks that the saved model was not reused: no job
+/// failed and Stage I ran once more. Returns the harness and the Patterns panel's note on the model.
+fn reopened_and_rerun(ws: std::path::PathBuf) -> (Bench<'static>, String) {
+    let mut h = reopened(ws);
+    let w = wb(&mut h);
     assert_eq!(
         w.state.analysis.engine.stage1_starts(),
         1,
@@ -746,10 +753,8 @@ fn reopened_and_rerun(ws: std::path::PathBuf) -> (Bench<'static>, String) {
 /// Opens the workspace again, lets it settle and checks that the saved model was reused: no job
 /// failed and no Stage I ran (the Patterns panel's note on the model is shown when it did).
 fn reopened_and_reused(ws: std::path::PathBuf) -> Bench<'static> {
-    let mut h = analysing(Start::File(ws));
-    settle(&mut h);
+    let mut h = reopened(ws);
     let w = wb(&mut h);
-    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
     assert_eq!(
         w.state.analysis.engine.stage1_starts(),
         0,
