@@ -7,10 +7,10 @@
 //!
 //! A workspace joins the list when it is opened from its file or saved (also by "Save as…"); the demo
 //! has its own menu item and is not listed. Paths are absolute (the folder made canonical, the file
-//! name kept) and listed once; at most [`MAX_ENTRIES`]. Each change re-reads the file first, so two
-//! windows add to one list instead of dropping each other's entries (there is no lock: two changes
-//! in the same instant can still lose one), and saves it atomically; the menu re-reads it every few
-//! seconds while it is open. Fields this build does not know are ignored. A list from a newer build
+//! name kept) and listed once; at most [`MAX_ENTRIES`]. Each change re-reads the file first and saves
+//! it atomically, holding an advisory lock on `recent.json.lock` beside it (waiting at most
+//! [`LOCK_WAIT`]), so windows changing the list at the same instant each add to one list instead of
+//! dropping each other's entries; the menu re-reads it every few seconds while it is open. Fields this build does not know are ignored. A list from a newer build
 //! (a higher `format_version`) is read but not written. A list that cannot be read (damaged) is moved
 //! aside to `recent.unreadable.json` before anything replaces it, and the next change writes a new
 //! one from the list in memory. Each kind of problem is reported once per window, not at every open
@@ -31,6 +31,10 @@ pub const MAX_ENTRIES: usize = 10;
 
 /// How long the open menu trusts its copy of the list (and of which entries exist).
 const REFRESH: Duration = Duration::from_secs(2);
+
+/// How long a change waits for another window's change to the list to end. Past it, the change goes
+/// ahead unlocked (a window that hangs while holding the lock must not freeze the others).
+pub const LOCK_WAIT: Duration = Duration::from_secs(2);
 
 #[derive(Debug, Serialize, Deserialize)]
 struct RecentFile {
@@ -101,6 +105,7 @@ impl Recent {
     /// could not be read or saved), each kind the first time it occurs; the list in memory has the
     /// workspace first either way.
     pub fn add(&mut self, workspace: &Path) -> Option<String> {
+        let _lock = self.lock();
         let (writable, read) = self.reread();
         let p = absolute(workspace);
         self.entries
@@ -119,6 +124,7 @@ impl Recent {
 
     /// Empties the list and saves it; `Err` says why it could not be saved.
     pub fn clear(&mut self) -> Result<(), String> {
+        let _lock = self.lock();
         let (writable, problem) = self.reread();
         self.entries.clear();
         self.checked = None;
@@ -126,6 +132,34 @@ impl Recent {
             return Err(problem.map(|(_, e)| e).unwrap_or_default());
         }
         self.save().map_err(|(_, e)| e)
+    }
+
+    /// The advisory lock on the list's lock file, held until the returned file is dropped; `None`
+    /// (go ahead unlocked) when the list is in memory only, when the lock file cannot be opened (its
+    /// folder is missing or unwritable: the save then fails and says so), or after [`LOCK_WAIT`].
+    fn lock(&self) -> Option<std::fs::File> {
+        let file = self.file.as_ref()?;
+        let mut name = file.file_name()?.to_os_string();
+        name.push(".lock");
+        if let Some(dir) = file.parent() {
+            std::fs::create_dir_all(dir).ok()?;
+        }
+        let lock = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(file.with_file_name(name))
+            .ok()?;
+        let start = Instant::now();
+        loop {
+            match lock.try_lock() {
+                Ok(()) => return Some(lock),
+                Err(std::fs::TryLockError::WouldBlock) if start.elapsed() < LOCK_WAIT => {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                Err(_) => return None,
+            }
+        }
     }
 
     fn once(&mut self, kind: Problem, problem: String) -> Option<String> {
@@ -404,5 +438,45 @@ mod tests {
         assert!(first.contains(&list), "{first}");
         assert_eq!(r.add(&dir.path().join("b.json")), None, "not again");
         assert_eq!(r.entries().len(), 2, "kept in memory");
+    }
+
+    #[test]
+    fn windows_changing_the_list_at_the_same_instant_lose_no_entry() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("data/recent.json");
+        let windows = 8;
+        let start = std::sync::Barrier::new(windows);
+        std::thread::scope(|s| {
+            for k in 0..windows {
+                let (file, start) = (file.clone(), &start);
+                let ws = dir.path().join(format!("w{k}.json"));
+                s.spawn(move || {
+                    let (mut r, _) = Recent::load(Some(file));
+                    start.wait();
+                    assert_eq!(r.add(&ws), None);
+                });
+            }
+        });
+        let mut listed: Vec<String> = Recent::load(Some(file))
+            .0
+            .entries()
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        listed.sort();
+        let all: Vec<String> = (0..windows).map(|k| format!("w{k}.json")).collect();
+        assert_eq!(listed, all);
+    }
+
+    #[test]
+    fn a_lock_held_too_long_delays_a_change_but_does_not_stop_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("recent.json");
+        let held = std::fs::File::create(dir.path().join("recent.json.lock")).unwrap();
+        held.lock().unwrap();
+        let (mut r, _) = Recent::load(Some(file.clone()));
+        assert_eq!(r.add(&dir.path().join("w.json")), None);
+        assert_eq!(Recent::load(Some(file)).0.entries().len(), 1);
+        drop(held);
     }
 }
