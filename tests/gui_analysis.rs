@@ -205,6 +205,56 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
         .filter(|n| n.contains("replaced") || n.contains("unreadable"))
         .collect();
     assert!(aside.is_empty(), "{aside:?}");
+    // A TextGrid that cannot be written (a folder holds its name) after the model was saved over one
+    // the workspace no longer records: the error names it, the status bar still says the model was
+    // saved and where the other was kept, and the saved model is recorded (the next export sets
+    // nothing more aside).
+    let last = saved.labels.last().unwrap().id.clone();
+    let blocked = dir.join(format!("exports/{last}.TextGrid"));
+    std::fs::remove_file(&blocked).unwrap();
+    std::fs::create_dir(&blocked).unwrap();
+    wb(&mut h).state.ws.file.models.analysis = None;
+    h.get_by_label("💾 Save model and TextGrids").click();
+    h.run_steps(2);
+    settle(&mut h);
+    let errors: Vec<String> = wb(&mut h)
+        .jobs
+        .errors()
+        .iter()
+        .map(|e| e.message.clone())
+        .collect();
+    assert!(
+        errors.len() == 1 && errors[0].contains(&format!("{last}.TextGrid")),
+        "{errors:?}"
+    );
+    let said = wb(&mut h)
+        .state
+        .messages
+        .last()
+        .cloned()
+        .unwrap_or_default();
+    let n = saved.labels.len();
+    assert!(
+        said.contains(&format!("{} of {n} TextGrid(s)", n - 1))
+            && said.contains("failed")
+            && said.contains("analysis.replaced.json"),
+        "{said}"
+    );
+    assert_eq!(
+        wb(&mut h).state.ws.file.models.analysis.as_deref(),
+        Some("models/analysis.json")
+    );
+    std::fs::remove_dir(&blocked).unwrap();
+    wb(&mut h).jobs.clear_errors();
+    h.get_by_label("💾 Save model and TextGrids").click();
+    settle_ok(&mut h);
+    assert!(blocked.is_file());
+    let aside = std::fs::read_dir(dir.join("models"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains("replaced"))
+        .count();
+    assert_eq!(aside, 1, "only the one set aside above");
 }
 
 /// Frame `k` (the middle frame, or the one where the two series differ most) of the side-by-side

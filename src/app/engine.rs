@@ -905,19 +905,45 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
         let kept = set_aside_unrecorded(&path, recorded.as_deref()).map_err(anyhow::Error::msg)?;
         model.save(&path)?;
         let ids: Vec<String> = model.labels.iter().map(|l| l.id.clone()).collect();
-        for (i, id) in ids.iter().enumerate() {
-            ctl.report("TextGrids", i as u64, ids.len() as u64);
-            ctl.check()?;
-            let grid = model.story_textgrid(id)?;
-            grid.write(&dir.join("exports").join(format!("{id}.TextGrid")))?;
-        }
-        let message = format!(
-            "saved {} and {} TextGrid(s) in {}{}",
-            path.display(),
-            ids.len(),
-            dir.join("exports").display(),
-            kept.map(|k| format!(" ({k})")).unwrap_or_default()
-        );
+        let exports = dir.join("exports");
+        // The model is saved: whatever happens to the TextGrids, it is recorded below and the note
+        // of a file set aside is kept (a failure or a cancel here is reported after both).
+        let mut written = 0;
+        let grids = (|| -> anyhow::Result<()> {
+            for (i, id) in ids.iter().enumerate() {
+                ctl.report("TextGrids", i as u64, ids.len() as u64);
+                ctl.check()?;
+                let grid = model.story_textgrid(id)?;
+                grid.write(&exports.join(format!("{id}.TextGrid")))?;
+                written += 1;
+            }
+            Ok(())
+        })();
+        let kept = kept.map(|k| format!(" ({k})")).unwrap_or_default();
+        let (message, failed) = match grids {
+            Ok(()) => (
+                format!(
+                    "saved {} and {} TextGrid(s) in {}{kept}",
+                    path.display(),
+                    ids.len(),
+                    exports.display(),
+                ),
+                None,
+            ),
+            Err(e) => {
+                let cancelled = e.chain().any(|c| c.is::<crate::progress::Cancelled>());
+                (
+                    format!(
+                        "saved {}{kept}; {written} of {} TextGrid(s) written in {} before the export {}",
+                        path.display(),
+                        ids.len(),
+                        exports.display(),
+                        if cancelled { "was cancelled" } else { "failed" }
+                    ),
+                    (!cancelled).then_some(e),
+                )
+            }
+        };
         Ok(apply(move |s: &mut State| {
             s.messages.push(message);
             // The file is now the workspace's model (as a training saves it), while it is still
@@ -929,10 +955,11 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
                 {
                     s.ws.record_model(&rel, &fp).map_err(|e| {
                         anyhow::anyhow!("the model was exported, but could not be recorded: {e}")
-                    })
+                    })?;
                 }
-                _ => Ok(()),
+                _ => {}
             }
+            failed.map_or(Ok(()), Err)
         }))
     });
 }
