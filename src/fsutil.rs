@@ -211,6 +211,17 @@ pub fn same_target(a: &Path, b: &Path) -> bool {
     resolved_file(&save_target(a)) == resolved_file(&save_target(b))
 }
 
+/// `p` made absolute: its folder made canonical (links and `..` resolved) when it exists, the file
+/// name kept as it is; else made absolute from the working folder by text. For paths shown to the
+/// user or kept in a list, not for opening (that goes through `p` itself).
+pub fn absolute_path(p: &Path) -> PathBuf {
+    let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    match (abs.parent().map(fs::canonicalize), abs.file_name()) {
+        (Some(Ok(dir)), Some(name)) => dir.join(name),
+        _ => abs,
+    }
+}
+
 /// Whether `a` and `b` name the same existing file. A path that does not exist is no file, so it is never
 /// the same as anything (an output that does not exist yet cannot be an input).
 pub fn same_file(a: &Path, b: &Path) -> bool {
@@ -351,6 +362,38 @@ fn human_bytes(n: u64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_absolute_path_has_its_folder_resolved_and_its_name_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let root = fs::canonicalize(dir.path()).unwrap();
+        fs::create_dir_all(root.join("orig/models")).unwrap();
+        fs::create_dir_all(root.join("copy")).unwrap();
+        std::os::unix::fs::symlink(root.join("orig"), root.join("link")).unwrap();
+        // `..` and a linked folder are resolved; a linked file keeps its own name.
+        fs::write(root.join("orig/models/a.json"), "").unwrap();
+        std::os::unix::fs::symlink("a.json", root.join("orig/models/b.json")).unwrap();
+        let want = root.join("orig/models/a.json");
+        assert_eq!(
+            absolute_path(&root.join("copy/../orig/models/a.json")),
+            want
+        );
+        assert_eq!(absolute_path(&root.join("link/models/a.json")), want);
+        assert_eq!(
+            absolute_path(&root.join("copy/../link/models/b.json")),
+            root.join("orig/models/b.json")
+        );
+        // A file still to be made, in an existing folder, and one in a folder that is not there
+        // (kept as typed, made absolute).
+        assert_eq!(
+            absolute_path(&root.join("copy/../orig/new.json")),
+            root.join("orig/new.json")
+        );
+        let missing = root.join("gone/../x.json");
+        assert_eq!(absolute_path(&missing), missing);
+        let relative = absolute_path(Path::new("some/where.json"));
+        assert!(relative.is_absolute() && relative.ends_with("some/where.json"));
+    }
 
     #[test]
     fn text_files_larger_than_the_bound_are_refused() {

@@ -1036,6 +1036,12 @@ fn a_workspace_saved_into_another_folder_takes_its_model_along_until_a_speech_fi
         note.contains("not the one this workspace recorded"),
         "{note:?}"
     );
+    // The file is named as the user finds it, not as `…/elsewhere/../…`.
+    let named = std::fs::canonicalize(&shared).unwrap();
+    assert!(
+        note.contains(&format!("{} ", named.display())) && !note.contains("/../"),
+        "{note:?}"
+    );
     drop(h);
     // The copy has now trained and saved its own model, beside it, after moving aside the model
     // file it found there and did not record: reused on the next open.

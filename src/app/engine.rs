@@ -341,13 +341,15 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
     let Some(path) = state.ws.recorded_model() else {
         return false;
     };
+    // As the messages name it: a copy may name the original's file as `…/copy/../orig/models/…`.
+    let shown = crate::fsutil::absolute_path(&path);
     let models = &state.ws.file.models;
     if models.fingerprint.as_deref() != Some(t.fingerprint.as_str()) {
         state.analysis.model_note = Some(format!(
             "The saved model {} was trained from other inputs (the corpus, a speech or angle \
              file, a split or a parameter has changed, or an older version saved the workspace); \
              running the analysis again.",
-            path.display()
+            shown.display()
         ));
         return false;
     }
@@ -368,7 +370,7 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
             };
             state.analysis.model_note = Some(format!(
                 "The saved model {} could not be loaded ({e}); running the analysis again.{kept}",
-                path.display()
+                shown.display()
             ));
             return false;
         }
@@ -380,7 +382,7 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
         state.analysis.model_note = Some(format!(
             "The saved model {} is not the one this workspace recorded (another training has \
              written it since); running the analysis again.",
-            path.display()
+            shown.display()
         ));
         return false;
     }
@@ -401,7 +403,7 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
         state.analysis.model_note = Some(format!(
             "The saved model {} was trained with other parameters than this workspace's; running the \
              analysis again.",
-            path.display()
+            shown.display()
         ));
         return false;
     }
@@ -467,13 +469,13 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
                     s.analysis.unavailable = None;
                     s.analysis.model_note = None;
                     s.messages
-                        .push(format!("loaded the trained model {}", path.display()));
+                        .push(format!("loaded the trained model {}", shown.display()));
                 }
                 Err(e) => {
                     s.analysis.model_note = Some(format!(
                         "The saved model {} does not fit the corpus ({e:#}); running the analysis \
                          again.",
-                        path.display()
+                        shown.display()
                     ));
                 }
             }

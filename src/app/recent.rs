@@ -107,7 +107,7 @@ impl Recent {
     pub fn add(&mut self, workspace: &Path) -> Option<String> {
         let _lock = self.lock();
         let (writable, read) = self.reread();
-        let p = absolute(workspace);
+        let p = fsutil::absolute_path(workspace);
         self.entries
             .retain(|e| e != &p && !fsutil::same_file(e, &p));
         self.entries.insert(0, p);
@@ -242,16 +242,6 @@ impl Recent {
             .map(|t| t + "\n")
             .map_err(|e| (Problem::Unsaved, e.to_string()))?;
         fsutil::atomic_write(&file, text.as_bytes()).map_err(|e| (Problem::Unsaved, e.to_string()))
-    }
-}
-
-/// `p` made absolute: its folder canonical (links and `..` resolved) when it exists, the file name
-/// kept as it is; else made absolute from the working folder by text.
-fn absolute(p: &Path) -> PathBuf {
-    let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
-    match (abs.parent().map(std::fs::canonicalize), abs.file_name()) {
-        (Some(Ok(dir)), Some(name)) => dir.join(name),
-        _ => abs,
     }
 }
 
