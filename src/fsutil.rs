@@ -363,6 +363,7 @@ fn human_bytes(n: u64) -> String {
 mod tests {
     use super::*;
 
+    #[cfg(unix)]
     #[test]
     fn an_absolute_path_has_its_folder_resolved_and_its_name_kept() {
         let dir = tempfile::tempdir().unwrap();

@@ -902,14 +902,21 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
     };
     let recorded = state.ws.recorded_model();
     let fingerprint = model.inputs_fingerprint.clone();
-    jobs.spawn("export", "Saving the model and TextGrids", move |ctl| {
+    // Kept: once the model is saved, a cancel (or a newer export) still records it and says so.
+    jobs.spawn_keeping("export", "Saving the model and TextGrids", move |ctl| {
         let path = dir.join(&rel);
         let kept = set_aside_unrecorded(&path, recorded.as_deref()).map_err(anyhow::Error::msg)?;
-        model.save(&path)?;
+        if let Err(e) = model.save(&path) {
+            return Err(match &kept {
+                Some(k) => anyhow::anyhow!("{e} (before that, {k})"),
+                None => e.into(),
+            });
+        }
         let ids: Vec<String> = model.labels.iter().map(|l| l.id.clone()).collect();
         let exports = dir.join("exports");
         // The model is saved: whatever happens to the TextGrids, it is recorded below and the note
-        // of a file set aside is kept (a failure or a cancel here is reported after both).
+        // of a file set aside is kept (a failure here is reported after both; a cancel is said in
+        // the note).
         let mut written = 0;
         let grids = (|| -> anyhow::Result<()> {
             for (i, id) in ids.iter().enumerate() {
@@ -955,9 +962,13 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
                 Some(fp)
                     if model_dir(s) == Some((dir, rel.clone())) && tokens(s).fingerprint == fp =>
                 {
-                    s.ws.record_model(&rel, &fp).map_err(|e| {
-                        anyhow::anyhow!("the model was exported, but could not be recorded: {e}")
-                    })?;
+                    if let Err(e) = s.ws.record_model(&rel, &fp) {
+                        let unrecorded = format!("the model was exported, but could not be recorded: {e}");
+                        return Err(match failed {
+                            Some(f) => anyhow::anyhow!("{f:#}; {unrecorded}"),
+                            None => anyhow::anyhow!(unrecorded),
+                        });
+                    }
                 }
                 _ => {}
             }

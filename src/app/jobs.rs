@@ -11,6 +11,11 @@
 //!
 //! Jobs have a *key*: starting a job whose key is already running cancels the older one (its result is
 //! dropped), so "retrain with M = 7" while "retrain with M = 6" still runs does the right thing.
+//!
+//! A job that writes files the app state must then record ([`Jobs::spawn_keeping`]) has its result
+//! applied even when it was cancelled (by its Cancel button or a newer job with its key) and still
+//! returned one: what it wrote before it stopped is recorded, not forgotten. Only [`Jobs::cancel_all`]
+//! (quit, or another workspace opening) drops it, since it belongs to what is being left.
 
 use std::any::Any;
 use std::panic::AssertUnwindSafe;
@@ -59,6 +64,10 @@ struct Running<S> {
     started: Instant,
     progress: Arc<Mutex<Option<Progress>>>,
     cancel: Arc<AtomicBool>,
+    /// Apply a result returned despite a cancel ([`Jobs::spawn_keeping`]).
+    keep: bool,
+    /// Left by [`Jobs::cancel_all`]: the result is dropped, kept or not.
+    abandoned: bool,
     rx: Receiver<Outcome<S>>,
 }
 
@@ -91,10 +100,28 @@ impl<S: 'static> Jobs<S> {
         F: FnOnce(Control) -> anyhow::Result<Apply<S>> + Send + 'static,
         S: 'static,
     {
+        self.start(key, name.into(), false, work)
+    }
+
+    /// As [`Self::spawn`], for a job whose result records what it wrote: when the job is cancelled
+    /// (its Cancel button, or a newer job with its key) and still returns a result rather than an
+    /// error, the result is applied. [`Self::cancel_all`] drops it as any other.
+    pub fn spawn_keeping<F>(&mut self, key: &str, name: impl Into<String>, work: F) -> u64
+    where
+        F: FnOnce(Control) -> anyhow::Result<Apply<S>> + Send + 'static,
+        S: 'static,
+    {
+        self.start(key, name.into(), true, work)
+    }
+
+    fn start<F>(&mut self, key: &str, name: String, keep: bool, work: F) -> u64
+    where
+        F: FnOnce(Control) -> anyhow::Result<Apply<S>> + Send + 'static,
+        S: 'static,
+    {
         self.cancel_key(key);
         let id = self.next_id;
         self.next_id += 1;
-        let name = name.into();
         let progress = Arc::new(Mutex::new(None::<Progress>));
         let cancel = Arc::new(AtomicBool::new(false));
         let (tx, rx) = channel();
@@ -141,6 +168,8 @@ impl<S: 'static> Jobs<S> {
                 started: Instant::now(),
                 progress,
                 cancel,
+                keep,
+                abandoned: false,
                 rx,
             }),
             Err(e) => self.errors.push(JobError {
@@ -152,7 +181,8 @@ impl<S: 'static> Jobs<S> {
         id
     }
 
-    /// Asks the job to stop (it stops at its next `ctl.check()`); its result will be dropped.
+    /// Asks the job to stop (it stops at its next `ctl.check()`); its result will be dropped (unless
+    /// it was started by [`Self::spawn_keeping`] and returns one).
     pub fn cancel(&mut self, id: u64) {
         for r in &self.running {
             if r.id == id {
@@ -173,8 +203,9 @@ impl<S: 'static> Jobs<S> {
     /// Cancels everything (on quit, and before another workspace opens): the running jobs, and the
     /// results that finished but wait to be applied, which belong to what is being left.
     pub fn cancel_all(&mut self) {
-        for r in &self.running {
+        for r in &mut self.running {
             r.cancel.store(true, Ordering::Relaxed);
+            r.abandoned = true;
         }
         for (_, _, outcome) in &mut self.ready {
             *outcome = Outcome::Cancelled;
@@ -244,7 +275,8 @@ impl<S: 'static> Jobs<S> {
             match self.running[i].rx.try_recv() {
                 Ok(outcome) => {
                     let r = self.running.remove(i);
-                    let outcome = if r.cancel.load(Ordering::Relaxed) {
+                    let kept = r.keep && !r.abandoned && matches!(outcome, Outcome::Done(_));
+                    let outcome = if r.cancel.load(Ordering::Relaxed) && !kept {
                         Outcome::Cancelled
                     } else {
                         outcome
@@ -381,6 +413,45 @@ mod tests {
         assert_eq!(state, vec![1]);
         assert!(j.errors().is_empty());
         assert_eq!(j.pending(), 0);
+    }
+
+    /// A job that runs until it is cancelled, then returns a result that pushes `v`.
+    fn until_cancelled(v: i32) -> impl FnOnce(Control) -> anyhow::Result<Apply<Vec<i32>>> {
+        move |ctl| {
+            while ctl.check().is_ok() {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            Ok(apply(move |s: &mut Vec<i32>| {
+                s.push(v);
+                Ok(())
+            }))
+        }
+    }
+
+    #[test]
+    fn a_kept_result_is_applied_after_a_cancel_but_not_after_cancel_all() {
+        let mut j = jobs();
+        let mut state = Vec::new();
+        // Cancelled by its button: a kept job's result is applied, a plain job's dropped.
+        let kept = j.spawn_keeping("k", "kept", until_cancelled(1));
+        let plain = j.spawn("p", "plain", until_cancelled(2));
+        j.cancel(kept);
+        j.cancel(plain);
+        assert!(j.wait_all(&mut state, Duration::from_secs(10)));
+        assert_eq!(state, vec![1]);
+        // Superseded by a newer job with its key: both results are applied.
+        j.spawn_keeping("k", "older", until_cancelled(3));
+        let newer = j.spawn_keeping("k", "newer", until_cancelled(4));
+        j.cancel(newer);
+        assert!(j.wait_all(&mut state, Duration::from_secs(10)));
+        state[1..].sort();
+        assert_eq!(state, vec![1, 3, 4]);
+        // Left by cancel_all (quit, another workspace): dropped, kept or not.
+        j.spawn_keeping("k", "left", until_cancelled(5));
+        j.cancel_all();
+        assert!(j.wait_all(&mut state, Duration::from_secs(10)));
+        assert_eq!(state, vec![1, 3, 4]);
+        assert!(j.errors().is_empty(), "{:?}", j.errors());
     }
 
     #[test]

@@ -8,13 +8,14 @@
 //! A workspace joins the list when it is opened from its file or saved (also by "Save as…"); the demo
 //! has its own menu item and is not listed. Paths are absolute (the folder made canonical, the file
 //! name kept) and listed once; at most [`MAX_ENTRIES`]. Each change re-reads the file first and saves
-//! it atomically, holding an advisory lock on `recent.json.lock` beside it (waiting at most
-//! [`LOCK_WAIT`]), so windows changing the list at the same instant each add to one list instead of
-//! dropping each other's entries; the menu re-reads it every few seconds while it is open. Fields this build does not know are ignored. A list from a newer build
-//! (a higher `format_version`) is read but not written. A list that cannot be read (damaged) is moved
-//! aside to `recent.unreadable.json` before anything replaces it, and the next change writes a new
-//! one from the list in memory. Each kind of problem is reported once per window, not at every open
-//! and save.
+//! it atomically, holding an advisory lock on `recent.json.lock` beside it (the lock file stays; a
+//! change waits at most [`LOCK_WAIT`] for another window's, and goes ahead unlocked where the system
+//! cannot lock), so windows changing the list at the same instant each add to one list instead of
+//! dropping each other's entries; the menu re-reads it every few seconds while it is open. Fields
+//! this build does not know are ignored. A list from a newer build (a higher `format_version`) is
+//! read but not written. A list that cannot be read (damaged) is moved aside to
+//! `recent.unreadable.json` before anything replaces it, and the next change writes a new one from
+//! the list in memory. Each kind of problem is reported once per window, not at every open and save.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -50,6 +51,8 @@ pub struct Recent {
     /// Which entries are files, as of `checked`.
     exists: Vec<bool>,
     checked: Option<Instant>,
+    /// How long a change waits for the lock ([`LOCK_WAIT`]).
+    lock_wait: Duration,
     /// The kinds of problem reported already ([`Problem`] bits; each is reported once).
     reported: u8,
 }
@@ -71,6 +74,7 @@ impl Recent {
     pub fn load(file: Option<PathBuf>) -> (Self, Option<String>) {
         let mut r = Self {
             file,
+            lock_wait: LOCK_WAIT,
             ..Self::default()
         };
         let problem = r.reread().1.and_then(|(k, e)| r.once(k, e));
@@ -134,9 +138,10 @@ impl Recent {
         self.save().map_err(|(_, e)| e)
     }
 
-    /// The advisory lock on the list's lock file, held until the returned file is dropped; `None`
-    /// (go ahead unlocked) when the list is in memory only, when the lock file cannot be opened (its
-    /// folder is missing or unwritable: the save then fails and says so), or after [`LOCK_WAIT`].
+    /// The advisory lock on the list's lock file (made, with its folder, when missing), held until
+    /// the returned file is dropped; `None` (go ahead unlocked) when the list is in memory only, when
+    /// the lock file cannot be made (the folder is not writable: the save then fails and says so),
+    /// when the system cannot lock files, or after waiting [`Self::lock_wait`].
     fn lock(&self) -> Option<std::fs::File> {
         let file = self.file.as_ref()?;
         let mut name = file.file_name()?.to_os_string();
@@ -154,7 +159,7 @@ impl Recent {
         loop {
             match lock.try_lock() {
                 Ok(()) => return Some(lock),
-                Err(std::fs::TryLockError::WouldBlock) if start.elapsed() < LOCK_WAIT => {
+                Err(std::fs::TryLockError::WouldBlock) if start.elapsed() < self.lock_wait => {
                     std::thread::sleep(Duration::from_millis(5));
                 }
                 Err(_) => return None,
@@ -442,6 +447,8 @@ mod tests {
                 let ws = dir.path().join(format!("w{k}.json"));
                 s.spawn(move || {
                     let (mut r, _) = Recent::load(Some(file));
+                    // Long enough that no change goes ahead unlocked on a slow disk.
+                    r.lock_wait = Duration::from_secs(120);
                     start.wait();
                     assert_eq!(r.add(&ws), None);
                 });
@@ -465,7 +472,10 @@ mod tests {
         let held = std::fs::File::create(dir.path().join("recent.json.lock")).unwrap();
         held.lock().unwrap();
         let (mut r, _) = Recent::load(Some(file.clone()));
+        r.lock_wait = Duration::from_millis(300);
+        let t0 = Instant::now();
         assert_eq!(r.add(&dir.path().join("w.json")), None);
+        assert!(t0.elapsed() >= r.lock_wait, "it waited for the lock");
         assert_eq!(Recent::load(Some(file)).0.entries().len(), 1);
         drop(held);
     }
