@@ -330,3 +330,83 @@ fn an_error_says_its_cause_once_without_a_backtrace() {
         "{err}"
     );
 }
+
+/// Stage I's suggestion by either rule: the knee of α by default, the §5.2 crossing on request; the
+/// JSON names both, the knee is the L-method's on the printed α curve, and the rule is recorded in the
+/// model file. A rule that does not exist is named.
+#[test]
+fn the_suggested_m_follows_the_chosen_rule_and_names_the_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let manifest = analysis_common::write_corpus(dir.path(), 3, 20.0);
+    let m = manifest.to_str().unwrap();
+    let analyze = |out: &str, rule: Option<&str>| {
+        let model = dir.path().join(out);
+        let mut args = vec![
+            "analyze",
+            "--corpus",
+            m,
+            "--out",
+            model.to_str().unwrap(),
+            "--gesture-range",
+            "2..6",
+            "--prosody-range",
+            "2..6",
+            "--joint-range",
+            "6..6",
+            "--restarts",
+            "1",
+            "--json",
+        ]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+        if let Some(r) = rule {
+            args.extend(["--m-rule".to_owned(), r.to_owned()]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (ok, out, err) = run(&args);
+        assert!(ok, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        let saved: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+        (v, saved["params"]["m_rule"].clone())
+    };
+    let (knee, knee_rule) = analyze("knee.json", None);
+    let (crossing, crossing_rule) = analyze("crossing.json", Some("crossing"));
+    assert_eq!(knee_rule, "alpha_knee");
+    assert_eq!(crossing_rule, "crossing");
+    for (i, stream) in ["gesture", "prosody"].into_iter().enumerate() {
+        let (sk, sc) = (
+            &knee[stream]["sweep"]["suggestion"],
+            &crossing[stream]["sweep"]["suggestion"],
+        );
+        // Same sweep (the rule only reads it), so the same two answers either way.
+        assert_eq!(sk["knee_m"], sc["knee_m"], "{stream}");
+        assert_eq!(sk["crossing_m"], sc["crossing_m"], "{stream}");
+        assert_eq!(sk["m"], sk["knee_m"], "{stream}");
+        assert_eq!(sc["m"], sc["crossing_m"], "{stream}");
+        assert_eq!(knee["chosen"][i], sk["m"]);
+        assert_eq!(crossing["chosen"][i], sc["m"]);
+        let points: Vec<headgesture::analysis::CurvePoint> =
+            serde_json::from_value(knee[stream]["sweep"]["points"].clone()).unwrap();
+        assert_eq!(points.len(), 5);
+        let by_library = headgesture::analysis::select::alpha_knee(&points).unwrap();
+        assert_eq!(sk["knee_m"], by_library, "{stream}");
+    }
+    // The two rules disagree here on at least one stream, so the choice is seen to reach Stage I.
+    assert!(
+        ["gesture", "prosody"].iter().any(|s| {
+            let g = &knee[*s]["sweep"]["suggestion"];
+            g["knee_m"] != g["crossing_m"]
+        }),
+        "{}",
+        knee["gesture"]["sweep"]["suggestion"]
+    );
+    let (ok, _, err) = run(&[
+        "analyze", "--corpus", m, "--out", "x.json", "--m-rule", "nearest",
+    ]);
+    assert!(
+        !ok && err.contains("--m-rule") && err.contains("nearest"),
+        "{err}"
+    );
+}

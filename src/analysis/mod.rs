@@ -3,8 +3,8 @@
 //! - **Stage I** (§3.1, eqs. 10–16): f^g (eq. 1, video rate) and f^p (§2.2, 100 Hz) of the training
 //!   stories train Λg (N = 10) and Λp (N = 5), parallel left-to-right HMMs with diagonal Gaussians
 //!   ([`crate::hmm::ParallelGaussianHmm`]). Each is swept over M (default 2..=12) with α and β
-//!   ([`stage1::stage1_sweep`]); M is suggested at the crossing of the min–max-normalised curves
-//!   ([`select`]) and may be overridden; Viterbi decoding gives the frame labels ℓ^g and ℓ^p, ℓ^p
+//!   ([`stage1::stage1_sweep`]); M is suggested at the knee of α, or at the crossing of the
+//!   min–max-normalised curves as in §5.2 ([`select`]), and may be overridden; Viterbi decoding gives the frame labels ℓ^g and ℓ^p, ℓ^p
 //!   downsampled to the video rate with [`crate::time::resample_nearest`] ([`stage1::stage1_choose`]).
 //! - **Stage II** (§3.2, eqs. 17–18): Γgp (N = 4), a discrete two-stream parallel HMM on the joint label
 //!   stream [ℓ^g, ℓ^p], swept over M with α, β and ε_n of held-out synthesis (Fig. 10;
@@ -176,6 +176,14 @@ pub struct AnalysisParams {
     /// Γp that synthesis splits off decodes the prosody labels alone, unweighted.
     #[serde(default = "unit_stream_weights", skip_serializing_if = "is_unit")]
     pub stream_weights: [f64; 2],
+    /// How Stage I suggests M (default the knee of α; [`select::MRule`]). A model file without the
+    /// field was made with the crossing rule, the only one before.
+    #[serde(default = "crossing_rule")]
+    pub m_rule: select::MRule,
+}
+
+fn crossing_rule() -> select::MRule {
+    select::MRule::Crossing
 }
 
 fn unit_stream_weights() -> [f64; 2] {
@@ -203,6 +211,7 @@ impl Default for AnalysisParams {
             synthesis: SynthesisParams::default(),
             eps_n_trials: 5,
             stream_weights: unit_stream_weights(),
+            m_rule: select::MRule::default(),
         }
     }
 }

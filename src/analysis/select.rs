@@ -1,6 +1,26 @@
 //! Model-order selection (§3.1, §5.2): the suggested number of patterns M from the fitness curves α(M)
 //! (eq. 14) and β(M) (eq. 15) of a sweep.
 //!
+//! Stage I has two rules ([`MRule`], [`suggest_stage1`]); the suggestion names both results.
+//!
+//! **The α-knee rule** (Stage I's default). §3.1 wants M where "α reaches a certain value" (saturates)
+//! while β is high enough. The knee of α(M) is found by the L-method (Salvador & Chan, "Determining
+//! the number of clusters/segments in hierarchical clustering/segmentation algorithms", ICTAI 2004),
+//! without its iterative narrowing of the range: for each split c of the swept M (at least two
+//! points on each side), a least-squares line is fitted to α over M_1..M_c and another over
+//! M_{c+1}..M_n; the split with the smallest size-weighted RMSE,
+//! (c − 1)/(n − 1)·RMSE_left + (n − c)/(n − 1)·RMSE_right, gives the knee M_c. It needs four swept values
+//! and falls back to the crossing rule otherwise. It reads α only: β is the curve that EM noise moves
+//! (its value at one M differs by up to 3.4 nats per frame between analysis seeds on the synthetic
+//! speaker, more than its whole range over M on some seeds), and the crossing follows its dips.
+//! Measured on 48 synthetic analyses (12 speakers with planted [3, 3], [4, 4] and [5, 5] patterns × 4
+//! analysis seeds), the knee is within ±1 of the planted count for 46 gesture and 41 prosody sweeps,
+//! the crossing for 31 and 27, and the mean adjusted Rand index of the labels at the suggested M is
+//! 0.89 / 0.73 against 0.79 / 0.72. On 13 speakers not used to choose the rule (default speakers of
+//! seeds 7–12, [3, 3] and [4, 4] speakers of seeds 4–6, a [3, 5] speaker; analysis seed 0), the knee
+//! was within ±1 for 13 gesture and 9 prosody sweeps, the crossing for 10 and 6 (ARI 0.86 / 0.68
+//! against 0.78 / 0.66).
+//!
 //! **The crossing rule.** §5.2 picks M "in the vicinity where α and β curves (normalized with their
 //! minimum and maximum values) intersect". Here each curve is min–max normalised over the swept range,
 //! α̃ = (α − min α)/(max α − min α) and likewise β̃, and d(M) = α̃(M) − β̃(M) is examined over the swept M
@@ -55,13 +75,122 @@ pub struct CurvePoint {
 }
 
 /// The suggested M and how it was found.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Suggestion {
     pub m: usize,
     /// The interpolated crossing point M* of the normalised curves, when they cross.
     pub crossing: Option<f64>,
     /// Which rule produced `m` (see the module docs), in words.
     pub rule: String,
+    /// Stage I: what the crossing rule suggests ([`suggest`]), whichever rule gave `m`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crossing_m: Option<usize>,
+    /// Stage I: the knee of α by the L-method ([`alpha_knee`]), when there are four swept values.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub knee_m: Option<usize>,
+}
+
+/// How Stage I suggests M (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MRule {
+    /// The knee of α(M) by the L-method.
+    #[default]
+    AlphaKnee,
+    /// The first crossing of the min–max normalised α and β (§5.2), as stops before 23 did.
+    Crossing,
+}
+
+impl MRule {
+    /// Its name on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::AlphaKnee => "alpha_knee",
+            Self::Crossing => "crossing",
+        }
+    }
+}
+
+impl std::str::FromStr for MRule {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "alpha_knee" | "knee" => Ok(Self::AlphaKnee),
+            "crossing" => Ok(Self::Crossing),
+            _ => Err(format!("{s:?}: alpha_knee or crossing")),
+        }
+    }
+}
+
+/// The knee of α(M) by the L-method (module docs) on points sorted by M, or `None` with fewer than
+/// four points or a non-finite α.
+pub fn alpha_knee(points: &[CurvePoint]) -> Option<usize> {
+    let mut pts = points.to_vec();
+    pts.sort_by_key(|p| p.m);
+    let n = pts.len();
+    if n < 4 || pts.iter().any(|p| !p.alpha.is_finite()) {
+        return None;
+    }
+    let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.m as f64, p.alpha)).collect();
+    let w = (n - 1) as f64;
+    (2..=n - 2)
+        .map(|c| {
+            let e =
+                (c - 1) as f64 / w * line_rmse(&xy[..c]) + (n - c) as f64 / w * line_rmse(&xy[c..]);
+            (c, e)
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
+        .map(|(c, _)| pts[c - 1].m)
+}
+
+/// Root-mean-square residual of the least-squares line through `xy` (two or more points, distinct x).
+fn line_rmse(xy: &[(f64, f64)]) -> f64 {
+    let n = xy.len() as f64;
+    let mx = xy.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = xy.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = xy.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = xy.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let k = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    (xy.iter()
+        .map(|p| (p.1 - my - k * (p.0 - mx)).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt()
+}
+
+/// Stage I's suggestion by `rule`, naming what the other rule gives.
+pub fn suggest_stage1(points: &[CurvePoint], rule: MRule) -> Suggestion {
+    let crossing = suggest(points);
+    let knee = alpha_knee(points);
+    let mut s = match (rule, knee) {
+        (MRule::AlphaKnee, Some(k)) => Suggestion {
+            m: k,
+            crossing: crossing.crossing,
+            rule: format!(
+                "knee of alpha (L-method: two least-squares lines, the split with the smallest weighted \
+                 RMSE ends at M = {k}); the alpha-beta crossing rule gives M = {}",
+                crossing.m
+            ),
+            ..Suggestion::default()
+        },
+        (MRule::AlphaKnee, None) => Suggestion {
+            rule: format!(
+                "{} (fewer than four swept values for the alpha knee)",
+                crossing.rule
+            ),
+            ..crossing.clone()
+        },
+        (MRule::Crossing, _) => Suggestion {
+            rule: match knee {
+                Some(k) => format!("{}; the alpha knee rule gives M = {k}", crossing.rule),
+                None => crossing.rule.clone(),
+            },
+            ..crossing.clone()
+        },
+    };
+    s.crossing_m = Some(crossing.m);
+    s.knee_m = knee;
+    s
 }
 
 /// True when `hi − lo` is not a positive number (a flat curve, or NaN).
@@ -102,6 +231,7 @@ pub fn suggest(points: &[CurvePoint]) -> Suggestion {
             m: 0,
             crossing: None,
             rule: "empty sweep".into(),
+            ..Suggestion::default()
         };
     };
     let alpha: Vec<f64> = pts.iter().map(|p| p.alpha).collect();
@@ -116,6 +246,7 @@ pub fn suggest(points: &[CurvePoint]) -> Suggestion {
             m: first.m,
             crossing: None,
             rule: "fewer than two swept values or a flat curve: the smallest swept M".into(),
+            ..Suggestion::default()
         };
     }
     let an = min_max_normalise(&alpha);
@@ -133,6 +264,7 @@ pub fn suggest(points: &[CurvePoint]) -> Suggestion {
                 rule: format!(
                     "first crossing of the min-max normalised alpha and beta at M = {x:.2}; the first swept M past it with alpha >= beta"
                 ),
+                ..Suggestion::default()
             };
         }
     }
@@ -147,6 +279,7 @@ pub fn suggest(points: &[CurvePoint]) -> Suggestion {
         crossing: None,
         rule: "the normalised curves do not cross over the swept range: M of closest approach, argmin |alpha - beta|"
             .into(),
+        ..Suggestion::default()
     }
 }
 
@@ -164,6 +297,7 @@ pub fn suggest_joint(points: &[CurvePoint], min_m: usize) -> Suggestion {
             rule: format!(
                 "no swept M is >= M_gesture = {min_m}: the largest swept M (extend the joint range)"
             ),
+            ..Suggestion::default()
         };
     }
     let target = base.m.max(min_m);
@@ -192,12 +326,14 @@ pub fn suggest_joint(points: &[CurvePoint], min_m: usize) -> Suggestion {
                 "{}; raised to M >= M_gesture = {min_m} (centre {centre}); smallest eps_n = {e:.4} within +-1",
                 base.rule
             ),
+            ..Suggestion::default()
         };
     }
     Suggestion {
         m: centre,
         crossing: base.crossing,
         rule: format!("{}; raised to M >= M_gesture = {min_m}", base.rule),
+        ..Suggestion::default()
     }
 }
 
@@ -221,6 +357,79 @@ mod tests {
                 eps_n: None,
             })
             .collect()
+    }
+
+    #[test]
+    fn the_alpha_knee_by_hand() {
+        // Four points: the only split with two points on each side is after the second, M = 3.
+        assert_eq!(
+            alpha_knee(&pts(&[0.0, 9.0, 10.0, 10.5], &[0.0; 4], 2)),
+            Some(3)
+        );
+        // Five points, M = 2..6, alpha 0, 4, 8, 9, 10. Splits c = 2 ((2,0),(3,4) | (4,8),(5,9),(6,10))
+        // and c = 3 ((2,0),(3,4),(4,8) | (5,9),(6,10)) both fit exactly: a tie goes to the smaller
+        // M, so the knee is M = 3. Move the third point off the
+        // right line (alpha(4) = 7): c = 2 has RMSE_right > 0, while c = 3 fits (2,0),(3,4),(4,7)
+        // with residuals ±1/6, ∓1/3, ±1/6 (RMSE sqrt(1/18) = 0.2357, weight 2/4) and (5,9),(6,10)
+        // exactly; c = 2: the right line through (4,7),(5,9),(6,10) has residuals −1/6, 1/3, −1/6
+        // (RMSE 0.2357, weight 3/4). So c = 3 (0.118) beats c = 2 (0.177): the knee is M = 4.
+        assert_eq!(
+            alpha_knee(&pts(&[0.0, 4.0, 8.0, 9.0, 10.0], &[0.0; 5], 2)),
+            Some(3)
+        );
+        assert_eq!(
+            alpha_knee(&pts(&[0.0, 4.0, 7.0, 9.0, 10.0], &[0.0; 5], 2)),
+            Some(4)
+        );
+        // A saturating curve with a clear elbow at M = 5, swept 2..12, unordered input, and a
+        // small wobble on the plateau.
+        let alpha = [
+            -9.0, -7.0, -5.0, -3.0, -2.9, -2.85, -2.75, -2.72, -2.6, -2.58, -2.5,
+        ];
+        let mut p = pts(&alpha, &[0.0; 11], 2);
+        p.reverse();
+        assert_eq!(alpha_knee(&p), Some(5));
+        // Too few points, or a non-finite alpha: none.
+        assert_eq!(alpha_knee(&pts(&[0.0, 1.0, 2.0], &[0.0; 3], 2)), None);
+        assert_eq!(
+            alpha_knee(&pts(&[0.0, f64::NAN, 2.0, 3.0], &[0.0; 4], 2)),
+            None
+        );
+    }
+
+    #[test]
+    fn stage_one_names_both_rules_and_falls_back_to_the_crossing() {
+        // The by-hand crossing case below (crossing rule: M = 4) with an alpha whose knee is M = 3.
+        let p = pts(&[0.0, 5.0, 8.0, 9.0, 10.0], &[10.0, 8.0, 4.0, 1.0, 0.0], 2);
+        let knee = suggest_stage1(&p, MRule::AlphaKnee);
+        let crossing = suggest_stage1(&p, MRule::Crossing);
+        assert_eq!(
+            (knee.m, knee.knee_m, knee.crossing_m),
+            (3, Some(3), Some(4))
+        );
+        assert_eq!(
+            (crossing.m, crossing.knee_m, crossing.crossing_m),
+            (4, Some(3), Some(4))
+        );
+        assert!(knee.rule.contains("knee of alpha") && knee.rule.contains("gives M = 4"));
+        assert!(crossing.rule.contains("first crossing") && crossing.rule.contains("gives M = 3"));
+        assert_eq!(knee.crossing, crossing.crossing);
+        // Three swept values: no knee, the crossing rule, said so.
+        let few = pts(&[0.0, 8.0, 10.0], &[10.0, 4.0, 0.0], 2);
+        let s = suggest_stage1(&few, MRule::AlphaKnee);
+        assert_eq!((s.m, s.knee_m), (suggest(&few).m, None));
+        assert!(s.rule.contains("fewer than four"), "{}", s.rule);
+    }
+
+    #[test]
+    fn a_model_file_without_the_rule_was_made_by_the_crossing() {
+        let mut v = serde_json::to_value(crate::analysis::AnalysisParams::default()).unwrap();
+        assert_eq!(v["m_rule"], "alpha_knee");
+        v.as_object_mut().unwrap().remove("m_rule");
+        let old: crate::analysis::AnalysisParams = serde_json::from_value(v).unwrap();
+        assert_eq!(old.m_rule, MRule::Crossing);
+        assert_eq!("knee".parse::<MRule>(), Ok(MRule::AlphaKnee));
+        assert!("nearest".parse::<MRule>().is_err());
     }
 
     #[test]

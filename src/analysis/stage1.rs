@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::data::{CorpusData, StoryData};
 use super::model::{PatternTrajectory, SweepSummary};
-use super::select::{CurvePoint, normalise_curve, suggest};
+use super::select::{CurvePoint, normalise_curve, suggest_stage1};
 use super::{
     AnalysisError, AnalysisParams, MRange, PatternChoice, Stream, frames_needed, max_supported_m,
 };
@@ -352,7 +352,7 @@ fn sweep_one<F: AsRef<[f64]> + Sync, S: AsRef<[F]> + Sync>(
         gaussian_params(range.min, n, params, stream).sweep(range.min..=range.max, seqs, ctl)?;
     let sweep = grow_by_splits(stream, fresh, seqs, params, ctl)?;
     let points = curve_points(&sweep);
-    let suggestion = suggest(&points);
+    let suggestion = suggest_stage1(&points, params.m_rule);
     Ok(StreamSweep {
         stream,
         curve: SweepSummary {

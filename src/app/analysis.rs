@@ -32,6 +32,8 @@ pub struct SweepRow {
 pub struct Sweep {
     pub rows: Vec<SweepRow>,
     pub suggested_m: Option<usize>,
+    /// How the suggestion was found, in words (the rule, and what the other Stage I rule gives).
+    pub suggestion_rule: String,
     pub chosen_m: usize,
 }
 

@@ -117,6 +117,7 @@ pub fn analysis_params(f: &WorkspaceFile) -> AnalysisParams {
         joint_range: MRange::new(p.stage2.m_min, p.stage2.m_max),
         restarts: p.stage1.restarts,
         seed: p.stage1.seed,
+        m_rule: p.stage1.m_rule,
         stream_weights: [p.stage2.kappa_gesture, p.stage2.kappa_prosody],
         prosody: p.prosody.clone(),
         // The speech normalisation only concerns new speech (Stage II scores its held-out ε_n on
@@ -1071,6 +1072,7 @@ fn sweep_of(curve: &SweepSummary, chosen_m: usize) -> Sweep {
             })
             .collect(),
         suggested_m: Some(curve.suggestion.m),
+        suggestion_rule: curve.suggestion.rule.clone(),
         chosen_m,
     }
 }
@@ -1300,6 +1302,7 @@ mod tests {
                 m: 4,
                 crossing: Some(3.6),
                 rule: "test".into(),
+                ..Suggestion::default()
             },
         };
         let s = sweep_of(&curve, 5);

@@ -59,6 +59,8 @@ pub struct Stage1Params {
     pub prosody_m: Option<usize>,
     pub restarts: usize,
     pub seed: u64,
+    /// How the suggested M is found (the knee of α, or the α–β crossing of §5.2).
+    pub m_rule: crate::analysis::select::MRule,
 }
 
 /// A new workspace analyses a corpus as `headgesture analyze` does with its defaults (the same
@@ -79,6 +81,7 @@ impl Default for Stage1Params {
             prosody_m: None,
             restarts: a.restarts,
             seed: a.seed,
+            m_rule: a.m_rule,
         }
     }
 }

@@ -26,7 +26,7 @@ pub struct Args {
     /// Output model (JSON).
     #[arg(long)]
     pub out: PathBuf,
-    /// Number of gesture patterns M of Λg: `auto` (the α/β crossing) or a number.
+    /// Number of gesture patterns M of Λg: `auto` (the suggestion of `--m-rule`) or a number.
     #[arg(long, default_value = "auto")]
     pub gesture_patterns: PatternChoice,
     /// Number of prosody patterns M of Λp.
@@ -46,6 +46,10 @@ pub struct Args {
     /// Swept M range of Γgp.
     #[arg(long, default_value_t = AnalysisParams::default().joint_range, value_parser = parse_range)]
     pub joint_range: MRange,
+    /// How Stage I suggests M: `alpha_knee` (the knee of α by the L-method) or `crossing` (the first
+    /// crossing of the min–max normalised α and β, §5.2). The JSON's suggestion names both results.
+    #[arg(long, default_value = AnalysisParams::default().m_rule.name())]
+    pub m_rule: headgesture::analysis::select::MRule,
     /// Seeded restarts of every HMM fit.
     #[arg(long, default_value_t = AnalysisParams::default().restarts)]
     pub restarts: usize,
@@ -171,6 +175,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         restarts: args.restarts,
         seed: args.seed,
         stream_weights: [args.kappa_gesture, args.kappa_prosody],
+        m_rule: args.m_rule,
         ..AnalysisParams::default()
     };
     for (name, k) in [

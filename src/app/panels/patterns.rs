@@ -195,7 +195,8 @@ impl PatternsPanel {
                                         .unwrap_or_default()
                                 ))
                                 .weak(),
-                            );
+                            )
+                            .on_hover_text(&r.sweep.suggestion_rule);
                             if cx.jobs.is_busy(STAGE1) {
                                 ui.spinner();
                                 ui.weak("retraining…");

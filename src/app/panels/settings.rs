@@ -50,7 +50,7 @@ const RETRAIN: ButtonLabels = ButtonLabels {
     apply: "Apply and retrain",
     apply_hover: None,
     reset: "Paper defaults",
-    reset_hover: "The paper's N = 10 (Λg), 5 (Λp), 4 (Γgp) and κ = 1, with the M ranges and restarts \
+    reset_hover: "The paper's N = 10 (Λg), 5 (Λp), 4 (Γgp) and κ = 1, with the M ranges, restarts and M rule \
                   of headgesture analyze; the chosen M's and Stage I's seed are kept",
 };
 
@@ -121,6 +121,18 @@ pub fn stage1(ui: &mut egui::Ui, draft: &mut Draft<Stage1Params>, current: &mut 
                             .clamp_existing_to_range(false),
                     );
                     ui.add(DragValue::new(&mut d.seed).prefix("seed "));
+                    ui.end_row();
+                    ui.label("Suggested M");
+                    use crate::analysis::select::MRule;
+                    ui.selectable_value(&mut d.m_rule, MRule::AlphaKnee, "knee of α")
+                        .on_hover_text(
+                            "Where α(M) stops rising: the L-method, two straight lines fitted to α \
+                             against M (α alone: β is the curve that EM noise moves)",
+                        );
+                    ui.selectable_value(&mut d.m_rule, MRule::Crossing, "α–β crossing")
+                        .on_hover_text(
+                            "§5.2: the first M where the min–max normalised α reaches the normalised β",
+                        );
                     ui.end_row();
                 });
             let same = p_min == d.m_min && p_max == d.m_max;
