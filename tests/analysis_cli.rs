@@ -399,8 +399,9 @@ fn the_suggested_m_follows_the_chosen_rule_and_names_the_other() {
             let g = &knee[*s]["sweep"]["suggestion"];
             g["knee_m"] != g["crossing_m"]
         }),
-        "{}",
-        knee["gesture"]["sweep"]["suggestion"]
+        "{} {}",
+        knee["gesture"]["sweep"]["suggestion"],
+        knee["prosody"]["sweep"]["suggestion"]
     );
     let (ok, _, err) = run(&[
         "analyze", "--corpus", m, "--out", "x.json", "--m-rule", "nearest",

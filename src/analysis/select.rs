@@ -9,8 +9,8 @@
 //! without its iterative narrowing of the range: for each split c of the swept M (at least two
 //! points on each side), a least-squares line is fitted to α over M_1..M_c and another over
 //! M_{c+1}..M_n; the split with the smallest size-weighted RMSE,
-//! (c − 1)/(n − 1)·RMSE_left + (n − c)/(n − 1)·RMSE_right, gives the knee M_c. It needs four swept values
-//! and falls back to the crossing rule otherwise. It reads α only: β is the curve that EM noise moves
+//! (c − 1)/(n − 1)·RMSE_left + (n − c)/(n − 1)·RMSE_right, gives the knee M_c (ties: the smaller). It
+//! needs five swept values and an α that is not flat, and falls back to the crossing rule otherwise. It reads α only: β is the curve that EM noise moves
 //! (its value at one M differs by up to 3.4 nats per frame between analysis seeds on the synthetic
 //! speaker, more than its whole range over M on some seeds), and the crossing follows its dips.
 //! Measured on 48 synthetic analyses (12 speakers with planted [3, 3], [4, 4] and [5, 5] patterns × 4
@@ -96,8 +96,9 @@ pub struct Suggestion {
 pub enum MRule {
     /// The knee of α(M) by the L-method.
     #[default]
+    #[serde(alias = "knee")]
     AlphaKnee,
-    /// The first crossing of the min–max normalised α and β (§5.2), as stops before 23 did.
+    /// The first crossing of the min–max normalised α and β (§5.2), the only rule of older versions.
     Crossing,
 }
 
@@ -122,13 +123,24 @@ impl std::str::FromStr for MRule {
     }
 }
 
+/// Fewest swept values for the α knee: with four, the only split with two points a side always
+/// ends at the second M, whatever α is.
+pub const MIN_KNEE_POINTS: usize = 5;
+
 /// The knee of α(M) by the L-method (module docs) on points sorted by M, or `None` with fewer than
-/// four points or a non-finite α.
+/// [`MIN_KNEE_POINTS`] points, a non-finite α or a flat one. The knee is never the first swept M nor
+/// one of the last two (each line needs two points): over 2..12 it lies in 3..10.
 pub fn alpha_knee(points: &[CurvePoint]) -> Option<usize> {
     let mut pts = points.to_vec();
     pts.sort_by_key(|p| p.m);
     let n = pts.len();
-    if n < 4 || pts.iter().any(|p| !p.alpha.is_finite()) {
+    let alpha: Vec<f64> = pts.iter().map(|p| p.alpha).collect();
+    let (lo, hi) = alpha
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &a| {
+            (lo.min(a), hi.max(a))
+        });
+    if n < MIN_KNEE_POINTS || alpha.iter().any(|a| !a.is_finite()) || spread_is_flat(lo, hi) {
         return None;
     }
     let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.m as f64, p.alpha)).collect();
@@ -175,7 +187,7 @@ pub fn suggest_stage1(points: &[CurvePoint], rule: MRule) -> Suggestion {
         },
         (MRule::AlphaKnee, None) => Suggestion {
             rule: format!(
-                "{} (fewer than four swept values for the alpha knee)",
+                "{} (no alpha knee: fewer than {MIN_KNEE_POINTS} swept values, or alpha flat or not finite)",
                 crossing.rule
             ),
             ..crossing.clone()
@@ -361,11 +373,13 @@ mod tests {
 
     #[test]
     fn the_alpha_knee_by_hand() {
-        // Four points: the only split with two points on each side is after the second, M = 3.
+        // Four points have one split only (after the second), whatever alpha is: no knee. Nor for a
+        // flat alpha, where every split fits exactly.
         assert_eq!(
             alpha_knee(&pts(&[0.0, 9.0, 10.0, 10.5], &[0.0; 4], 2)),
-            Some(3)
+            None
         );
+        assert_eq!(alpha_knee(&pts(&[1.0; 6], &[0.0; 6], 2)), None);
         // Five points, M = 2..6, alpha 0, 4, 8, 9, 10. Splits c = 2 ((2,0),(3,4) | (4,8),(5,9),(6,10))
         // and c = 3 ((2,0),(3,4),(4,8) | (5,9),(6,10)) both fit exactly: a tie goes to the smaller
         // M, so the knee is M = 3. Move the third point off the
@@ -414,11 +428,11 @@ mod tests {
         assert!(knee.rule.contains("knee of alpha") && knee.rule.contains("gives M = 4"));
         assert!(crossing.rule.contains("first crossing") && crossing.rule.contains("gives M = 3"));
         assert_eq!(knee.crossing, crossing.crossing);
-        // Three swept values: no knee, the crossing rule, said so.
-        let few = pts(&[0.0, 8.0, 10.0], &[10.0, 4.0, 0.0], 2);
+        // Four swept values: no knee, the crossing rule, said so.
+        let few = pts(&[0.0, 8.0, 10.0, 10.5], &[10.0, 4.0, 1.0, 0.0], 2);
         let s = suggest_stage1(&few, MRule::AlphaKnee);
         assert_eq!((s.m, s.knee_m), (suggest(&few).m, None));
-        assert!(s.rule.contains("fewer than four"), "{}", s.rule);
+        assert!(s.rule.contains("no alpha knee"), "{}", s.rule);
     }
 
     #[test]
@@ -429,6 +443,10 @@ mod tests {
         let old: crate::analysis::AnalysisParams = serde_json::from_value(v).unwrap();
         assert_eq!(old.m_rule, MRule::Crossing);
         assert_eq!("knee".parse::<MRule>(), Ok(MRule::AlphaKnee));
+        assert_eq!(
+            serde_json::from_str::<MRule>("\"knee\"").unwrap(),
+            MRule::AlphaKnee
+        );
         assert!("nearest".parse::<MRule>().is_err());
     }
 

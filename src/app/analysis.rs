@@ -20,8 +20,8 @@ pub struct SweepRow {
     pub beta: f64,
     /// Stage II only: ε_n of the synthesis with this Γgp (Fig. 10).
     pub eps_n: Option<f64>,
-    /// α, β and ε_n min–max normalised over the sweep (the curves of Figs. 6, 8 and 10, whose crossing
-    /// suggests M).
+    /// α, β and ε_n min–max normalised over the sweep (the curves of Figs. 6, 8 and 10; Stage II's M is
+    /// suggested near their crossing, Stage I's at the knee of α or at the crossing).
     pub alpha_norm: f64,
     pub beta_norm: f64,
     pub eps_n_norm: Option<f64>,

@@ -1340,6 +1340,7 @@ mod tests {
         f.params.stage1.m_min = 3;
         f.params.stage1.m_max = 7;
         f.params.stage1.restarts = 2;
+        f.params.stage1.m_rule = crate::analysis::select::MRule::Crossing;
         f.params.stage2.m_max = 9;
         f.params.synthesis.median_frames = 7;
         f.params.synthesis.seed = 9;
@@ -1348,6 +1349,7 @@ mod tests {
         assert_eq!(p.prosody_range, MRange::new(3, 7));
         assert_eq!(p.joint_range, MRange::new(2, 9));
         assert_eq!(p.restarts, 2);
+        assert_eq!(p.m_rule, crate::analysis::select::MRule::Crossing);
         assert_eq!(p.synthesis.median_width, 7);
         // The synthesis seed is not the analysis's (Stage II seeds its trials from `seed`).
         assert_eq!(p.synthesis.seed, AnalysisParams::default().synthesis.seed);

@@ -59,8 +59,15 @@ pub struct Stage1Params {
     pub prosody_m: Option<usize>,
     pub restarts: usize,
     pub seed: u64,
-    /// How the suggested M is found (the knee of α, or the α–β crossing of §5.2).
+    /// How the suggested M is found (the knee of α, or the α–β crossing of §5.2). A workspace saved
+    /// without the field had the crossing, the only rule then, and keeps it: its analysis gives the
+    /// same M's as before, so the names given to its patterns stay on the same patterns.
+    #[serde(default = "crossing_rule")]
     pub m_rule: crate::analysis::select::MRule,
+}
+
+fn crossing_rule() -> crate::analysis::select::MRule {
+    crate::analysis::select::MRule::Crossing
 }
 
 /// A new workspace analyses a corpus as `headgesture analyze` does with its defaults (the same
@@ -1079,6 +1086,17 @@ mod tests {
     use super::*;
 
     use std::time::{Duration, Instant};
+
+    #[test]
+    fn a_workspace_saved_before_the_m_rule_keeps_the_crossing() {
+        use crate::analysis::select::MRule;
+        let old: Stage1Params = serde_json::from_str(r#"{ "m_min": 3, "m_max": 9 }"#).unwrap();
+        assert_eq!((old.m_rule, old.m_min), (MRule::Crossing, 3));
+        assert_eq!(Stage1Params::default().m_rule, MRule::AlphaKnee);
+        let text = serde_json::to_string(&Stage1Params::default()).unwrap();
+        let back: Stage1Params = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.m_rule, MRule::AlphaKnee);
+    }
 
     #[test]
     fn round_trips_and_rejects_other_versions() {
