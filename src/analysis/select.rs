@@ -10,16 +10,19 @@
 //! points on each side), a least-squares line is fitted to α over M_1..M_c and another over
 //! M_{c+1}..M_n; the split with the smallest size-weighted RMSE,
 //! (c − 1)/(n − 1)·RMSE_left + (n − c)/(n − 1)·RMSE_right, gives the knee M_c (ties: the smaller). It
-//! needs five swept values and an α that is not flat, and falls back to the crossing rule otherwise. It reads α only: β is the curve that EM noise moves
-//! (its value at one M differs by up to 3.4 nats per frame between analysis seeds on the synthetic
-//! speaker, more than its whole range over M on some seeds), and the crossing follows its dips.
+//! needs five swept values and an α that is not flat, and falls back to the crossing rule otherwise.
+//! It reads α only: β is the curve that EM noise moves (its value at one M differs by up to 3.4 nats
+//! per frame between analysis seeds on the synthetic speaker, more than its whole range over M on
+//! some seeds), and the crossing follows its dips.
 //! Measured on 48 synthetic analyses (12 speakers with planted [3, 3], [4, 4] and [5, 5] patterns × 4
 //! analysis seeds), the knee is within ±1 of the planted count for 46 gesture and 41 prosody sweeps,
 //! the crossing for 31 and 27, and the mean adjusted Rand index of the labels at the suggested M is
 //! 0.89 / 0.73 against 0.79 / 0.72. On 13 speakers not used to choose the rule (default speakers of
 //! seeds 7–12, [3, 3] and [4, 4] speakers of seeds 4–6, a [3, 5] speaker; analysis seed 0), the knee
 //! was within ±1 for 13 gesture and 9 prosody sweeps, the crossing for 10 and 6 (ARI 0.86 / 0.68
-//! against 0.78 / 0.66).
+//! against 0.78 / 0.66). On six fully coupled speakers (`corpus synth --coupling 1`, seeds 1–6) the
+//! two tie (gesture 5 of 6, prosody 4 of 6), and the crossing's gesture labels match better (ARI
+//! 0.90 against 0.84; prosody 0.63 against 0.66): the knee there stops at 4 of the 5 gestures.
 //!
 //! **The crossing rule.** §5.2 picks M "in the vicinity where α and β curves (normalized with their
 //! minimum and maximum values) intersect". Here each curve is min–max normalised over the swept range,
@@ -85,7 +88,7 @@ pub struct Suggestion {
     /// Stage I: what the crossing rule suggests ([`suggest`]), whichever rule gave `m`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub crossing_m: Option<usize>,
-    /// Stage I: the knee of α by the L-method ([`alpha_knee`]), when there are four swept values.
+    /// Stage I: the knee of α by the L-method ([`alpha_knee`]), when there is one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub knee_m: Option<usize>,
 }
