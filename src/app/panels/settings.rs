@@ -49,9 +49,10 @@ struct ButtonLabels {
 const RETRAIN: ButtonLabels = ButtonLabels {
     apply: "Apply and retrain",
     apply_hover: None,
-    reset: "Paper defaults",
-    reset_hover: "The paper's N = 10 (Λg), 5 (Λp), 4 (Γgp) and κ = 1, with the M ranges, restarts and M rule \
-                  of headgesture analyze; the chosen M's and Stage I's seed are kept",
+    reset: "Defaults",
+    reset_hover: "The settings of headgesture analyze: the paper's N = 10 (Λg), 5 (Λp), 4 (Γgp) and κ = 1, \
+                  the M ranges and restarts, and the knee-of-α M rule (not the paper's crossing); the \
+                  chosen M's and Stage I's seed are kept",
 };
 
 /// The buttons under a draft: "apply" writes the draft into `current`; "reset" resets the draft with
