@@ -1150,3 +1150,56 @@ fn a_model_trained_while_the_workspace_moved_is_recorded_in_the_moved_file() {
     assert!(own.is_some() && old.is_some() && own != old);
     assert_eq!(own, recorded.models.fingerprint);
 }
+
+/// Another M rule in the Stage I settings chooses again from the sweep there is (the rule only reads
+/// its curves): no new sweep, each stream's suggested and chosen M become what the crossing gives on
+/// the same curves (as the CLI's analysis names it), and the saved model records the rule.
+#[test]
+fn another_m_rule_chooses_again_without_a_new_sweep() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws) = workspace_copy();
+    let (reference, _) = reference_model(&ws);
+    let crossing = [&reference.gesture, &reference.prosody]
+        .map(|s| s.sweep.suggestion.crossing_m.expect("both rules named"));
+    let knee = [&reference.gesture, &reference.prosody].map(|s| s.sweep.suggestion.m);
+    assert_ne!(crossing, knee, "the rules disagree on this corpus");
+    let mut h = analysing(Start::File(ws.clone()));
+    settle(&mut h);
+    let sweeps = |h: &mut Bench<'_>| {
+        wb(h)
+            .jobs
+            .finished()
+            .iter()
+            .filter(|(n, _)| n.starts_with("Stage I sweeps"))
+            .count()
+    };
+    assert_eq!(sweeps(&mut h), 1);
+    let chosen = |h: &mut Bench<'_>| {
+        let a = &wb(h).state.analysis;
+        [a.gesture.as_ref(), a.prosody.as_ref()]
+            .map(|r| r.map(|r| (r.sweep.suggested_m, r.sweep.chosen_m)))
+    };
+    assert_eq!(chosen(&mut h), knee.map(|m| Some((Some(m), m))));
+    wb(&mut h).state.ws.file.params.stage1.m_rule = headgesture::analysis::select::MRule::Crossing;
+    settle(&mut h);
+    assert!(
+        wb(&mut h).jobs.errors().is_empty(),
+        "{:?}",
+        wb(&mut h).jobs.errors()
+    );
+    assert_eq!(sweeps(&mut h), 1, "no new sweep");
+    assert_eq!(chosen(&mut h), crossing.map(|m| Some((Some(m), m))));
+    assert!(
+        wb(&mut h).state.analysis.joint.is_some(),
+        "Stage II retrained"
+    );
+    let saved = AnalysisModel::load(&ws.parent().unwrap().join("models/analysis.json")).unwrap();
+    assert_eq!(
+        saved.params.m_rule,
+        headgesture::analysis::select::MRule::Crossing
+    );
+    assert_eq!(saved.gesture.sweep.suggestion.m, crossing[0]);
+    assert_eq!(saved.prosody.sweep.suggestion.m, crossing[1]);
+}

@@ -67,6 +67,16 @@ pub struct Stage1Sweep {
     pub prosody: StreamSweep,
 }
 
+impl Stage1Sweep {
+    /// Both suggestions made again by `rule` (the rule only reads the curves, so a change of rule
+    /// needs no new sweep).
+    pub fn resuggest(&mut self, rule: super::select::MRule) {
+        for s in [&mut self.gesture, &mut self.prosody] {
+            s.curve.suggestion = suggest_stage1(&s.curve.points, rule);
+        }
+    }
+}
+
 /// One chosen Stage I model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ChosenStream {

@@ -192,6 +192,8 @@ fn tokens(state: &State) -> Tokens {
     let mut params = analysis_params(f);
     let synth = stage2_key(&params);
     set_stage2_settings(&mut params, &AnalysisParams::default());
+    // The M rule only reads the sweep's curves: an input of the Stage I choice, not of the sweep.
+    let m_rule = std::mem::take(&mut params.m_rule);
     // The inputs by what they are, never by a path: a "Save as" into another folder rewrites every
     // path the workspace stores (relative to itself) and changes no input, so its model stays current.
     // The workspace's tracked angles, by their source and lost frames; their files, like every speech
@@ -214,7 +216,7 @@ fn tokens(state: &State) -> Tokens {
     );
     let s1 = &f.params.stage1;
     let inputs2 = format!(
-        "{inputs1}|{:?}|{:?}|{synth}",
+        "{inputs1}|{:?}|{:?}|{m_rule:?}|{synth}",
         choice(s1.gesture_m),
         choice(s1.prosody_m)
     );
@@ -701,19 +703,31 @@ fn start_choose1(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     };
     let s1p = &state.ws.file.params.stage1;
     let (cg, cp) = (choice(s1p.gesture_m), choice(s1p.prosody_m));
-    // The Stage II settings may have changed since the sweep.
+    // The Stage II settings and the M rule may have changed since the sweep; the suggestions are
+    // made again by the current rule (the sweep's own copy is replaced once this choice is applied).
     let mut params = (*params).clone();
-    set_stage2_settings(&mut params, &analysis_params(&state.ws.file));
+    let current = analysis_params(&state.ws.file);
+    set_stage2_settings(&mut params, &current);
+    params.m_rule = current.m_rule;
+    let sweep_key = e.sweep1.as_ref().map(|(k, _)| k.clone());
     let key = t.choose1.clone();
     state.analysis.engine.started.insert(STAGE1, key.clone());
     state.analysis.engine.stage1_starts += 1;
     jobs.spawn(STAGE1, "Stage I: retrain with the chosen M", move |ctl| {
+        let mut resuggested = (*sweep).clone();
+        resuggested.resuggest(params.m_rule);
+        let sweep = Arc::new(resuggested);
         let s1 = analysis::stage1_choose(&data, &sweep, cg, cp, &params, &ctl)?;
         let (g, p) = stream_results(&data, [&sweep.gesture.curve, &sweep.prosody.curve], &s1)?;
         let (s1, params) = (Arc::new(s1), Arc::new(params));
         Ok(apply(move |s: &mut State| {
             s.analysis.clear_from_stage2();
             let e = &mut s.analysis.engine;
+            if let Some((k, kept)) = e.sweep1.as_mut()
+                && Some(&*k) == sweep_key.as_ref()
+            {
+                *kept = sweep;
+            }
             e.stage1 = Some((key, s1));
             e.params = Some(params);
             s.analysis.gesture = Some(g);
