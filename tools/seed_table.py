@@ -51,6 +51,8 @@ def main():
     ap.add_argument("--out", default="/tmp/seeds")
     ap.add_argument("--seeds", default="1-6")
     ap.add_argument("--coupling", type=float, default=None)
+    # The model and analysis are cached per rule, so tables made by both rules never mix.
+    ap.add_argument("--m-rule", default="alpha_knee", choices=["alpha_knee", "crossing"])
     ap.add_argument("evaluate_args", nargs="*")
     a = ap.parse_args()
     hg = a.bin
@@ -60,17 +62,19 @@ def main():
     for s in seeds(a.seeds):
         tag = "" if a.coupling is None else f"c{a.coupling!r}"
         d = pathlib.Path(a.out) / f"{tag}seed{s}"
-        corpus, model = d / "corpus.json", d / "model.json"
+        corpus, model = d / "corpus.json", d / f"model.{a.m_rule}.json"
+        analysis = d / f"analyze.{a.m_rule}.json"
         if not corpus.exists():
             # --force: an interrupted run leaves the folder without its corpus.json (written last).
             synth = [hg, "corpus", "synth", "--out", d, "--no-video", "--seed", str(s), "--force"]
             if a.coupling is not None:
                 synth += ["--coupling", str(a.coupling)]
             run(synth)
-        if not model.exists():
-            an = json.loads(run([hg, "analyze", "--corpus", corpus, "--out", model, "--json"]))
-            (d / "analyze.json").write_text(json.dumps(an))
-        an = json.loads((d / "analyze.json").read_text())
+        if not model.exists() or not analysis.exists():
+            an = json.loads(run([hg, "analyze", "--corpus", corpus, "--out", model, "--m-rule", a.m_rule,
+                                 "--json"]))
+            analysis.write_text(json.dumps(an))
+        an = json.loads(analysis.read_text())
         ev = json.loads(run([hg, "evaluate", "--model", model, "--corpus", corpus, "--json"] + a.evaluate_args))
         ceiling = json.loads(run([sys.executable, HERE / "planted_bayes.py", d]))
         rows.append((s, an, ev, ceiling))
