@@ -4,8 +4,9 @@
 //!   stories train Λg (N = 10) and Λp (N = 5), parallel left-to-right HMMs with diagonal Gaussians
 //!   ([`crate::hmm::ParallelGaussianHmm`]). Each is swept over M (default 2..=12) with α and β
 //!   ([`stage1::stage1_sweep`]); M is suggested at the knee of α, or at the crossing of the
-//!   min–max-normalised curves as in §5.2 ([`select`]), and may be overridden; Viterbi decoding gives the frame labels ℓ^g and ℓ^p, ℓ^p
-//!   downsampled to the video rate with [`crate::time::resample_nearest`] ([`stage1::stage1_choose`]).
+//!   min–max-normalised curves as in §5.2 ([`select`]), and may be overridden; Viterbi decoding
+//!   gives the frame labels ℓ^g and ℓ^p, ℓ^p downsampled to the video rate with
+//!   [`crate::time::resample_nearest`] ([`stage1::stage1_choose`]).
 //! - **Stage II** (§3.2, eqs. 17–18): Γgp (N = 4), a discrete two-stream parallel HMM on the joint label
 //!   stream [ℓ^g, ℓ^p], swept over M with α, β and ε_n of held-out synthesis (Fig. 10;
 //!   [`stage2::stage2_sweep`]); M suggested no smaller than M_Λg; the chosen Γgp is split into Γg and Γp
@@ -178,12 +179,8 @@ pub struct AnalysisParams {
     pub stream_weights: [f64; 2],
     /// How Stage I suggests M (default the knee of α; [`select::MRule`]). A model file without the
     /// field was made with the crossing rule, the only one before.
-    #[serde(default = "crossing_rule")]
+    #[serde(default = "select::MRule::of_older_files")]
     pub m_rule: select::MRule,
-}
-
-fn crossing_rule() -> select::MRule {
-    select::MRule::Crossing
 }
 
 fn unit_stream_weights() -> [f64; 2] {

@@ -106,6 +106,12 @@ pub enum MRule {
 }
 
 impl MRule {
+    /// The rule of a file saved without the field: the crossing, the only rule of older versions
+    /// (the serde default of every `m_rule` field that files keep).
+    pub fn of_older_files() -> Self {
+        Self::Crossing
+    }
+
     /// Its name on the command line and in files.
     pub fn name(self) -> &'static str {
         match self {
@@ -138,12 +144,7 @@ pub fn alpha_knee(points: &[CurvePoint]) -> Option<usize> {
     pts.sort_by_key(|p| p.m);
     let n = pts.len();
     let alpha: Vec<f64> = pts.iter().map(|p| p.alpha).collect();
-    let (lo, hi) = alpha
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &a| {
-            (lo.min(a), hi.max(a))
-        });
-    if n < MIN_KNEE_POINTS || alpha.iter().any(|a| !a.is_finite()) || spread_is_flat(lo, hi) {
+    if n < MIN_KNEE_POINTS || alpha.iter().any(|a| !a.is_finite()) || is_flat(&alpha) {
         return None;
     }
     let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.m as f64, p.alpha)).collect();
@@ -214,13 +215,24 @@ fn spread_is_flat(lo: f64, hi: f64) -> bool {
     spread.is_nan() || spread <= 0.0
 }
 
-/// Min–max normalisation of a curve; a flat curve maps to 0.5 everywhere.
-pub fn min_max_normalise(values: &[f64]) -> Vec<f64> {
-    let (lo, hi) = values
+/// The smallest and largest of `values` (NaN ignored; +∞, −∞ when there is none).
+fn bounds(values: &[f64]) -> (f64, f64) {
+    values
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
             (lo.min(v), hi.max(v))
-        });
+        })
+}
+
+/// True when a curve has nothing to normalise: [`spread_is_flat`] of its [`bounds`].
+fn is_flat(values: &[f64]) -> bool {
+    let (lo, hi) = bounds(values);
+    spread_is_flat(lo, hi)
+}
+
+/// Min–max normalisation of a curve; a flat curve maps to 0.5 everywhere.
+pub fn min_max_normalise(values: &[f64]) -> Vec<f64> {
+    let (lo, hi) = bounds(values);
     if spread_is_flat(lo, hi) {
         return vec![0.5; values.len()];
     }
@@ -251,12 +263,7 @@ pub fn suggest(points: &[CurvePoint]) -> Suggestion {
     };
     let alpha: Vec<f64> = pts.iter().map(|p| p.alpha).collect();
     let beta: Vec<f64> = pts.iter().map(|p| p.beta).collect();
-    let flat = |v: &[f64]| {
-        let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
-        let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        spread_is_flat(lo, hi)
-    };
-    if pts.len() < 2 || flat(&alpha) || flat(&beta) {
+    if pts.len() < 2 || is_flat(&alpha) || is_flat(&beta) {
         return Suggestion {
             m: first.m,
             crossing: None,

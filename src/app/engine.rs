@@ -955,7 +955,7 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
                 None,
             ),
             Err(e) => {
-                let cancelled = e.chain().any(|c| c.is::<crate::progress::Cancelled>());
+                let cancelled = super::jobs::is_cancellation(&e);
                 (
                     format!(
                         "saved {}{kept}; {written} of {} TextGrid(s) written in {} before the export {}",

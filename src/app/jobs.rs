@@ -338,7 +338,8 @@ impl<S: 'static> Jobs<S> {
     }
 }
 
-fn is_cancellation(e: &anyhow::Error) -> bool {
+/// Whether a job's error is a cancel (the `Cancelled` of `ctl.check()`, or an error that says so).
+pub(crate) fn is_cancellation(e: &anyhow::Error) -> bool {
     e.chain().any(|c| c.downcast_ref::<Cancelled>().is_some())
         || format!("{e:#}").contains("cancelled by the user")
 }

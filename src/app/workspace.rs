@@ -62,12 +62,8 @@ pub struct Stage1Params {
     /// How the suggested M is found (the knee of α, or the α–β crossing of §5.2). A workspace saved
     /// without the field had the crossing, the only rule then, and keeps it: its analysis gives the
     /// same M's as before, so the names given to its patterns stay on the same patterns.
-    #[serde(default = "crossing_rule")]
+    #[serde(default = "crate::analysis::select::MRule::of_older_files")]
     pub m_rule: crate::analysis::select::MRule,
-}
-
-fn crossing_rule() -> crate::analysis::select::MRule {
-    crate::analysis::select::MRule::Crossing
 }
 
 /// A new workspace analyses a corpus as `headgesture analyze` does with its defaults (the same
