@@ -1182,8 +1182,21 @@ fn another_m_rule_chooses_again_without_a_new_sweep() {
             .map(|r| r.map(|r| (r.sweep.suggested_m, r.sweep.chosen_m)))
     };
     assert_eq!(chosen(&mut h), knee.map(|m| Some((Some(m), m))));
+    // The panel names the other rule's M where the two differ (the reference's answers, not the
+    // panel's own), and only there.
+    nav(&mut h, Panel::Patterns);
+    let others = |label: &str, ms: [usize; 2]| -> Vec<String> {
+        (0..2)
+            .filter(|&i| knee[i] != crossing[i])
+            .map(|i| format!("{label}: {}", ms[i]))
+            .collect()
+    };
+    assert_shows_each(&h, &others("α–β crossing", crossing));
+    assert!(h.query_by_label_contains("knee of α: ").is_none());
     wb(&mut h).state.ws.file.params.stage1.m_rule = headgesture::analysis::select::MRule::Crossing;
     settle(&mut h);
+    assert_shows_each(&h, &others("knee of α", knee));
+    assert!(h.query_by_label_contains("α–β crossing: ").is_none());
     assert!(
         wb(&mut h).jobs.errors().is_empty(),
         "{:?}",

@@ -1,7 +1,7 @@
 //! CI smoke test: the real `headgesture` binary, with no arguments, under `xvfb-run` opens the demo
 //! workspace (a small one prepared in a temporary data folder), reports ready, stays up for a few
-//! seconds, and a capture of the screen shows the window (not a blank screen). Skips with a printed
-//! reason when `xvfb-run` is not installed.
+//! seconds, and a capture of the screen shows the window (not a blank screen); the demo is not put in
+//! the recent list. Skips with a printed reason when `xvfb-run` is not installed.
 
 #![cfg(feature = "gui")]
 
@@ -78,6 +78,14 @@ fn the_binary_opens_the_demo_under_xvfb() {
     );
     // Quitting without changes leaves no autosave behind.
     assert!(!ws.with_file_name("workspace.autosave.json").exists());
+    // The demo has its own menu item, so opening it does not list it under "Open recent".
+    match std::fs::read_to_string(data.path().join("recent.json")) {
+        Ok(text) => {
+            let list: serde_json::Value = serde_json::from_str(&text).expect("recent.json is JSON");
+            assert_eq!(list["workspaces"], serde_json::json!([]), "{text}");
+        }
+        Err(e) => assert_eq!(e.kind(), std::io::ErrorKind::NotFound, "{e}"),
+    }
     if capture {
         let img = image::open(&png).expect("capture is a PNG").to_rgb8();
         let mut levels = std::collections::HashSet::new();

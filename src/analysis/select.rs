@@ -119,6 +119,29 @@ impl MRule {
             Self::Crossing => "crossing",
         }
     }
+
+    /// Its name in the workbench.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::AlphaKnee => "knee of α",
+            Self::Crossing => "α–β crossing",
+        }
+    }
+}
+
+impl Suggestion {
+    /// Stage I: the other rule and its M, when both rules have an answer and they differ. The rule
+    /// that gave `m` is the one whose answer it is (with no knee, the crossing gave it).
+    pub fn other_rule(&self) -> Option<(MRule, usize)> {
+        let (k, c) = (self.knee_m?, self.crossing_m?);
+        if k == c {
+            None
+        } else if self.m == k {
+            Some((MRule::Crossing, c))
+        } else {
+            Some((MRule::AlphaKnee, k))
+        }
+    }
 }
 
 impl std::str::FromStr for MRule {
@@ -438,11 +461,21 @@ mod tests {
         assert!(knee.rule.contains("knee of alpha") && knee.rule.contains("gives M = 4"));
         assert!(crossing.rule.contains("first crossing") && crossing.rule.contains("gives M = 3"));
         assert_eq!(knee.crossing, crossing.crossing);
-        // Four swept values: no knee, the crossing rule, said so.
+        // Each names the other rule's M; rules that agree name none.
+        assert_eq!(knee.other_rule(), Some((MRule::Crossing, 4)));
+        assert_eq!(crossing.other_rule(), Some((MRule::AlphaKnee, 3)));
+        let agree = Suggestion {
+            m: 4,
+            knee_m: Some(4),
+            ..crossing.clone()
+        };
+        assert_eq!(agree.other_rule(), None);
+        // Four swept values: no knee, the crossing rule, said so, and no other rule to name.
         let few = pts(&[0.0, 8.0, 10.0, 10.5], &[10.0, 4.0, 1.0, 0.0], 2);
         let s = suggest_stage1(&few, MRule::AlphaKnee);
         assert_eq!((s.m, s.knee_m), (suggest(&few).m, None));
         assert!(s.rule.contains("no alpha knee"), "{}", s.rule);
+        assert_eq!(s.other_rule(), None);
     }
 
     #[test]

@@ -34,6 +34,8 @@ pub struct Sweep {
     pub suggested_m: Option<usize>,
     /// How the suggestion was found, in words (the rule, and what the other Stage I rule gives).
     pub suggestion_rule: String,
+    /// Stage I: the other rule and its M, when it differs from `suggested_m` (marked on the plot).
+    pub other_rule: Option<(crate::analysis::select::MRule, usize)>,
     pub chosen_m: usize,
 }
 

@@ -1087,6 +1087,7 @@ fn sweep_of(curve: &SweepSummary, chosen_m: usize) -> Sweep {
             .collect(),
         suggested_m: Some(curve.suggestion.m),
         suggestion_rule: curve.suggestion.rule.clone(),
+        other_rule: curve.suggestion.other_rule(),
         chosen_m,
     }
 }

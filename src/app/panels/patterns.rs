@@ -1,7 +1,8 @@
 //! Patterns panel (Stage I, §3.1): for the gesture stream (Λg) and the prosody stream (Λp), the fitness
-//! measures α and β against the number of patterns M (Figs. 6 and 8) with the suggested M marked; clicking
-//! a point chooses that M and retrains. Below, the label timeline of a story (ℓ^g, ℓ^p and, after Stage II,
-//! the joint labels) under the one transport, and the per-pattern mean ± std trajectories (Figs. 7, 9).
+//! measures α and β against the number of patterns M (Figs. 6 and 8) with the suggested M marked (and
+//! the other rule's, where it differs); clicking a point chooses that M and retrains. Below, the label
+//! timeline of a story (ℓ^g, ℓ^p and, after Stage II, the joint labels) under the one transport, and the
+//! per-pattern mean ± std trajectories (Figs. 7, 9).
 
 use egui::RichText;
 use egui_plot::{FilledArea, Line, LineStyle, MarkerShape, Plot, PlotPoints, Points, VLine};
@@ -37,7 +38,8 @@ pub fn clicked_m(r: &egui_plot::PlotResponse<()>, sweep: &Sweep) -> Option<usize
         .map(|row| row.m)
 }
 
-/// α, β (and ε_n when present) against M, the suggestion dashed, the chosen M ringed.
+/// α, β (and ε_n when present) against M, the suggestion dashed, the other Stage I rule's M dotted,
+/// the chosen M ringed.
 /// Returns the M clicked, if any, and the plot's transform (where each M is on screen).
 pub fn sweep_plot(
     ui: &mut egui::Ui,
@@ -91,6 +93,13 @@ pub fn sweep_plot(
                     VLine::new("suggested M", s as f64)
                         .style(LineStyle::dashed_loose())
                         .color(egui::Color32::from_gray(150)),
+                );
+            }
+            if let Some((rule, m)) = sweep.other_rule {
+                pu.vline(
+                    VLine::new(format!("{} M", rule.label()), m as f64)
+                        .style(LineStyle::dotted_dense())
+                        .color(egui::Color32::from_gray(110)),
                 );
             }
             for (name, pts, color) in [
@@ -197,6 +206,12 @@ impl PatternsPanel {
                                 .weak(),
                             )
                             .on_hover_text(&r.sweep.suggestion_rule);
+                            if let Some((rule, m)) = r.sweep.other_rule {
+                                ui.weak(format!("{}: {m}", rule.label())).on_hover_text(
+                                    "What the other rule suggests (the dotted line). Click its M \
+                                     on the plot to choose it, or switch the rule in the settings.",
+                                );
+                            }
                             if cx.jobs.is_busy(STAGE1) {
                                 ui.spinner();
                                 ui.weak("retraining…");

@@ -125,12 +125,12 @@ pub fn stage1(ui: &mut egui::Ui, draft: &mut Draft<Stage1Params>, current: &mut 
                     ui.end_row();
                     ui.label("Suggested M");
                     use crate::analysis::select::MRule;
-                    ui.selectable_value(&mut d.m_rule, MRule::AlphaKnee, "knee of α")
+                    ui.selectable_value(&mut d.m_rule, MRule::AlphaKnee, MRule::AlphaKnee.label())
                         .on_hover_text(
                             "Where α(M) stops rising: the L-method, two straight lines fitted to α \
                              against M (α alone: β is the curve that EM noise moves)",
                         );
-                    ui.selectable_value(&mut d.m_rule, MRule::Crossing, "α–β crossing")
+                    ui.selectable_value(&mut d.m_rule, MRule::Crossing, MRule::Crossing.label())
                         .on_hover_text(
                             "§5.2: the first M where the min–max normalised α reaches the normalised β",
                         );
