@@ -135,7 +135,9 @@ pub struct StoryData {
     /// Length and content hash of the speech file and of the angle file read (an imported angles
     /// file, the workspace's tracked angles or the corpus's `tracked/` file), so that a re-recorded or
     /// re-tracked file makes a saved model stale. They stand for the files in the model's fingerprint,
-    /// which names no path: a "Save as" into another folder rewrites the paths, not the inputs.
+    /// which names no path: a "Save as" into another folder rewrites the paths, not the inputs. Each
+    /// is taken before and after its file is read, and a file that changed in between is not loaded
+    /// ([`unchanged_since`]), so a stamp is that of the bytes analysed.
     pub stamps: Vec<String>,
     pub prosody: Option<Arc<ProsodyFeatures>>,
     pub video: Option<VideoFiles>,
@@ -263,7 +265,9 @@ fn load_story(
     corpus: Option<&Corpus>,
 ) -> anyhow::Result<StoryData> {
     let audio_path = dir.join(&s.audio);
+    let before = file_stamp(&audio_path);
     let audio = audio::load_wav(&audio_path)?;
+    let audio_stamp = unchanged_since(&audio_path, before)?;
     let waveform = Arc::new(Envelope::new(&audio.samples, audio.sample_rate_hz as f64));
     let video = match &s.motion {
         Motion::Angles { .. } => None,
@@ -285,7 +289,7 @@ fn load_story(
     };
     // Angles that cannot be read leave this story waiting for its angles, with the reason, and do
     // not stop the other stories from loading.
-    let mut stamps = vec![file_stamp(&audio_path).unwrap_or_default()];
+    let mut stamps = vec![audio_stamp.unwrap_or_default()];
     let (angles, angles_note, angles_stamp) = match story_angles(dir, s, ws, ws_dir, corpus) {
         Ok(found) => found,
         Err(e) => (
@@ -326,8 +330,9 @@ fn story_angles(
     let mut angles_stamp = None;
     if let Motion::Angles { path, format, .. } = &s.motion {
         let path = dir.join(path);
+        let before = file_stamp(&path);
         let imported = import_angles(&path, *format)?;
-        angles_stamp = file_stamp(&path);
+        angles_stamp = unchanged_since(&path, before)?;
         let lost = vec![false; imported.angles.len()];
         angles = Some(Arc::new(AnglesData {
             angles: imported.angles,
@@ -340,13 +345,14 @@ fn story_angles(
         match ws.tracked.get(&s.id) {
             Some(t) => {
                 let path = ws_dir.join(&t.path);
+                let before = file_stamp(&path);
                 let a = HeadAngles::read_csv(&path).with_context(|| {
                     format!(
                         "the workspace's tracked angles of `{}` (`tracked.{}.path`)",
                         s.id, s.id
                     )
                 })?;
-                angles_stamp = file_stamp(&path);
+                angles_stamp = unchanged_since(&path, before)?;
                 let mut lost = vec![false; a.len()];
                 for &k in &t.lost_frames {
                     if k < lost.len() {
@@ -366,40 +372,42 @@ fn story_angles(
                     overlay: Vec::new(),
                 }));
             }
-            None => match corpus.map(|c| (c, c.load_angles(s))) {
-                Some((c, Ok(imported))) => {
-                    let path = c.tracked_angles_path(s);
-                    let n = imported.angles.len();
-                    let details = c.tracked_details_path(s);
-                    let (lost, overlay) = if details.is_file() {
-                        read_track_details(&details, n)?
-                    } else {
-                        (vec![false; n], Vec::new())
-                    };
-                    angles_stamp = file_stamp(&path);
-                    angles = Some(Arc::new(AnglesData {
-                        angles: imported.angles,
-                        source: format!(
-                            "tracked from the video ({})",
-                            path.strip_prefix(dir).unwrap_or(&path).display()
-                        ),
-                        lost,
-                        overlay,
-                    }));
+            None => {
+                match corpus.map(|c| (c, file_stamp(&c.tracked_angles_path(s)), c.load_angles(s))) {
+                    Some((c, before, Ok(imported))) => {
+                        let path = c.tracked_angles_path(s);
+                        let n = imported.angles.len();
+                        let details = c.tracked_details_path(s);
+                        let (lost, overlay) = if details.is_file() {
+                            read_track_details(&details, n)?
+                        } else {
+                            (vec![false; n], Vec::new())
+                        };
+                        angles_stamp = unchanged_since(&path, before)?;
+                        angles = Some(Arc::new(AnglesData {
+                            angles: imported.angles,
+                            source: format!(
+                                "tracked from the video ({})",
+                                path.strip_prefix(dir).unwrap_or(&path).display()
+                            ),
+                            lost,
+                            overlay,
+                        }));
+                    }
+                    Some((_, _, Err(e @ CorpusError::StaleTracking { .. }))) => {
+                        angles_note = Some(e.to_string())
+                    }
+                    Some((_, _, Err(CorpusError::NotTracked { .. }))) | None => {
+                        angles_note = Some(format!(
+                            "not tracked yet: `headgesture track --corpus {}`",
+                            corpus
+                                .map(|c| c.path.display().to_string())
+                                .unwrap_or_else(|| "corpus.json".into())
+                        ))
+                    }
+                    Some((_, _, Err(e))) => return Err(e.into()),
                 }
-                Some((_, Err(e @ CorpusError::StaleTracking { .. }))) => {
-                    angles_note = Some(e.to_string())
-                }
-                Some((_, Err(CorpusError::NotTracked { .. }))) | None => {
-                    angles_note = Some(format!(
-                        "not tracked yet: `headgesture track --corpus {}`",
-                        corpus
-                            .map(|c| c.path.display().to_string())
-                            .unwrap_or_else(|| "corpus.json".into())
-                    ))
-                }
-                Some((_, Err(e))) => return Err(e.into()),
-            },
+            }
         }
     }
     Ok((angles, angles_note, angles_stamp))
@@ -414,6 +422,21 @@ pub fn story_prosody(
     Ok(prosody_features(audio, params, &ctl)?)
 }
 
+/// The stamp ([`file_stamp`]) of a file just read, taken `before` it was read: an error when the file
+/// changed in between (another program was writing it), since its stamp would then not be that of the
+/// bytes analysed, and a model trained on them would later be taken for one of the new file.
+fn unchanged_since(path: &Path, before: Option<String>) -> anyhow::Result<Option<String>> {
+    let after = file_stamp(path);
+    if after != before {
+        anyhow::bail!(
+            "{} changed while it was being read (is another program writing it?); \
+             open the corpus again when it is complete",
+            path.display()
+        );
+    }
+    Ok(after)
+}
+
 /// `length:hash` of a file's bytes (None when it cannot be read). By content, not by modification
 /// time: a corpus copied, cloned or unpacked elsewhere keeps its stamps, and a file written again
 /// with other bytes of the same length does not.
@@ -424,4 +447,31 @@ fn file_stamp(path: &Path) -> Option<String> {
         bytes.len(),
         crate::fsutil::fnv1a64(&bytes)
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_file_changed_while_it_was_read_is_not_stamped() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("audio.wav");
+        std::fs::write(&f, b"first bytes").unwrap();
+        let before = file_stamp(&f);
+        assert!(before.is_some());
+        // Unchanged: the stamp of the bytes read.
+        assert_eq!(unchanged_since(&f, before.clone()).unwrap(), before);
+        // Rewritten with other bytes of the same length, then removed: both are errors naming it.
+        std::fs::write(&f, b"other bytes").unwrap();
+        let e = unchanged_since(&f, before.clone()).unwrap_err().to_string();
+        assert!(
+            e.contains("audio.wav") && e.contains("changed while"),
+            "{e}"
+        );
+        std::fs::remove_file(&f).unwrap();
+        assert!(unchanged_since(&f, before).is_err());
+        // A file that could be stamped neither time keeps no stamp, as before.
+        assert_eq!(unchanged_since(&f, None).unwrap(), None);
+    }
 }
