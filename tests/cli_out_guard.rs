@@ -235,6 +235,62 @@ fn from_talking_heads_refuses_to_overwrite_a_clip_file() {
     }
 }
 
+/// A manifest already at `--out` (perhaps edited by hand) is kept unless `--force`: it used to be
+/// replaced, even by a run that then failed its check.
+#[test]
+fn from_talking_heads_keeps_an_existing_manifest_unless_forced() {
+    let d = tempfile::tempdir().unwrap();
+    let clips = d.path().join("clips");
+    let clip = clips.join("andrew_clip_1");
+    std::fs::create_dir_all(&clip).unwrap();
+    write_wav(&clip.join("audio.wav"));
+    std::fs::write(
+        clip.join("head_pose.csv"),
+        b"timestamp,pitch,yaw,roll\n0.0,1,2,3\n",
+    )
+    .unwrap();
+    let out = d.path().join("corpus.json");
+    let mine = b"{ \"format_version\": 1, \"speaker\": \"edited by hand\", \"stories\": [] }";
+    std::fs::write(&out, mine).unwrap();
+    let run = |extra: &[&str], out: &Path| {
+        bin()
+            .args(["corpus", "from-talking-heads"])
+            .arg(&clips)
+            .arg("--out")
+            .arg(out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let refused = run(&[], &out);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success(), "exit 0: {stderr}");
+    assert!(
+        stderr.contains("corpus.json already exists") && stderr.contains("--force"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        mine,
+        "the manifest was changed"
+    );
+    // A folder is named as one.
+    let folder = run(&[], d.path());
+    let stderr = String::from_utf8_lossy(&folder.stderr);
+    assert!(
+        !folder.status.success() && stderr.contains("is a folder"),
+        "{stderr}"
+    );
+    // Asked to: replaced by the clips' manifest.
+    let forced = run(&["--force"], &out);
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        text.contains("andrew_clip_1"),
+        "not replaced ({:?}): {text}",
+        forced.status
+    );
+}
+
 #[cfg(feature = "vision")]
 #[test]
 fn track_refuses_two_outputs_in_one_file() {

@@ -65,6 +65,10 @@ pub struct FromTalkingHeadsArgs {
     /// Which file becomes the head-motion source.
     #[arg(long, value_enum, default_value_t = SourceArg::Angles)]
     pub source: SourceArg,
+    /// Replace `--out` when it already exists (a manifest may have been edited by hand, so it is
+    /// not replaced otherwise).
+    #[arg(long)]
+    pub force: bool,
     /// Print a JSON summary (the manifest written, its stories, the incomplete clips skipped).
     #[arg(long)]
     pub json: bool,
@@ -220,9 +224,23 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
             SourceArg::Video => ClipSource::Video,
         },
     };
-    // Only scans the folder; nothing is written before the guard.
+    // Only scans the folder; nothing is written before the guards.
     let manifest = manifest_from_talking_heads(&a.dir, &a.out, &opts)?;
     outguard::refuse_overwriting_any(&a.out, "--out", &clip_inputs(&a.dir))?;
+    if a.out.is_dir() {
+        bail!(
+            "--out {} is a folder: give the manifest's file name, such as {} (nothing was written)",
+            a.out.display(),
+            a.out.join("corpus.json").display()
+        );
+    }
+    if !a.force && a.out.exists() {
+        bail!(
+            "--out {} already exists: a manifest there may hold edits by hand, so it is not replaced. \
+             Give another file, or --force to replace it (nothing was written)",
+            a.out.display()
+        );
+    }
     manifest
         .save(&a.out)
         .with_context(|| format!("saving {}", a.out.display()))?;
