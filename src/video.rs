@@ -134,6 +134,12 @@ impl VideoWriter {
         if let Some(a) = audio {
             cmd.arg("-i").arg(a);
         }
+        // The same frames give the same file: no random segment id, date or encoder version in the
+        // container or the streams (Matroska writes a random SegmentUID and the date otherwise).
+        cmd.args(["-fflags", "+bitexact", "-flags:v", "+bitexact"]);
+        if audio.is_some() {
+            cmd.args(["-flags:a", "+bitexact"]);
+        }
         match codec {
             Codec::LosslessRgb => {
                 cmd.args(["-c:v", "libx264rgb", "-qp", "0", "-preset", "ultrafast"]);

@@ -758,7 +758,9 @@ fn ffmpeg_ok() -> bool {
     headgesture::video::ffmpeg_available() && headgesture::corpus::probe::ffprobe_available()
 }
 
-/// The lossless videos decode (ffmpeg) to exactly the rendered frames; the manifest checks clean.
+/// The lossless videos decode (ffmpeg) to exactly the rendered frames, and a second run with the same
+/// seed writes the same bytes (the container has no random segment id or date); the manifest checks
+/// clean.
 #[test]
 fn videos_decode_to_the_rendered_frames() {
     if !ffmpeg_ok() {
@@ -768,6 +770,15 @@ fn videos_decode_to_the_rendered_frames() {
     let dir = tempfile::tempdir().unwrap();
     let p = params(1, 5.0, true);
     let rep = synth(dir.path(), &p);
+    let again = tempfile::tempdir().unwrap();
+    synth(again.path(), &p);
+    for file in ["story1/left.mkv", "story1/right.mkv"] {
+        assert!(
+            std::fs::read(dir.path().join(file)).unwrap()
+                == std::fs::read(again.path().join(file)).unwrap(),
+            "{file} differs between two runs with the same seed"
+        );
+    }
     let report = check_manifest(&rep.manifest, CheckOptions::default());
     assert!(report.ok, "{report}");
     assert_eq!(report.stories[0].motion_frames, Some(150));
