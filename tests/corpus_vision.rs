@@ -184,14 +184,65 @@ fn track_corpus_feeds_the_stereo_story_to_the_analysis() {
     assert_eq!(tracked.deg.len(), truth.deg.len());
     assert!((tracked.rate_hz - truth.rate_hz).abs() < 1e-9);
 
-    // A second run skips the story; a newer video makes the tracking stale.
-    let again = std::process::Command::new(env!("CARGO_BIN_EXE_headgesture"))
-        .args(["track", "--json", "--corpus"])
-        .arg(&manifest)
-        .output()
-        .unwrap();
-    let again: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
-    assert_eq!(again["stories"][0]["status"], "up_to_date");
+    // A second run skips the story; other tracker settings, or another calibration in the manifest,
+    // track it again (they were once taken as up to date); a newer video makes the tracking stale.
+    let track = |extra: &[&str]| -> (String, String) {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_headgesture"))
+            .args(["track", "--json", "--corpus"])
+            .arg(&manifest)
+            .args(extra)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{stderr}");
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        (
+            v["stories"][0]["status"].as_str().unwrap().to_owned(),
+            stderr,
+        )
+    };
+    assert_eq!(track(&[]).0, "up_to_date");
+    let (status, stderr) = track(&["--no-smooth"]);
+    assert_eq!(status, "tracked", "{stderr}");
+    assert!(stderr.contains("other tracker settings"), "{stderr}");
+    assert_eq!(track(&["--no-smooth"]).0, "up_to_date");
+    let record = dir.path().join("tracked/story1.tracking.json");
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    assert!(
+        saved["tracker"]["kalman"].is_null(),
+        "no smoothing recorded: {saved}"
+    );
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    let mut m: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let focal = &mut m["stories"][0]["motion"]["calibration"]["focal_px"];
+    *focal = serde_json::json!(focal.as_f64().unwrap() * 0.8);
+    std::fs::write(&manifest, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    let recalibrated = headgesture::corpus::Corpus::load(&manifest).unwrap();
+    let refused = recalibrated
+        .load_angles(&recalibrated.manifest.stories[0])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        refused.contains("tracked from another entry") && refused.contains("--force"),
+        "{refused}"
+    );
+    let (status, stderr) = track(&["--no-smooth"]);
+    assert_eq!(status, "tracked", "{stderr}");
+    assert!(
+        recalibrated
+            .load_angles(&recalibrated.manifest.stories[0])
+            .is_ok()
+    );
+    std::fs::write(&manifest, text).unwrap();
+    std::fs::write(&record, "{ damaged").unwrap();
+    let damaged = corpus.load_angles(story).unwrap_err().to_string();
+    assert!(
+        damaged.contains("story1.tracking.json") && damaged.contains("cannot be read"),
+        "{damaged}"
+    );
+    assert_eq!(track(&[]).0, "tracked");
+    assert_eq!(track(&[]).0, "up_to_date");
     std::thread::sleep(std::time::Duration::from_millis(20));
     let left = dir.path().join("story1").join("left.mkv");
     let f = std::fs::OpenOptions::new()

@@ -394,9 +394,15 @@ fn story_angles(
                             overlay,
                         }));
                     }
-                    Some((_, _, Err(e @ CorpusError::StaleTracking { .. }))) => {
-                        angles_note = Some(e.to_string())
-                    }
+                    Some((
+                        _,
+                        _,
+                        Err(
+                            e @ (CorpusError::StaleTracking { .. }
+                            | CorpusError::TrackedFromOtherEntry { .. }
+                            | CorpusError::TrackingRecord { .. }),
+                        ),
+                    )) => angles_note = Some(e.to_string()),
                     Some((_, _, Err(CorpusError::NotTracked { .. }))) | None => {
                         angles_note = Some(format!(
                             "not tracked yet: `headgesture track --corpus {}`",

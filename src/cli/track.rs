@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::{Args as ClapArgs, ValueEnum};
+use headgesture::corpus::{Corpus, CorpusError, Story};
 use headgesture::gesture::angles::HeadAngles;
 use headgesture::gesture::camera::{CameraIntrinsics, StereoCalibration};
 use headgesture::gesture::rigid::RigidSolver;
@@ -281,7 +282,6 @@ fn print_summary(s: &TrackSummary, out: &Path, truth: Option<&TruthReport>) {
 
 /// `track --corpus`: every video story (or the chosen ones) into `tracked/<id>.csv`.
 fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
-    use headgesture::corpus::Corpus;
     let corpus = Corpus::load(manifest)?;
     for id in &args.story {
         if !corpus.manifest.stories.iter().any(|s| &s.id == id) {
@@ -302,7 +302,9 @@ fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
         let what = format!("story `{}`'s tracked file", story.id);
         outguard::refuse_overwriting_any(&corpus.tracked_angles_path(story), &what, &inputs)?;
         outguard::refuse_overwriting_any(&corpus.tracked_details_path(story), &what, &inputs)?;
+        outguard::refuse_overwriting_any(&corpus.tracking_record_path(story), &what, &inputs)?;
     }
+    let params = tracker_params(args)?;
     let mut stories = Vec::new();
     for story in &corpus.manifest.stories {
         if !args.story.is_empty() && !args.story.contains(&story.id) {
@@ -312,25 +314,30 @@ fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
             continue; // an angles file: nothing to track
         };
         let out_path = corpus.tracked_angles_path(story);
-        if !args.force && corpus.load_angles(story).is_ok() {
-            eprintln!(
-                "{}: {} is up to date (--force tracks again)",
-                story.id,
-                out_path.display()
-            );
-            stories.push(CorpusStoryReport {
-                id: story.id.clone(),
-                status: "up_to_date",
-                out: out_path,
-                summary: None,
-                truth: None,
-            });
-            continue;
+        if !args.force {
+            match up_to_date(&corpus, story, &params) {
+                Ok(how) => {
+                    eprintln!(
+                        "{}: {} is up to date{how} (--force tracks again)",
+                        story.id,
+                        out_path.display()
+                    );
+                    stories.push(CorpusStoryReport {
+                        id: story.id.clone(),
+                        status: "up_to_date",
+                        out: out_path,
+                        summary: None,
+                        truth: None,
+                    });
+                    continue;
+                }
+                Err(Some(why)) => eprintln!("{}: {why}: tracking again", story.id),
+                Err(None) => {}
+            }
         }
         eprintln!("{}: tracking {}", story.id, video.display());
-        let params = tracker_params(args)?;
         let out = with_progress(|ctl| {
-            headgesture::vision::corpus::track_story(&corpus, story, params, ctl)
+            headgesture::vision::corpus::track_story(&corpus, story, params.clone(), ctl)
         })
         .with_context(|| format!("story `{}`: tracking {}", story.id, video.display()))?
         .with_context(|| format!("story `{}` has no video", story.id))?;
@@ -373,6 +380,31 @@ fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
         })?;
     }
     Ok(())
+}
+
+/// Whether a video story's tracked angles can be kept: `Ok` (with a note for angles tracked before
+/// records were kept, whose settings are unknown) when the corpus reads them and their record names
+/// this entry of the manifest and these tracker parameters; else `Err` with the reason to track again,
+/// if there is one worth printing (none for a story never tracked).
+fn up_to_date(
+    corpus: &Corpus,
+    story: &Story,
+    params: &TrackerParams,
+) -> Result<&'static str, Option<String>> {
+    match corpus.load_angles(story) {
+        Ok(_) => {}
+        Err(CorpusError::NotTracked { .. }) => return Err(None),
+        Err(e) => return Err(Some(e.to_string())),
+    }
+    match corpus.tracking_record(story) {
+        Ok(None) => Ok(" (tracked by an older version, which kept no record of its settings)"),
+        Ok(Some(r)) if r == headgesture::vision::corpus::tracking_record(story, params) => Ok(""),
+        Ok(Some(_)) => Err(Some(format!(
+            "{} was tracked with other tracker settings than these",
+            corpus.tracked_angles_path(story).display()
+        ))),
+        Err(e) => Err(Some(e.to_string())),
+    }
 }
 
 /// The tracker parameters from the command line.

@@ -324,8 +324,9 @@ pub enum CorpusError {
     #[error("{0}")]
     Invalid(Box<CheckReport>),
     #[error(
-        "story `{story}` has no angles yet (its motion source is {kind} video): run \
+        "story `{story}` has no angles yet (its motion source is {}): run \
          `headgesture track --corpus {}` to track it into {}",
+        if *kind == "stereo" { "a stereo video pair" } else { "a video" },
         manifest.display(),
         tracked.display()
     )]
@@ -347,6 +348,32 @@ pub enum CorpusError {
         tracked: PathBuf,
         video: PathBuf,
         manifest: PathBuf,
+    },
+    #[error(
+        "story `{story}`: the tracked angles {} were tracked from another entry of the manifest (its \
+         videos, calibration or rate have changed since, {}); track again with `headgesture track \
+         --corpus {} --force`",
+        tracked.display(),
+        record.display(),
+        manifest.display()
+    )]
+    TrackedFromOtherEntry {
+        story: String,
+        tracked: PathBuf,
+        record: PathBuf,
+        manifest: PathBuf,
+    },
+    #[error(
+        "story `{story}`: {} (the record of how its angles were tracked) cannot be read: {reason}; \
+         track again with `headgesture track --corpus {} --force`",
+        record.display(),
+        manifest.display()
+    )]
+    TrackingRecord {
+        story: String,
+        record: PathBuf,
+        manifest: PathBuf,
+        reason: String,
     },
     #[error(transparent)]
     Import(#[from] ImportError),
@@ -406,10 +433,40 @@ impl Corpus {
         details_csv_path(&self.tracked_angles_path(story))
     }
 
+    /// The record of how they were tracked ([`TrackingRecord`]): `tracked/<story id>.tracking.json`.
+    pub fn tracking_record_path(&self, story: &Story) -> PathBuf {
+        tracking_record_path(&self.tracked_angles_path(story))
+    }
+
+    /// The story's [`TrackingRecord`], or None when there is none (angles tracked by a version that
+    /// kept no record, or not tracked at all).
+    pub fn tracking_record(&self, story: &Story) -> Result<Option<TrackingRecord>, CorpusError> {
+        let path = self.tracking_record_path(story);
+        let err = |reason: String| CorpusError::TrackingRecord {
+            story: story.id.clone(),
+            record: path.clone(),
+            manifest: self.path.clone(),
+            reason,
+        };
+        let text = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(err(e.to_string())),
+        };
+        let record: TrackingRecord = serde_json::from_str(&text).map_err(|e| err(e.to_string()))?;
+        if record.format_version > TRACKING_RECORD_VERSION {
+            return Err(err(format!(
+                "format_version {} is newer than this build's {TRACKING_RECORD_VERSION}",
+                record.format_version
+            )));
+        }
+        Ok(Some(record))
+    }
+
     /// Every file the corpus reads, each with what it is (`story `id` audio`, `… video`, `… angles`,
-    /// `… tracked angles`, `… tracking details`, `… truth`), the manifest first (labelled `manifest`):
-    /// per story the speech, the motion source, the tracked angles and their details of a video story
-    /// (with `tracked`), and the files of its truth folder. What a command that writes files must never
+    /// `… tracked angles`, `… tracking details`, `… tracking record`, `… truth`), the manifest first
+    /// (labelled `manifest`): per story the speech, the motion source, the tracked angles, their
+    /// details and record of a video story (with `tracked`), and the files of its truth folder. What a command that writes files must never
     /// write over.
     pub fn input_files(&self, tracked: bool) -> Vec<(String, PathBuf)> {
         manifest_input_files(&self.path, &self.manifest, tracked)
@@ -427,7 +484,8 @@ impl Corpus {
 
     /// The story's head angles in the paper's convention: the angles file through its importer, or, for a
     /// video story, the angles tracked from it ([`Self::tracked_angles_path`]), which must be at least as
-    /// new as the video.
+    /// new as the video and, when their [`TrackingRecord`] says what they were tracked from, tracked
+    /// from the story's entry as the manifest has it now.
     pub fn load_angles(&self, story: &Story) -> Result<ImportedAngles, CorpusError> {
         match &story.motion {
             Motion::Angles { path, format, .. } => {
@@ -457,6 +515,16 @@ impl Corpus {
                         });
                     }
                 }
+                if let Some(record) = self.tracking_record(story)?
+                    && record.motion != story.motion
+                {
+                    return Err(CorpusError::TrackedFromOtherEntry {
+                        story: story.id.clone(),
+                        tracked,
+                        record: self.tracking_record_path(story),
+                        manifest: self.path.clone(),
+                    });
+                }
                 Ok(import::import_angles(&tracked, AngleFormat::HeadGesture)?)
             }
         }
@@ -470,6 +538,31 @@ pub fn details_csv_path(angles_csv: &Path) -> PathBuf {
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "angles".into());
     angles_csv.with_file_name(format!("{stem}.frames.csv"))
+}
+
+/// The record of a tracking written beside its angle CSV: `<stem>.tracking.json`.
+pub fn tracking_record_path(angles_csv: &Path) -> PathBuf {
+    let stem = angles_csv
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "angles".into());
+    angles_csv.with_file_name(format!("{stem}.tracking.json"))
+}
+
+/// Version of [`TrackingRecord`] files.
+pub const TRACKING_RECORD_VERSION: u32 = 1;
+
+/// How a video story's angles in `tracked/` were made, written beside them by the tracker
+/// (`tracked/<story id>.tracking.json`): the story's manifest entry then (videos, calibration or
+/// intrinsics, rate) and the tracker's parameters. The corpus refuses angles tracked from another
+/// entry ([`Corpus::load_angles`]), and `track --corpus` tracks again when either differs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrackingRecord {
+    pub format_version: u32,
+    pub motion: Motion,
+    /// The tracker's parameters, as the tracker serialises them (the vision module's type, kept as
+    /// JSON so that the corpus needs no tracker).
+    pub tracker: serde_json::Value,
 }
 
 /// The folder, next to the manifest, that holds the tracked angles of video stories.
@@ -1115,6 +1208,7 @@ pub fn manifest_input_files(
         if tracked && !matches!(story.motion, Motion::Angles { .. }) {
             let angles = dir.join(TRACKED_DIR).join(format!("{}.csv", story.id));
             v.push((label("tracking details"), details_csv_path(&angles)));
+            v.push((label("tracking record"), tracking_record_path(&angles)));
             v.push((label("tracked angles"), angles));
         }
         if let Some(t) = &story.truth {

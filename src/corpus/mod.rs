@@ -17,5 +17,5 @@ pub mod talking_heads;
 pub use import::{AngleFormat, ImportError, ImportedAngles, import_angles};
 pub use manifest::{
     CheckOptions, CheckReport, Corpus, CorpusError, FORMAT_VERSION, Manifest, Motion, Problem,
-    ProblemKind, Split, StereoCalibration, Story, check_manifest,
+    ProblemKind, Split, StereoCalibration, Story, TrackingRecord, check_manifest,
 };

@@ -1,7 +1,8 @@
 //! Tracking the video stories of a corpus: each into `tracked/<story>.csv` next to the manifest (the angles
-//! the analysis reads, [`crate::corpus::Corpus::load_angles`]) and `tracked/<story>.frames.csv` (the
-//! per-frame details: quality, ellipse, tracked points). `headgesture track --corpus` and the workbench's
-//! Tracking panel both run [`track_story`].
+//! the analysis reads, [`crate::corpus::Corpus::load_angles`]), `tracked/<story>.frames.csv` (the
+//! per-frame details: quality, ellipse, tracked points) and `tracked/<story>.tracking.json` (what they
+//! were tracked from and with, [`crate::corpus::TrackingRecord`]). `headgesture track --corpus` and the
+//! workbench's Tracking panel both run [`track_story`].
 
 use std::io::Write;
 use std::path::Path;
@@ -11,8 +12,9 @@ use super::run::{DETAILS_HEADER, write_angles_csv, write_details_row};
 use super::{
     FrameRecord, Result, TrackInput, TrackOptions, TrackOutput, TrackerParams, VisionError,
 };
-use crate::corpus::{Corpus, Motion, Story};
-use crate::fsutil::{FileError, atomic_write_with};
+use crate::corpus::manifest::TRACKING_RECORD_VERSION;
+use crate::corpus::{Corpus, Motion, Story, TrackingRecord};
+use crate::fsutil::{FileError, atomic_write, atomic_write_with};
 use crate::gesture::camera::CameraIntrinsics;
 use crate::progress::Control;
 
@@ -119,14 +121,27 @@ pub fn track_to_files(
     Ok(out)
 }
 
-/// Tracks one video story of `corpus` into `tracked/<story>.csv` and its details CSV, creating the
-/// folder; None for a story whose motion is an angles file.
+/// What [`track_story`] records of a tracking with `params` of `story` as the manifest has it now;
+/// `track --corpus` compares it with the record kept to tell whether the angles are up to date.
+pub fn tracking_record(story: &Story, params: &TrackerParams) -> TrackingRecord {
+    TrackingRecord {
+        format_version: TRACKING_RECORD_VERSION,
+        motion: story.motion.clone(),
+        // A struct of numbers, paths and flags: it serialises.
+        tracker: serde_json::to_value(params).unwrap_or(serde_json::Value::Null),
+    }
+}
+
+/// Tracks one video story of `corpus` into `tracked/<story>.csv`, its details CSV and its
+/// [`TrackingRecord`] (written last, each file atomically), creating the folder; None for a story
+/// whose motion is an angles file. A tracking that fails or is cancelled replaces none of the three.
 pub fn track_story(
     corpus: &Corpus,
     story: &Story,
     params: TrackerParams,
     ctl: Control<'_>,
 ) -> Result<Option<TrackOutput>> {
+    let record = tracking_record(story, &params);
     let Some((input, opts)) = story_input(corpus, story, params) else {
         return Ok(None);
     };
@@ -136,5 +151,12 @@ pub fn track_story(
             .map_err(|e| VisionError::File(FileError::new("creating", dir, e)))?;
     }
     let details = corpus.tracked_details_path(story);
-    track_to_files(&input, &opts, &out_path, &details, None, ctl).map(Some)
+    let out = track_to_files(&input, &opts, &out_path, &details, None, ctl)?;
+    let record_path = corpus.tracking_record_path(story);
+    let text = serde_json::to_string_pretty(&record).map_err(|e| VisionError::Param {
+        name: "tracking record",
+        reason: e.to_string(),
+    })?;
+    atomic_write(&record_path, format!("{text}\n").as_bytes()).map_err(VisionError::File)?;
+    Ok(Some(out))
 }
