@@ -235,6 +235,42 @@ fn from_talking_heads_refuses_to_overwrite_a_clip_file() {
     }
 }
 
+/// An output that can never be a file (a folder, or a path through a file) is refused before any work:
+/// the commands below have inputs that do not exist, so reaching them would be another error.
+#[test]
+fn an_output_that_cannot_be_a_file_is_refused_first() {
+    let d = tempfile::tempdir().unwrap();
+    let file = d.path().join("model.json");
+    std::fs::write(&file, b"kept").unwrap();
+    let missing = d.path().join("missing");
+    for (out, says) in [
+        (d.path().to_path_buf(), "is a folder"),
+        (file.join("m.json"), "is a file, not a folder"),
+    ] {
+        for args in [
+            vec!["analyze", "--corpus"],
+            vec!["synthesize", "--model"],
+            vec!["render", "--angles"],
+            vec!["prosody", "--wav"],
+        ] {
+            let mut c = bin();
+            c.args(&args).arg(&missing).arg("--out").arg(&out);
+            if args[0] == "synthesize" {
+                c.arg("--wav").arg(&missing);
+            }
+            let r = c.output().unwrap();
+            let stderr = String::from_utf8_lossy(&r.stderr);
+            assert!(!r.status.success(), "{args:?}: exit 0");
+            assert!(
+                stderr.contains(says) && stderr.contains("nothing was written"),
+                "{args:?} --out {}: {stderr}",
+                out.display()
+            );
+        }
+    }
+    assert_eq!(std::fs::read(&file).unwrap(), b"kept");
+}
+
 /// A manifest already at `--out` (perhaps edited by hand) is kept unless `--force`: it used to be
 /// replaced, even by a run that then failed its check.
 #[test]

@@ -227,13 +227,6 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
     // Only scans the folder; nothing is written before the guards.
     let manifest = manifest_from_talking_heads(&a.dir, &a.out, &opts)?;
     outguard::refuse_overwriting_any(&a.out, "--out", &clip_inputs(&a.dir))?;
-    if a.out.is_dir() {
-        bail!(
-            "--out {} is a folder: give the manifest's file name, such as {} (nothing was written)",
-            a.out.display(),
-            a.out.join("corpus.json").display()
-        );
-    }
     if !a.force && a.out.exists() {
         bail!(
             "--out {} already exists: a manifest there may hold edits by hand, so it is not replaced. \

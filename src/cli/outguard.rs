@@ -11,8 +11,10 @@ pub use headgesture::fsutil::same_file;
 use headgesture::fsutil::same_target;
 
 /// Fails when `out` (given as the option `what`, e.g. `--out`) is the same file as one of `inputs`
-/// (each a label such as `--wav` and its path); the error names both and says that nothing was written.
+/// (each a label such as `--wav` and its path), or cannot be a file at all ([`refuse_non_file`]); the
+/// error names both and says that nothing was written.
 pub fn refuse_overwriting(out: &Path, what: &str, inputs: &[(&str, &Path)]) -> anyhow::Result<()> {
+    refuse_non_file(out, what)?;
     for (label, input) in inputs {
         if same_file(out, input) {
             anyhow::bail!(
@@ -20,6 +22,32 @@ pub fn refuse_overwriting(out: &Path, what: &str, inputs: &[(&str, &Path)]) -> a
                 out.display(),
                 input.display()
             );
+        }
+    }
+    Ok(())
+}
+
+/// Fails, before any work, when the output file `out` could never be written: it is a folder, or a
+/// path through a file (`model.json/m.json`). Folders that do not exist yet are fine (saves create
+/// them). A command used to find out only when it saved, after minutes of work.
+pub fn refuse_non_file(out: &Path, what: &str) -> anyhow::Result<()> {
+    if out.is_dir() {
+        anyhow::bail!(
+            "{what} {} is a folder: give the output a file name (nothing was written)",
+            out.display()
+        );
+    }
+    let mut dir = out.parent();
+    while let Some(d) = dir.filter(|d| !d.as_os_str().is_empty()) {
+        match std::fs::metadata(d) {
+            Ok(m) if m.is_dir() => break,
+            Ok(_) => anyhow::bail!(
+                "{what} {}: {} is a file, not a folder (nothing was written)",
+                out.display(),
+                d.display()
+            ),
+            // Not there yet (a save creates it), or not readable (the save says why).
+            Err(_) => dir = d.parent(),
         }
     }
     Ok(())
