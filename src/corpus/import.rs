@@ -35,7 +35,7 @@ use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
 use crate::fsutil::FileError;
-use crate::gesture::angles::{AngleError, HeadAngles, MAX_ABS_ANGLE_DEG, rate_from_times};
+use crate::gesture::angles::{AngleError, HeadAngles, MAX_ABS_ANGLE_DEG, rate_from_times_on_lines};
 use crate::gesture::euler::{euler_from_rotation, rot_x, rot_y, rot_z, rotation_from_euler};
 
 /// The layout of an angles CSV named in a corpus manifest.
@@ -342,7 +342,8 @@ struct Columns {
 }
 
 /// Times, source angles (`None` where `success` is 0) and translations of every row.
-type Series = (Vec<f64>, Vec<Option<[f64; 3]>>, Vec<[f64; 3]>);
+/// Times, angles (None where the tracker failed), translations and the file line of each row.
+type Series = (Vec<f64>, Vec<Option<[f64; 3]>>, Vec<[f64; 3]>, Vec<usize>);
 
 fn read_series(t: &mut Table, c: &Columns, fmt: AngleFormat) -> Result<Series, ImportError> {
     let ct = t.column(c.time, fmt)?;
@@ -355,8 +356,10 @@ fn read_series(t: &mut Table, c: &Columns, fmt: AngleFormat) -> Result<Series, I
     let tcols = c.translation.map(|name| t.column(name, fmt).ok());
     let header = std::mem::take(&mut t.header);
     let path = t.path.clone();
-    let (mut times, mut angles, mut trans) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut times, mut angles, mut trans, mut lines) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     while let Some((line, text)) = t.next_line()? {
+        lines.push(line);
         let fields: Vec<&str> = text.split(',').map(str::trim).collect();
         let num = |col: usize| number(&path, line, &fields, col, &header[col]);
         times.push(num(ct)?);
@@ -388,7 +391,7 @@ fn read_series(t: &mut Table, c: &Columns, fmt: AngleFormat) -> Result<Series, I
     if angles.is_empty() {
         return Err(ImportError::Empty { path });
     }
-    Ok((times, angles, trans))
+    Ok((times, angles, trans, lines))
 }
 
 /// Reads `path` with `columns`, converts each source angle triple with `convert`, fills untracked frames.
@@ -399,11 +402,12 @@ fn import_with(
     convert: fn([f64; 3]) -> [f64; 3],
 ) -> Result<ImportedAngles, ImportError> {
     let mut t = Table::open(path)?;
-    let (times, src, trans) = read_series(&mut t, columns, fmt)?;
-    let rate_hz = rate_from_times(&times).map_err(|reason| ImportError::Rate {
-        path: path.to_path_buf(),
-        reason,
-    })?;
+    let (times, src, trans, lines) = read_series(&mut t, columns, fmt)?;
+    let rate_hz =
+        rate_from_times_on_lines(&times, Some(&lines)).map_err(|reason| ImportError::Rate {
+            path: path.to_path_buf(),
+            reason,
+        })?;
     let deg: Vec<Option<[f64; 3]>> = src.iter().map(|s| s.map(convert)).collect();
     let (filled, interpolated_frames) = fill_gaps(&deg).ok_or_else(|| ImportError::NoSuccess {
         path: path.to_path_buf(),
@@ -473,6 +477,7 @@ fn fill_gaps(series: &[Option<[f64; 3]>]) -> Option<(Vec<[f64; 3]>, usize)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gesture::angles::rate_from_times;
 
     #[test]
     fn talking_heads_signs_follow_the_project_frame() {

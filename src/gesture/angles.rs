@@ -54,15 +54,50 @@ pub const MAX_RATE_HZ: f64 = 100_000.0;
 pub const MIN_RATE_HZ: f64 = 1.0;
 
 /// Frame rate from frame times: (n − 1) / span, snapped to an integer rate within 0.01 %; the times must
-/// increase and be regular (every step within half a frame of 1 / rate).
-/// Shared by the headgesture layout (without a `rate_hz=` comment) and the importers.
+/// increase and be regular (every step within half a frame of the median step, and every time within
+/// half a frame of `t₀ + k / rate`). Shared by the headgesture layout (without a `rate_hz=` comment)
+/// and the importers.
 pub fn rate_from_times(times: &[f64]) -> Result<f64, String> {
+    rate_from_times_on_lines(times, None)
+}
+
+/// [`rate_from_times`], its errors naming the file line of each frame (`lines[k]` for frame `k`).
+pub fn rate_from_times_on_lines(times: &[f64], lines: Option<&[usize]>) -> Result<f64, String> {
+    let at = |k: usize| match lines.and_then(|l| l.get(k)) {
+        Some(line) => format!("frame {k} (line {line})"),
+        None => format!("frame {k}"),
+    };
     if times.len() < 2 {
         return Err("fewer than two rows".into());
     }
-    for w in times.windows(2) {
+    for (k, w) in times.windows(2).enumerate() {
         if w[1] <= w[0] {
-            return Err(format!("time does not increase ({} then {})", w[0], w[1]));
+            return Err(format!(
+                "time does not increase: {} at {} s after {} at {} s",
+                at(k + 1),
+                w[1],
+                at(k),
+                w[0]
+            ));
+        }
+    }
+    // A gap or a jump: the first step far from the median step (the lower middle of an even count).
+    let mut steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    steps.sort_by(f64::total_cmp);
+    let median = steps[(steps.len() - 1) / 2];
+    for (k, w) in times.windows(2).enumerate() {
+        let step = w[1] - w[0];
+        if (step - median).abs() > 0.5 * median {
+            return Err(format!(
+                "irregular frame times: {} at {} s comes {} s after {} at {} s, where the median \
+                 step is {} s (each row must be the next frame: a gap, a jump or a repeated stretch?)",
+                at(k + 1),
+                w[1],
+                short_number(step),
+                at(k),
+                w[0],
+                short_number(median)
+            ));
         }
     }
     let span = times[times.len() - 1] - times[0];
@@ -80,12 +115,15 @@ pub fn rate_from_times(times: &[f64]) -> Result<f64, String> {
             short_number(rate)
         ));
     }
+    // Steps each near the median can still drift away from a steady clock.
     let step = 1.0 / rate;
     for (k, t) in times.iter().enumerate() {
         let expected = times[0] + k as f64 * step;
         if (t - expected).abs() > 0.5 * step {
             return Err(format!(
-                "irregular frame times: frame {k} at {t} s, expected {expected:.4} s at {rate:.4} Hz"
+                "irregular frame times: {} at {t} s, expected {expected:.4} s at {rate:.4} Hz (the \
+                 steps drift)",
+                at(k)
             ));
         }
     }
@@ -284,9 +322,11 @@ impl HeadAngles {
                         reason: "one row and no `# rate_hz=` comment".into(),
                     });
                 }
-                rate_from_times(&times).map_err(|reason| AngleError::Rate {
-                    path: path.to_path_buf(),
-                    reason,
+                rate_from_times_on_lines(&times, Some(&row_lines)).map_err(|reason| {
+                    AngleError::Rate {
+                        path: path.to_path_buf(),
+                        reason,
+                    }
                 })?
             }
         };
@@ -297,6 +337,38 @@ impl HeadAngles {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A gap in the times names the frame after it and its line, not a frame where the clock is fine
+    /// (the cumulative check alone named frame 2 of this file, and "0.2 Hz" for three rows).
+    #[test]
+    fn a_gap_in_the_times_is_named_where_it_is() {
+        let mut text = format!("{CSV_HEADER}\n");
+        for k in 0..300 {
+            let t = k as f64 / 30.0 + if k > 150 { 5.0 } else { 0.0 };
+            text.push_str(&format!("{t:.6},1,2,3\n"));
+        }
+        let e = HeadAngles::parse_csv(&text, Path::new("gap.csv"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("gap.csv")
+                && e.contains("frame 151 (line 153)")
+                && e.contains("after frame 150"),
+            "{e}"
+        );
+        let e = rate_from_times(&[0.0, 0.033, 10.0]).unwrap_err();
+        assert!(
+            e.contains("irregular") && e.contains("frame 2 at 10 s"),
+            "{e}"
+        );
+        let e = rate_from_times(&[0.0, 0.1, 0.1]).unwrap_err();
+        assert!(e.contains("does not increase: frame 2"), "{e}");
+        // Steps near the median that drift from a steady clock are still refused.
+        let drift: Vec<f64> = (0..200)
+            .map(|k| k as f64 * 0.1 + (k * k) as f64 * 2e-4)
+            .collect();
+        assert!(rate_from_times(&drift).unwrap_err().contains("drift"));
+    }
 
     #[test]
     fn csv_round_trip() {
