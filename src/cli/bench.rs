@@ -26,7 +26,7 @@ pub struct HmmArgs {
     #[arg(long)]
     pub json: bool,
     /// Timed runs per measurement (the median is reported).
-    #[arg(long, default_value_t = 9)]
+    #[arg(long, default_value_t = 9, value_parser = super::parse_count)]
     pub runs: usize,
     /// Only this size: gesture, prosody or discrete.
     #[arg(long)]
@@ -55,7 +55,7 @@ fn run_hmm(args: HmmArgs) -> anyhow::Result<()> {
             args.size.unwrap_or_default()
         );
     }
-    let runs = args.runs.max(1);
+    let runs = args.runs;
     // Single-threaded by construction: the EM step and Viterbi pass of one model run on this thread.
     let mut results = Vec::new();
     let simd = headgesture::hmm::simd_backend();

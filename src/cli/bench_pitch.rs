@@ -23,7 +23,7 @@ pub struct Args {
     #[arg(long)]
     pub data: Option<PathBuf>,
     /// Repeats per file (the median is reported).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = super::parse_count)]
     pub repeats: usize,
     /// Print machine-readable JSON on stdout.
     #[arg(long)]
@@ -82,7 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for n in ["arctic_a0007", "espeak_60s"] {
         jobs.push((data.join(format!("praat_reference/{n}.wav")), 75.0, 600.0));
     }
-    let repeats = args.repeats.max(1);
+    let repeats = args.repeats;
     let mut files = Vec::new();
     for (wav, floor, ceiling) in jobs {
         let audio = load_wav(&wav).context(

@@ -67,7 +67,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 420.0, allow_negative_numbers = true)]
     pub story_seconds: f64,
     /// Frames timed per panel (the median is reported).
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 60, value_parser = super::parse_count)]
     pub frames: usize,
     /// Window size WIDTHxHEIGHT in points.
     #[arg(long, default_value = "1600x1000")]

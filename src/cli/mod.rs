@@ -104,6 +104,15 @@ impl Default for TermProgress {
 }
 
 /// Prints a serializable value as pretty JSON on stdout. A closed pipe (`| head`) is not an error.
+/// A count of one or more (runs, repeats, frames): zero is refused rather than quietly made one.
+pub fn parse_count(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("{s:?} is not a whole number ({e})")),
+    }
+}
+
 pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
     use std::io::Write;
     let text = serde_json::to_string_pretty(value)?;
@@ -111,5 +120,19 @@ pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
     match writeln!(out, "{text}").and_then(|_| out.flush()) {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         other => Ok(other?),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_count_of_zero_is_refused() {
+        assert_eq!(super::parse_count("3"), Ok(3));
+        assert!(super::parse_count("0").unwrap_err().contains("at least 1"));
+        assert!(
+            super::parse_count("-1")
+                .unwrap_err()
+                .contains("not a whole number")
+        );
     }
 }

@@ -181,10 +181,10 @@ pub struct BenchArgs {
     #[arg(long, default_value = "640x480")]
     pub size: Size,
     /// Frames per run.
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 300, value_parser = super::parse_count)]
     pub frames: usize,
     /// Runs (the median is reported).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = super::parse_count)]
     pub runs: usize,
     #[command(flatten)]
     pub mesh: MeshArgs,
@@ -236,7 +236,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     r.render_image(&[(view.clone(), rect)])?;
     let mut fps = Vec::with_capacity(args.runs);
     let mut checksum = 0u64;
-    for _ in 0..args.runs.max(1) {
+    for _ in 0..args.runs {
         let t0 = Instant::now();
         r.render_sequence(
             args.frames,
