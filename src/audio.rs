@@ -65,6 +65,17 @@ pub enum AudioError {
         bits: u16,
         format: &'static str,
     },
+    #[error(
+        "{}: the WAV file's samples are {name} (format tag {tag:#06x}), a compressed or companded \
+         encoding this does not read; it reads integer PCM of 8, 16, 24 or 32 bits and 32- or 64-bit \
+         float (convert it, e.g. `ffmpeg -i IN -c:a pcm_s16le OUT.wav`)",
+        path.display()
+    )]
+    Encoding {
+        path: PathBuf,
+        tag: u16,
+        name: &'static str,
+    },
     #[error("cannot resample from {from_hz} Hz to {to_hz} Hz: {reason}")]
     Resample {
         from_hz: u32,
@@ -120,9 +131,9 @@ pub fn load_wav(path: &Path) -> Result<Audio, AudioError> {
             match canonical_riff(&bytes) {
                 Some(buf) => match hound::WavReader::new(std::io::Cursor::new(buf)) {
                     Ok(reader) => decode(path, reader),
-                    Err(_) => Err(e),
+                    Err(_) => Err(encoding_error(path, &bytes).unwrap_or(e)),
                 },
-                None => Err(e),
+                None => Err(encoding_error(path, &bytes).unwrap_or(e)),
             }
         }
         other => other,
@@ -265,6 +276,28 @@ pub fn canonical_riff(bytes: &[u8]) -> Option<Vec<u8>> {
         }
     }
     Some(out)
+}
+
+/// The error for a WAV whose `fmt ` chunk names an encoding other than PCM or float (ADPCM, A-law,
+/// µ-law, MP3 in WAV, …), which hound reports only as an ill-formed or unsupported file.
+fn encoding_error(path: &Path, bytes: &[u8]) -> Option<AudioError> {
+    let tag = u16_at(walk_riff(bytes)?.fmt, 0)?;
+    let name = match tag {
+        1 | 3 | 0xFFFE => return None,
+        2 => "Microsoft ADPCM",
+        6 => "A-law",
+        7 => "µ-law",
+        0x11 => "IMA ADPCM",
+        0x31 => "GSM 6.10",
+        0x50 => "MPEG",
+        0x55 => "MP3",
+        _ => "of an unknown encoding",
+    };
+    Some(AudioError::Encoding {
+        path: path.to_path_buf(),
+        tag,
+        name,
+    })
 }
 
 /// The sub-format GUID of IEEE float samples in a WAVE_FORMAT_EXTENSIBLE `fmt ` chunk
@@ -618,6 +651,35 @@ mod tests {
     fn set_riff_size(bytes: &mut [u8]) {
         let size = (bytes.len() - 8) as u32;
         bytes[4..8].copy_from_slice(&size.to_le_bytes());
+    }
+
+    /// ADPCM or A-law samples are named as such, with what is read instead (hound said "ill-formed" or
+    /// "not supported").
+    #[test]
+    fn a_compressed_encoding_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let samples: Vec<i16> = (0..800).map(|i| (i % 50) as i16).collect();
+        for (tag, extra, name) in [
+            (
+                2u16,
+                &[(b"fact", &[0u8, 4, 0, 0][..])][..],
+                "Microsoft ADPCM",
+            ),
+            (6, &[][..], "A-law"),
+            (0x1234, &[][..], "unknown encoding"),
+        ] {
+            let mut bytes = riff(16_000, 1, &samples, extra, None);
+            bytes[20..22].copy_from_slice(&tag.to_le_bytes());
+            let path = dir.path().join(format!("tag{tag}.wav"));
+            std::fs::write(&path, &bytes).unwrap();
+            let e = load_wav(&path).unwrap_err();
+            assert!(matches!(e, AudioError::Encoding { .. }), "{tag}: {e}");
+            let e = e.to_string();
+            assert!(
+                e.contains(name) && e.contains(&format!("tag{tag}.wav")) && e.contains("it reads"),
+                "{e}"
+            );
+        }
     }
 
     #[test]
