@@ -48,6 +48,33 @@ fn output_has_the_audio_length_and_stays_in_the_trained_range() {
     // The output moves: it is not the mean pose.
     let std = headgesture::metrics::axis_std(&s.angles.deg);
     assert!(std.iter().sum::<f64>() > 1.0, "{std:?}");
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+}
+
+/// Silent speech synthesizes (the fill noise of §2.2 drives it), with a warning that says so, as
+/// `analyze` and `evaluate` warn of a silent story.
+#[test]
+fn silent_speech_is_warned_about() {
+    let f = fixture();
+    let audio = Audio {
+        sample_rate_hz: 16000,
+        samples: vec![0.0; 16000 * 6],
+    };
+    let s = synthesize(
+        &f.model,
+        &audio,
+        &SynthesisParams::default(),
+        &Control::none(),
+    )
+    .unwrap();
+    assert_eq!(s.angles.len(), 180);
+    assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
+    assert!(
+        s.warnings[0].starts_with("no speech found")
+            && s.warnings[0].contains("no frame is voiced"),
+        "{:?}",
+        s.warnings
+    );
 }
 
 #[test]

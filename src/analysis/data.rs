@@ -198,35 +198,10 @@ pub const MIN_ANGLE_STD_DEG: f64 = 0.05;
 /// no loud frame (the prosody stream is then the fill noise of §2.2, which is right for a listener's
 /// story but wrong for a muted or mis-chosen file), or a head that does not move.
 pub fn story_warnings(story: &StoryData) -> Vec<String> {
-    let mut out = Vec::new();
-    let p = &story.prosody;
-    let voiced = p.voiced_fraction();
-    if !p.is_empty() && p.utterances.is_empty() {
-        out.push(format!(
-            "story `{}`: no speech found (no stretch is loud enough, with voiced frames, to count as \
-             an utterance{}), so its whole prosody stream is fill noise (right for a listener who does \
-             not speak; otherwise check the audio file)",
-            story.id,
-            if voiced == 0.0 {
-                ", and no frame is voiced"
-            } else {
-                ""
-            }
-        ));
-    } else if voiced == 0.0 {
-        out.push(format!(
-            "story `{}`: no voiced frame in its speech, so its pitch stream is fill noise (check the \
-             pitch floor and ceiling, or the audio file)",
-            story.id
-        ));
-    } else if voiced < MIN_VOICED_SHARE {
-        out.push(format!(
-            "story `{}`: only {:.2} % of its 10 ms frames are voiced, so its pitch stream is mostly \
-             fill noise",
-            story.id,
-            100.0 * voiced
-        ));
-    }
+    let mut out: Vec<String> = speech_warning(&story.prosody)
+        .map(|w| format!("story `{}`: {w}", story.id))
+        .into_iter()
+        .collect();
     if story.angles.deg.len() > 1
         && crate::metrics::axis_std(&story.angles.deg)
             .iter()
@@ -239,6 +214,36 @@ pub fn story_warnings(story: &StoryData) -> Vec<String> {
         ));
     }
     out
+}
+
+/// What in the prosody stream of one speech analyses or synthesizes without error but deserves a
+/// look: no utterance, no voiced frame, or hardly any (the stream is then the fill noise of §2.2). In
+/// words, for after the speech's name.
+pub fn speech_warning(p: &ProsodyFeatures) -> Option<String> {
+    let voiced = p.voiced_fraction();
+    Some(if !p.is_empty() && p.utterances.is_empty() {
+        format!(
+            "no speech found (no stretch is loud enough, with voiced frames, to count as an \
+             utterance{}), so its whole prosody stream is fill noise (right for a listener who does \
+             not speak; otherwise check the audio file)",
+            if voiced == 0.0 {
+                ", and no frame is voiced"
+            } else {
+                ""
+            }
+        )
+    } else if voiced == 0.0 {
+        "no voiced frame in its speech, so its pitch stream is fill noise (check the pitch floor \
+         and ceiling, or the audio file)"
+            .to_owned()
+    } else if voiced < MIN_VOICED_SHARE {
+        format!(
+            "only {:.2} % of its 10 ms frames are voiced, so its pitch stream is mostly fill noise",
+            100.0 * voiced
+        )
+    } else {
+        return None;
+    })
 }
 
 /// The prosody stream of new speech normalised with a model's statistics (§4.1.1): `params` are the

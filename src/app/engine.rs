@@ -852,6 +852,11 @@ pub fn synthesize(state: &mut State, jobs: &mut Jobs<State>, wav: &Path) {
             ),
         };
         let s = crate::synthesis::synthesize(&model, &audio, &params, &ctl)?;
+        let warnings: Vec<String> = s
+            .warnings
+            .iter()
+            .map(|w| format!("⚠ {}: {w}", wav.display()))
+            .collect();
         let result = SynthesisResult {
             story: story_id,
             wav,
@@ -862,6 +867,7 @@ pub fn synthesize(state: &mut State, jobs: &mut Jobs<State>, wav: &Path) {
         };
         Ok(apply(move |st: &mut State| {
             st.analysis.synthesis = Some(result);
+            st.messages.extend(warnings);
             Ok(())
         }))
     });

@@ -92,6 +92,8 @@ struct Summary {
     prosody_frames: Vec<usize>,
     min_deg: [f64; 3],
     max_deg: [f64; 3],
+    /// What deserves a look in the speech (no utterance, no voiced frame), also on stderr.
+    warnings: Vec<String>,
     elapsed_s: f64,
 }
 
@@ -145,6 +147,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             max_deg[a] = max_deg[a].max(e[a]);
         }
     }
+    let warnings: Vec<String> = s
+        .warnings
+        .iter()
+        .map(|w| format!("{}: {w}", args.wav.display()))
+        .collect();
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
     let summary = Summary {
         model: args.model,
         wav: args.wav,
@@ -160,6 +170,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         prosody_frames: count(&s.prosody_labels, mp),
         min_deg,
         max_deg,
+        warnings,
         elapsed_s: start.elapsed().as_secs_f64(),
     };
     if args.json {

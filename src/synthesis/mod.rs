@@ -202,6 +202,10 @@ pub struct Synthesis {
     /// ℓ^g (eq. 19).
     pub gesture_labels: Vec<usize>,
     pub generated: Generated,
+    /// What deserves a look in the speech, for after its name
+    /// ([`crate::analysis::data::speech_warning`]: no utterance, no voiced frame); empty from
+    /// [`synthesize_features`].
+    pub warnings: Vec<String>,
 }
 
 /// Segments of a label stream: runs of equal labels.
@@ -633,6 +637,7 @@ pub fn synthesize_features(
         joint_states: states,
         gesture_labels,
         generated,
+        warnings: Vec::new(),
     })
 }
 
@@ -649,7 +654,11 @@ pub fn synthesize(
     let prosody = prosody_for_speech(audio, &prosody_params, model.prosody_params.seed, ctl)?;
     ctl.check()?;
     let frames = (audio.duration_s() * model.gesture_rate_hz).round() as usize;
-    synthesize_features(model, &prosody, frames, params)
+    let mut s = synthesize_features(model, &prosody, frames, params)?;
+    s.warnings = crate::analysis::data::speech_warning(&prosody)
+        .into_iter()
+        .collect();
+    Ok(s)
 }
 
 #[cfg(test)]
