@@ -460,3 +460,56 @@ fn corpus_synth_refuses_a_folder_with_files_unless_forced() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// An output named as another format than the command writes is refused before any work (it was
+/// written anyway: CSV text in `a.bvh`, an MP4 in `a.png`), with the command that writes that
+/// format; an extension the program does not know, or none, is left alone.
+#[test]
+fn an_output_named_as_another_format_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let missing = d.path().join("missing");
+    for (args, out, names) in [
+        (vec!["synthesize", "--model"], "a.bvh", "`export bvh`"),
+        (vec!["synthesize", "--model"], "a.mp4", "`render`"),
+        (vec!["export", "bvh", "--angles"], "a.csv", "`synthesize`"),
+        (vec!["render", "--angles"], "a.png", "no command"),
+        (
+            vec!["export", "textgrid", "--model"],
+            "a.csv",
+            "`synthesize`",
+        ),
+        (vec!["prosody", "--wav"], "a.json", "`analyze`"),
+    ] {
+        let mut c = bin();
+        c.args(&args)
+            .arg(&missing)
+            .arg("--out")
+            .arg(d.path().join(out));
+        if args[0] == "synthesize" {
+            c.arg("--wav").arg(&missing);
+        }
+        if args[1] == "textgrid" {
+            c.args(["--story", "s"]);
+        }
+        let r = c.output().unwrap();
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success(), "{args:?} {out}: exit 0");
+        assert!(
+            stderr.contains("this command writes") && stderr.contains(names),
+            "{args:?} --out {out}: {stderr}"
+        );
+    }
+    // Not a format it knows: the command goes on (and fails on its missing input instead).
+    let r = bin()
+        .args(["synthesize", "--model"])
+        .arg(&missing)
+        .arg("--wav")
+        .arg(&missing)
+        .arg("--out")
+        .arg(d.path().join("a.txt"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(!stderr.contains("this command writes"), "{stderr}");
+    assert!(stderr.contains("missing"), "{stderr}");
+}

@@ -168,6 +168,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "--out",
         &outguard::corpus_inputs(&corpus, "--corpus", true),
     )?;
+    outguard::refuse_other_format(&args.out, "--out", "a model (JSON)", &["json"])?;
     let params = AnalysisParams {
         gesture_range: args.gesture_range,
         prosody_range: args.prosody_range,

@@ -227,6 +227,7 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
     // Only scans the folder; nothing is written before the guards.
     let manifest = manifest_from_talking_heads(&a.dir, &a.out, &opts)?;
     outguard::refuse_overwriting_any(&a.out, "--out", &clip_inputs(&a.dir))?;
+    outguard::refuse_other_format(&a.out, "--out", "a manifest (JSON)", &["json"])?;
     if !a.force && a.out.exists() {
         bail!(
             "--out {} already exists: a manifest there may hold edits by hand, so it is not replaced. \

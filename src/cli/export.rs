@@ -9,7 +9,7 @@ use headgesture::export::{bvh, gltf};
 use headgesture::gesture::angles::HeadAngles;
 use headgesture::mesh::{self, Axis, Mesh, Placement, builtin};
 
-use super::outguard::refuse_overwriting;
+use super::outguard::{refuse_other_format, refuse_overwriting};
 
 /// Which mesh to use and how it is placed in the head frame.
 #[derive(clap::Args, Debug, Clone)]
@@ -166,6 +166,7 @@ pub fn run(target: ExportTarget) -> anyhow::Result<()> {
     match target {
         ExportTarget::Bvh(a) => {
             refuse_overwriting(&a.out, "--out", &[("--angles", &a.angles)])?;
+            refuse_other_format(&a.out, "--out", "BVH", &["bvh"])?;
             let angles = read_angles(&a.angles)?;
             bvh::write(&angles, &a.out)?;
             report(
@@ -184,6 +185,7 @@ pub fn run(target: ExportTarget) -> anyhow::Result<()> {
         }
         ExportTarget::Textgrid(a) => {
             refuse_overwriting(&a.out, "--out", &[("--model", &a.model)])?;
+            refuse_other_format(&a.out, "--out", "a Praat TextGrid", &["textgrid"])?;
             let model = headgesture::analysis::AnalysisModel::load(&a.model)?;
             let grid = model.story_textgrid(&a.story)?;
             grid.write(&a.out)?;

@@ -53,6 +53,54 @@ pub fn refuse_non_file(out: &Path, what: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// File extensions of the formats this program reads or writes, with the command that writes each.
+const KNOWN_FORMATS: &[(&str, &str)] = &[
+    ("csv", "`synthesize`, `track`, `pitch` or `prosody`"),
+    ("bvh", "`export bvh`"),
+    ("glb", "`export gltf`"),
+    ("gltf", "`export gltf` (as .glb)"),
+    ("textgrid", "`export textgrid`"),
+    ("json", "`analyze` or `corpus`"),
+    ("mp4", "`render`"),
+    ("mkv", "`render`"),
+    ("avi", "`render`"),
+    ("mov", "`render`"),
+    ("wav", "no command (speech is an input)"),
+    ("png", "no command (use `render` for video)"),
+    ("obj", "no command (meshes are inputs)"),
+];
+
+/// Fails, before any work, when `out` has the extension of another format this program knows than
+/// those in `ok` (such as `synthesize --out a.bvh`, which would write CSV text into a .bvh file): the
+/// error says what the command writes and which command writes that format. Other extensions, and
+/// none, are left alone.
+pub fn refuse_other_format(
+    out: &Path,
+    what: &str,
+    writes: &str,
+    ok: &[&str],
+) -> anyhow::Result<()> {
+    let Some(ext) = out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+    else {
+        return Ok(());
+    };
+    if ok.contains(&ext.as_str()) {
+        return Ok(());
+    }
+    if let Some((_, by)) = KNOWN_FORMATS.iter().find(|(e, _)| *e == ext) {
+        anyhow::bail!(
+            "{what} {}: this command writes {writes}, not .{ext} (.{ext} is written by {by}); give \
+             the output a .{} name (nothing was written)",
+            out.display(),
+            ok.first().copied().unwrap_or("other")
+        );
+    }
+    Ok(())
+}
+
 /// Fails when two of a command's outputs (each a label such as `--overlay` and its path) are the same
 /// file: the second save would replace the first. Outputs need not exist yet, so a path that does not
 /// exist is compared by its folder (resolved, so `./a` and `sub/../a` are `a`) and its file name.

@@ -82,9 +82,11 @@ pub struct SpeechIo {
 }
 
 impl SpeechIo {
-    /// Refuses an `--out` that is the input `--wav` (before any work).
+    /// Refuses an `--out` that is the input `--wav`, or named as another format than CSV (before any
+    /// work).
     pub fn refuse_overwriting_input(&self) -> anyhow::Result<()> {
-        super::outguard::refuse_overwriting(&self.out, "--out", &[("--wav", &self.wav)])
+        super::outguard::refuse_overwriting(&self.out, "--out", &[("--wav", &self.wav)])?;
+        super::outguard::refuse_other_format(&self.out, "--out", "a CSV", &["csv"])
     }
 
     /// Runs `analyse` on the decoded WAV with a terminal progress bar and Ctrl-C cancellation; errors

@@ -97,6 +97,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         inputs.push(("--side-by-side", p));
     }
     super::outguard::refuse_overwriting(&args.out, "--out", &inputs)?;
+    super::outguard::refuse_other_format(
+        &args.out,
+        "--out",
+        "a video",
+        &["mp4", "mkv", "avi", "mov"],
+    )?;
     let first = read_angles(&args.angles)?;
     let second = args.side_by_side.as_deref().map(read_angles).transpose()?;
     let audio_duration_s = match &args.audio {

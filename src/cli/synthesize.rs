@@ -103,6 +103,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "--out",
         &[("--model", &args.model), ("--wav", &args.wav)],
     )?;
+    super::outguard::refuse_other_format(&args.out, "--out", "an angle CSV", &["csv"])?;
     let start = Instant::now();
     let model = AnalysisModel::load(&args.model)?;
     let audio = load_wav(&args.wav).with_context(|| format!("reading {}", args.wav.display()))?;

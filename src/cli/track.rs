@@ -201,6 +201,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outputs.push(("--overlay", overlay));
     }
     outguard::refuse_same_outputs(&outputs)?;
+    outguard::refuse_other_format(&out_path, "--out", "an angle CSV", &["csv"])?;
+    outguard::refuse_other_format(&frames_csv, "--frames-csv", "a CSV", &["csv"])?;
+    if let Some(overlay) = &args.overlay {
+        outguard::refuse_other_format(
+            overlay,
+            "--overlay",
+            "a video",
+            &["mp4", "mkv", "avi", "mov"],
+        )?;
+    }
     let calibration = match (&args.calib, input.is_stereo()) {
         (Some(c), _) => Some(StereoCalibration::load(c)?),
         (None, true) => anyhow::bail!("stereo tracking needs --calib calib.json"),
