@@ -174,14 +174,19 @@ fn the_model_round_trips_and_rejects_other_files() {
         "{e}"
     );
     let e = AnalysisModel::from_json("{\"format_version\": 1}", "corpus.json").unwrap_err();
-    assert!(e.to_string().contains("corpus.json"), "{e}");
+    assert!(
+        e.to_string().contains("corpus.json") && e.to_string().contains("no `kind` field"),
+        "{e}"
+    );
+    let e = AnalysisModel::from_json("{\"kind\": 3}", "k.json").unwrap_err();
+    assert!(e.to_string().contains("kind is 3, not a string"), "{e}");
     // JSON that is not an object is "not a model", whatever it holds.
     for other in ["null", "3", "[\"headgesture_analysis_model\", 1]"] {
         let e = AnalysisModel::from_json(other, "other.json")
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("other.json") && e.contains("kind is ``"),
+            e.contains("other.json") && e.contains("no `kind` field"),
             "{other}: {e}"
         );
     }

@@ -523,10 +523,15 @@ impl AnalysisModel {
                 format_version: None,
             }
         };
-        let kind = probe.kind.as_ref().and_then(|v| v.as_str()).unwrap_or("");
-        if kind != MODEL_KIND {
+        let kind = probe.kind.as_ref().and_then(|v| v.as_str());
+        if kind != Some(MODEL_KIND) {
+            let found = match (kind, &probe.kind) {
+                (Some(k), _) => format!("kind is `{k}`"),
+                (None, Some(v)) => format!("kind is {v}, not a string"),
+                (None, None) => "no `kind` field".to_owned(),
+            };
             return Err(format(format!(
-                "kind is `{kind}`, expected `{MODEL_KIND}` (is this an HMM or a corpus file?)"
+                "{found}, expected `{MODEL_KIND}` (is this an HMM or a corpus file?)"
             )));
         }
         let version = probe

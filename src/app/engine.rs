@@ -846,10 +846,8 @@ pub fn synthesize(state: &mut State, jobs: &mut Jobs<State>, wav: &Path) {
     jobs.spawn(SYNTHESIS, "Synthesis", move |ctl| {
         let audio = match known_audio {
             Some(a) => a,
-            None => Arc::new(
-                crate::audio::load_wav(&wav)
-                    .with_context(|| format!("reading {}", wav.display()))?,
-            ),
+            // Its errors name the file.
+            None => Arc::new(crate::audio::load_wav(&wav)?),
         };
         let s = crate::synthesis::synthesize(&model, &audio, &params, &ctl)?;
         let warnings: Vec<String> = s

@@ -29,7 +29,9 @@ pub enum CorpusCommand {
 pub struct CheckArgs {
     /// The manifest (corpus.json).
     pub manifest: PathBuf,
-    /// Largest allowed disagreement between audio, video and angle lengths, in motion frames.
+    /// Largest allowed disagreement between audio, video and angle lengths, in motion frames. Only
+    /// for this check: `analyze`, `evaluate`, `track` and the workbench load a corpus with the
+    /// default, so a manifest that passes only with a larger value is refused there.
     #[arg(long, default_value_t = DEFAULT_TOLERANCE_FRAMES, value_parser = parse_tolerance, allow_negative_numbers = true)]
     pub tolerance_frames: f64,
     /// Do not probe video files with ffprobe.

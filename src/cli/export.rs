@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use clap::Subcommand;
 use headgesture::export::{bvh, gltf};
 use headgesture::gesture::angles::HeadAngles;
@@ -89,8 +88,9 @@ impl MeshArgs {
 }
 
 /// Reads an angle CSV, naming it on error.
+/// An angle CSV (its errors name the file, and the line where there is one).
 pub fn read_angles(path: &Path) -> anyhow::Result<HeadAngles> {
-    HeadAngles::read_csv(path).with_context(|| format!("reading angles {}", path.display()))
+    Ok(HeadAngles::read_csv(path)?)
 }
 
 #[derive(Subcommand)]

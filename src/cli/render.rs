@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::str::FromStr;
 use std::time::Instant;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use headgesture::progress::Control;
 use headgesture::render::clip::{ClipPane, ClipSpec, render_clip};
 use headgesture::render::{Gpu, HeadView, MeshHandle, OffscreenRenderer};
@@ -107,9 +107,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let second = args.side_by_side.as_deref().map(read_angles).transpose()?;
     let audio_duration_s = match &args.audio {
         Some(p) => Some(
-            headgesture::audio::load_wav(p)
-                .with_context(|| format!("reading audio {}", p.display()))?
-                .duration_s(),
+            // Its errors name the file.
+            headgesture::audio::load_wav(p)?.duration_s(),
         ),
         None => None,
     };

@@ -106,7 +106,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     super::outguard::refuse_other_format(&args.out, "--out", "an angle CSV", &["csv"])?;
     let start = Instant::now();
     let model = AnalysisModel::load(&args.model)?;
-    let audio = load_wav(&args.wav).with_context(|| format!("reading {}", args.wav.display()))?;
+    // Its errors name the file.
+    let audio = load_wav(&args.wav)?;
     // The model's synthesis settings (those its Stage II scored ε_n with), with what was asked for.
     let own = &model.params.synthesis;
     let params = SynthesisParams {

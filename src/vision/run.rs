@@ -20,6 +20,7 @@ use crate::progress::Control;
 
 /// The video(s) to track.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum TrackInput {
     Stereo { left: PathBuf, right: PathBuf },
     SideBySide(PathBuf),
