@@ -247,12 +247,16 @@ fn an_output_that_cannot_be_a_file_is_refused_first() {
         (d.path().to_path_buf(), "is a folder"),
         (file.join("m.json"), "is a file, not a folder"),
     ] {
-        for args in [
+        let mut commands = vec![
             vec!["analyze", "--corpus"],
             vec!["synthesize", "--model"],
-            vec!["render", "--angles"],
             vec!["prosody", "--wav"],
-        ] {
+        ];
+        // `render` is built with the workbench.
+        if cfg!(feature = "gui") {
+            commands.push(vec!["render", "--angles"]);
+        }
+        for args in commands {
             let mut c = bin();
             c.args(&args).arg(&missing).arg("--out").arg(&out);
             if args[0] == "synthesize" {
@@ -468,18 +472,22 @@ fn corpus_synth_refuses_a_folder_with_files_unless_forced() {
 fn an_output_named_as_another_format_is_refused() {
     let d = tempfile::tempdir().unwrap();
     let missing = d.path().join("missing");
-    for (args, out, names) in [
+    let mut cases = vec![
         (vec!["synthesize", "--model"], "a.bvh", "`export bvh`"),
         (vec!["synthesize", "--model"], "a.mp4", "`render`"),
         (vec!["export", "bvh", "--angles"], "a.csv", "`synthesize`"),
-        (vec!["render", "--angles"], "a.png", "no command"),
         (
             vec!["export", "textgrid", "--model"],
             "a.csv",
             "`synthesize`",
         ),
         (vec!["prosody", "--wav"], "a.json", "`analyze`"),
-    ] {
+    ];
+    // `render` is built with the workbench.
+    if cfg!(feature = "gui") {
+        cases.push((vec!["render", "--angles"], "a.png", "no command"));
+    }
+    for (args, out, names) in cases {
         let mut c = bin();
         c.args(&args)
             .arg(&missing)
