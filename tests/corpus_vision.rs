@@ -224,7 +224,7 @@ fn track_corpus_feeds_the_stereo_story_to_the_analysis() {
         .unwrap_err()
         .to_string();
     assert!(
-        refused.contains("tracked from another entry") && refused.contains("--force"),
+        refused.contains("tracked from another entry") && refused.contains("track it again"),
         "{refused}"
     );
     let (status, stderr) = track(&["--no-smooth"]);
@@ -234,6 +234,11 @@ fn track_corpus_feeds_the_stereo_story_to_the_analysis() {
             .load_angles(&recalibrated.manifest.stories[0])
             .is_ok()
     );
+    // A declared rate, which tracking does not use, may change.
+    m["stories"][0]["motion"]["rate_hz"] = serde_json::json!(30.0);
+    std::fs::write(&manifest, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    let rated = headgesture::corpus::Corpus::load(&manifest).unwrap();
+    assert!(rated.load_angles(&rated.manifest.stories[0]).is_ok());
     std::fs::write(&manifest, text).unwrap();
     std::fs::write(&record, "{ damaged").unwrap();
     let damaged = corpus.load_angles(story).unwrap_err().to_string();

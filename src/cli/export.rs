@@ -87,7 +87,6 @@ impl MeshArgs {
     }
 }
 
-/// Reads an angle CSV, naming it on error.
 /// An angle CSV (its errors name the file, and the line where there is one).
 pub fn read_angles(path: &Path) -> anyhow::Result<HeadAngles> {
     Ok(HeadAngles::read_csv(path)?)

@@ -103,7 +103,6 @@ impl Default for TermProgress {
     }
 }
 
-/// Prints a serializable value as pretty JSON on stdout. A closed pipe (`| head`) is not an error.
 /// A count of one or more (runs, repeats, frames): zero is refused rather than quietly made one.
 pub fn parse_count(s: &str) -> Result<usize, String> {
     match s.parse::<usize>() {
@@ -113,6 +112,7 @@ pub fn parse_count(s: &str) -> Result<usize, String> {
     }
 }
 
+/// Prints a serializable value as pretty JSON on stdout. A closed pipe (`| head`) is not an error.
 pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
     use std::io::Write;
     let text = serde_json::to_string_pretty(value)?;

@@ -341,7 +341,7 @@ fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
                     });
                     continue;
                 }
-                Err(Some(why)) => eprintln!("{}: {why}: tracking again", story.id),
+                Err(Some(why)) => eprintln!("{why}"),
                 Err(None) => {}
             }
         }
@@ -394,8 +394,8 @@ fn run_corpus(args: &Args, manifest: &Path) -> anyhow::Result<()> {
 
 /// Whether a video story's tracked angles can be kept: `Ok` (with a note for angles tracked before
 /// records were kept, whose settings are unknown) when the corpus reads them and their record names
-/// this entry of the manifest and these tracker parameters; else `Err` with the reason to track again,
-/// if there is one worth printing (none for a story never tracked).
+/// this source and these tracker parameters; else `Err` with the reason to track again (a sentence
+/// naming the story), if there is one worth printing (none for a story never tracked).
 fn up_to_date(
     corpus: &Corpus,
     story: &Story,
@@ -406,11 +406,14 @@ fn up_to_date(
         Err(CorpusError::NotTracked { .. }) => return Err(None),
         Err(e) => return Err(Some(e.to_string())),
     }
+    let fresh = headgesture::vision::corpus::tracking_record(story, params)
+        .map_err(|e| Some(format!("story `{}`: {e}", story.id)))?;
     match corpus.tracking_record(story) {
         Ok(None) => Ok(" (tracked by an older version, which kept no record of its settings)"),
-        Ok(Some(r)) if r == headgesture::vision::corpus::tracking_record(story, params) => Ok(""),
+        Ok(Some(r)) if r.same_source(&story.motion) && r.tracker == fresh.tracker => Ok(""),
         Ok(Some(_)) => Err(Some(format!(
-            "{} was tracked with other tracker settings than these",
+            "story `{}`: {} was tracked with other tracker settings than these",
+            story.id,
             corpus.tracked_angles_path(story).display()
         ))),
         Err(e) => Err(Some(e.to_string())),

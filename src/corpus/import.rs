@@ -341,8 +341,7 @@ struct Columns {
     success: Option<&'static str>,
 }
 
-/// Times, source angles (`None` where `success` is 0) and translations of every row.
-/// Times, angles (None where the tracker failed), translations and the file line of each row.
+/// Times, source angles (`None` where `success` is 0), translations and the file line of every row.
 type Series = (Vec<f64>, Vec<Option<[f64; 3]>>, Vec<[f64; 3]>, Vec<usize>);
 
 fn read_series(t: &mut Table, c: &Columns, fmt: AngleFormat) -> Result<Series, ImportError> {

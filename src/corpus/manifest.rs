@@ -351,8 +351,8 @@ pub enum CorpusError {
     },
     #[error(
         "story `{story}`: the tracked angles {} were tracked from another entry of the manifest (its \
-         videos, calibration or rate have changed since, {}); track again with `headgesture track \
-         --corpus {} --force`",
+         videos or calibration have changed since, {}); track it again (`headgesture track --corpus \
+         {}`, or \"Track this story\" in the workbench)",
         tracked.display(),
         record.display(),
         manifest.display()
@@ -365,7 +365,7 @@ pub enum CorpusError {
     },
     #[error(
         "story `{story}`: {} (the record of how its angles were tracked) cannot be read: {reason}; \
-         track again with `headgesture track --corpus {} --force`",
+         track it again (`headgesture track --corpus {}`, or \"Track this story\" in the workbench)",
         record.display(),
         manifest.display()
     )]
@@ -516,7 +516,7 @@ impl Corpus {
                     }
                 }
                 if let Some(record) = self.tracking_record(story)?
-                    && record.motion != story.motion
+                    && !record.same_source(&story.motion)
                 {
                     return Err(CorpusError::TrackedFromOtherEntry {
                         story: story.id.clone(),
@@ -555,7 +555,9 @@ pub const TRACKING_RECORD_VERSION: u32 = 1;
 /// How a video story's angles in `tracked/` were made, written beside them by the tracker
 /// (`tracked/<story id>.tracking.json`): the story's manifest entry then (videos, calibration or
 /// intrinsics, rate) and the tracker's parameters. The corpus refuses angles tracked from another
-/// entry ([`Corpus::load_angles`]), and `track --corpus` tracks again when either differs.
+/// source ([`Corpus::load_angles`], [`Self::same_source`]), and `track --corpus` tracks again when
+/// the source or the parameters differ. Angles tracked before records were kept have none, and are
+/// taken as they are.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrackingRecord {
     pub format_version: u32,
@@ -563,6 +565,24 @@ pub struct TrackingRecord {
     /// The tracker's parameters, as the tracker serialises them (the vision module's type, kept as
     /// JSON so that the corpus needs no tracker).
     pub tracker: serde_json::Value,
+}
+
+impl TrackingRecord {
+    /// Whether the angles were tracked from `motion` (the story's entry now): the same videos and
+    /// calibration or intrinsics. A declared `rate_hz`, which tracking does not use (the videos' own
+    /// rate does), may differ.
+    pub fn same_source(&self, motion: &Motion) -> bool {
+        let source = |m: &Motion| {
+            let mut m = m.clone();
+            match &mut m {
+                Motion::Stereo { rate_hz, .. }
+                | Motion::Video { rate_hz, .. }
+                | Motion::Angles { rate_hz, .. } => *rate_hz = None,
+            }
+            m
+        };
+        source(&self.motion) == source(motion)
+    }
 }
 
 /// The folder, next to the manifest, that holds the tracked angles of video stories.

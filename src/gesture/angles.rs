@@ -54,14 +54,15 @@ pub const MAX_RATE_HZ: f64 = 100_000.0;
 pub const MIN_RATE_HZ: f64 = 1.0;
 
 /// Frame rate from frame times: (n − 1) / span, snapped to an integer rate within 0.01 %; the times must
-/// increase and be regular (every step within half a frame of the median step, and every time within
-/// half a frame of `t₀ + k / rate`). Shared by the headgesture layout (without a `rate_hz=` comment)
-/// and the importers.
+/// increase and be regular (every time within half a frame of `t₀ + k / rate`). Shared by the
+/// headgesture layout (without a `rate_hz=` comment) and the importers.
 pub fn rate_from_times(times: &[f64]) -> Result<f64, String> {
     rate_from_times_on_lines(times, None)
 }
 
 /// [`rate_from_times`], its errors naming the file line of each frame (`lines[k]` for frame `k`).
+/// A file it refuses is named where it is irregular: at the first step far from the median step (a
+/// gap or a jump), when there is one.
 pub fn rate_from_times_on_lines(times: &[f64], lines: Option<&[usize]>) -> Result<f64, String> {
     let at = |k: usize| match lines.and_then(|l| l.get(k)) {
         Some(line) => format!("frame {k} (line {line})"),
@@ -81,25 +82,29 @@ pub fn rate_from_times_on_lines(times: &[f64], lines: Option<&[usize]>) -> Resul
             ));
         }
     }
-    // A gap or a jump: the first step far from the median step (the lower middle of an even count).
-    let mut steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
-    steps.sort_by(f64::total_cmp);
-    let median = steps[(steps.len() - 1) / 2];
-    for (k, w) in times.windows(2).enumerate() {
-        let step = w[1] - w[0];
-        if (step - median).abs() > 0.5 * median {
-            return Err(format!(
-                "irregular frame times: {} at {} s comes {} s after {} at {} s, where the median \
-                 step is {} s (each row must be the next frame: a gap, a jump or a repeated stretch?)",
-                at(k + 1),
-                w[1],
-                short_number(step),
-                at(k),
-                w[0],
-                short_number(median)
-            ));
-        }
-    }
+    // Only to say where a refused file is irregular: the first step more than half the median step
+    // (the lower middle of an even count) away from it.
+    let gap = || -> Option<String> {
+        let mut steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+        steps.sort_by(f64::total_cmp);
+        let median = steps[(steps.len() - 1) / 2];
+        times.windows(2).enumerate().find_map(|(k, w)| {
+            let step = w[1] - w[0];
+            ((step - median).abs() > 0.5 * median).then(|| {
+                format!(
+                    "irregular frame times: {} at {} s comes {} s after {} at {} s, where the \
+                     median step is {} s (each row must be the next frame: a gap, a jump or a \
+                     repeated stretch?)",
+                    at(k + 1),
+                    w[1],
+                    short_number(step),
+                    at(k),
+                    w[0],
+                    short_number(median)
+                )
+            })
+        })
+    };
     let span = times[times.len() - 1] - times[0];
     let raw = (times.len() - 1) as f64 / span;
     let snapped = raw.round();
@@ -109,22 +114,25 @@ pub fn rate_from_times_on_lines(times: &[f64], lines: Option<&[usize]>) -> Resul
         raw
     };
     if !rate_is_valid(rate) {
-        return Err(format!(
-            "the times give {} Hz, outside the rates accepted ({MIN_RATE_HZ} to {MAX_RATE_HZ} Hz; \
-             is time in seconds?)",
-            short_number(rate)
-        ));
+        return Err(gap().unwrap_or_else(|| {
+            format!(
+                "the times give {} Hz, outside the rates accepted ({MIN_RATE_HZ} to {MAX_RATE_HZ} \
+                 Hz; is time in seconds?)",
+                short_number(rate)
+            )
+        }));
     }
-    // Steps each near the median can still drift away from a steady clock.
     let step = 1.0 / rate;
     for (k, t) in times.iter().enumerate() {
         let expected = times[0] + k as f64 * step;
         if (t - expected).abs() > 0.5 * step {
-            return Err(format!(
-                "irregular frame times: {} at {t} s, expected {expected:.4} s at {rate:.4} Hz (the \
-                 steps drift)",
-                at(k)
-            ));
+            return Err(gap().unwrap_or_else(|| {
+                format!(
+                    "irregular frame times: {} at {t} s, expected {expected:.4} s at {rate:.4} Hz \
+                     (the steps drift)",
+                    at(k)
+                )
+            }));
         }
     }
     Ok(rate)
@@ -363,6 +371,16 @@ mod tests {
         );
         let e = rate_from_times(&[0.0, 0.1, 0.1]).unwrap_err();
         assert!(e.contains("does not increase: frame 2"), "{e}");
+        // Only what the steady clock refuses is refused: centisecond times at 60 fps (steps of 0.01
+        // and 0.02 s) and a capture clock jittering by 0.2 of a frame still read.
+        let centis: Vec<f64> = (0..2000)
+            .map(|k| (k as f64 / 60.0 * 100.0).round() / 100.0)
+            .collect();
+        assert!((rate_from_times(&centis).unwrap() - 60.0).abs() < 0.01);
+        let jitter: Vec<f64> = (0..300)
+            .map(|k| (k as f64 + if k % 2 == 0 { 0.2 } else { -0.2 }) / 30.0)
+            .collect();
+        assert!(rate_from_times(&jitter).is_ok());
         // Steps near the median that drift from a steady clock are still refused.
         let drift: Vec<f64> = (0..200)
             .map(|k| k as f64 * 0.1 + (k * k) as f64 * 2e-4)

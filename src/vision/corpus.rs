@@ -122,14 +122,20 @@ pub fn track_to_files(
 }
 
 /// What [`track_story`] records of a tracking with `params` of `story` as the manifest has it now;
-/// `track --corpus` compares it with the record kept to tell whether the angles are up to date.
-pub fn tracking_record(story: &Story, params: &TrackerParams) -> TrackingRecord {
-    TrackingRecord {
+/// `track --corpus` compares it with the record kept to tell whether the angles are up to date. The
+/// parameters go through JSON text, as the record file does, so that a number compares equal to
+/// itself read back from the file.
+pub fn tracking_record(story: &Story, params: &TrackerParams) -> Result<TrackingRecord> {
+    let err = |e: serde_json::Error| VisionError::Param {
+        name: "tracking record",
+        reason: format!("the tracker parameters cannot be written as JSON: {e}"),
+    };
+    let text = serde_json::to_string(params).map_err(err)?;
+    Ok(TrackingRecord {
         format_version: TRACKING_RECORD_VERSION,
         motion: story.motion.clone(),
-        // A struct of numbers, paths and flags: it serialises.
-        tracker: serde_json::to_value(params).unwrap_or(serde_json::Value::Null),
-    }
+        tracker: serde_json::from_str(&text).map_err(err)?,
+    })
 }
 
 /// Tracks one video story of `corpus` into `tracked/<story>.csv`, its details CSV and its
@@ -141,7 +147,7 @@ pub fn track_story(
     params: TrackerParams,
     ctl: Control<'_>,
 ) -> Result<Option<TrackOutput>> {
-    let record = tracking_record(story, &params);
+    let record = tracking_record(story, &params)?;
     let Some((input, opts)) = story_input(corpus, story, params) else {
         return Ok(None);
     };
