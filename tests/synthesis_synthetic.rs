@@ -12,6 +12,17 @@ use headgesture::corpus::Split;
 use headgesture::progress::Control;
 use headgesture::synthesis::{DurationRule, SynthesisParams, label_segments, synthesize};
 
+/// The fixture's model on `audio` with the default synthesis parameters.
+fn synthesize_default(audio: &Audio) -> headgesture::synthesis::Synthesis {
+    synthesize(
+        &fixture().model,
+        audio,
+        &SynthesisParams::default(),
+        &Control::none(),
+    )
+    .unwrap()
+}
+
 fn test_audio() -> Audio {
     let f = fixture();
     let story = f.corpus.stories(Split::Test).next().unwrap();
@@ -22,13 +33,7 @@ fn test_audio() -> Audio {
 fn output_has_the_audio_length_and_stays_in_the_trained_range() {
     let f = fixture();
     let audio = test_audio();
-    let s = synthesize(
-        &f.model,
-        &audio,
-        &SynthesisParams::default(),
-        &Control::none(),
-    )
-    .unwrap();
+    let s = synthesize_default(&audio);
     let expected = (audio.duration_s() * 30.0).round() as usize;
     assert_eq!(s.angles.len(), expected);
     assert_eq!(s.angles.rate_hz, 30.0);
@@ -55,18 +60,11 @@ fn output_has_the_audio_length_and_stays_in_the_trained_range() {
 /// `analyze` and `evaluate` warn of a silent story.
 #[test]
 fn silent_speech_is_warned_about() {
-    let f = fixture();
     let audio = Audio {
         sample_rate_hz: 16000,
         samples: vec![0.0; 16000 * 6],
     };
-    let s = synthesize(
-        &f.model,
-        &audio,
-        &SynthesisParams::default(),
-        &Control::none(),
-    )
-    .unwrap();
+    let s = synthesize_default(&audio);
     assert_eq!(s.angles.len(), 180);
     assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
     assert!(
@@ -186,15 +184,8 @@ fn prosody_transplant_with_another_speakers_speech() {
     let Some(wav) = shared("praat_reference/espeak_60s.wav") else {
         return;
     };
-    let f = fixture();
     let audio = load_wav(&wav).unwrap();
-    let s = synthesize(
-        &f.model,
-        &audio,
-        &SynthesisParams::default(),
-        &Control::none(),
-    )
-    .unwrap();
+    let s = synthesize_default(&audio);
     assert_eq!(s.angles.len(), (audio.duration_s() * 30.0).round() as usize);
     assert!(s.angles.deg.iter().flatten().all(|v| v.is_finite()));
 }
