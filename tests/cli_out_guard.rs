@@ -521,3 +521,42 @@ fn an_output_named_as_another_format_is_refused() {
     assert!(!stderr.contains("this command writes"), "{stderr}");
     assert!(stderr.contains("missing"), "{stderr}");
 }
+
+/// A `corpus synth` that fails after writing part of a speaker into a new folder (here its videos:
+/// no ffmpeg on the PATH) removes what it wrote, so the next run needs no `--force`; in a folder that
+/// already held files (`--force`) it removes nothing.
+#[test]
+fn a_failed_corpus_synth_leaves_no_half_speaker() {
+    let d = tempfile::tempdir().unwrap();
+    let no_tools = d.path().join("empty-path");
+    std::fs::create_dir(&no_tools).unwrap();
+    let synth = |out: &Path, extra: &[&str]| {
+        bin()
+            .env("PATH", &no_tools)
+            .args(["corpus", "synth", "--stories", "1", "--story-seconds", "5"])
+            .args(["--size", "160x120", "--out"])
+            .arg(out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let out = d.path().join("speaker");
+    let r = synth(&out, &[]);
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success(), "exit 0 without ffmpeg: {stderr}");
+    assert!(
+        stderr.contains("ffmpeg") && stderr.contains("is removed"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "the half-written speaker is still there");
+    let kept = d.path().join("kept");
+    std::fs::create_dir(&kept).unwrap();
+    std::fs::write(kept.join("notes.txt"), b"mine").unwrap();
+    let r = synth(&kept, &["--force"]);
+    assert!(!r.status.success());
+    assert_eq!(std::fs::read(kept.join("notes.txt")).unwrap(), b"mine");
+    assert!(
+        kept.join("story1/audio.wav").exists(),
+        "nothing is removed there"
+    );
+}

@@ -271,6 +271,13 @@ fn from_talking_heads(a: FromTalkingHeadsArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Whether `path` is a folder with an entry (what a failed `corpus synth` may have left).
+fn holds_anything(path: &Path) -> bool {
+    std::fs::read_dir(path)
+        .map(|mut d| d.next().is_some())
+        .unwrap_or(false)
+}
+
 fn clip_inputs(dir: &Path) -> Vec<(String, PathBuf)> {
     headgesture::corpus::talking_heads::clip_files(dir)
 }
@@ -325,12 +332,45 @@ fn synth(a: SynthArgs) -> anyhow::Result<()> {
         coupling: a.coupling,
         baseline_m: a.baseline_m,
     };
+    // A folder that was new or empty holds only what this run writes: a run that fails or is
+    // cancelled removes it again, so that the next run needs no --force.
+    let existed = a.out.exists();
+    let fresh = !holds_anything(&a.out);
     let bar = TermProgress::new();
     let sink = |p| bar.report(p);
     let ctl = Control::new(&sink, cancel_flag());
     let report = synthetic::synthesize(&a.out, &params, ctl);
     bar.finish();
-    let report = report?;
+    let report = match report {
+        Ok(r) => r,
+        Err(e) if fresh && holds_anything(&a.out) => {
+            let removed = if existed {
+                std::fs::read_dir(&a.out).and_then(|entries| {
+                    entries.into_iter().try_for_each(|e| {
+                        let p = e?.path();
+                        if p.is_dir() {
+                            std::fs::remove_dir_all(&p)
+                        } else {
+                            std::fs::remove_file(&p)
+                        }
+                    })
+                })
+            } else {
+                std::fs::remove_dir_all(&a.out)
+            };
+            return Err(anyhow::Error::new(e).context(match removed {
+                Ok(()) => format!(
+                    "nothing was kept: what was written of the speaker in {} is removed",
+                    a.out.display()
+                ),
+                Err(r) => format!(
+                    "what was written of the speaker in {} could not all be removed ({r})",
+                    a.out.display()
+                ),
+            }));
+        }
+        Err(e) => return Err(e.into()),
+    };
     if a.json {
         print_json(&report)?;
     } else {
