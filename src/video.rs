@@ -9,6 +9,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::thread::JoinHandle;
 
+/// The containers a written video takes from its file extension (`.mkv` Matroska, `.avi`, `.mov`,
+/// `.mp4`); any other extension is written as MP4.
+pub const WRITTEN_EXTENSIONS: &[&str] = &["mp4", "mkv", "avi", "mov"];
+
 /// How the frames are encoded.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Codec {

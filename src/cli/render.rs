@@ -101,7 +101,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &args.out,
         "--out",
         "a video",
-        &["mp4", "mkv", "avi", "mov"],
+        headgesture::video::WRITTEN_EXTENSIONS,
     )?;
     let first = read_angles(&args.angles)?;
     let second = args.side_by_side.as_deref().map(read_angles).transpose()?;

@@ -208,7 +208,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             overlay,
             "--overlay",
             "a video",
-            &["mp4", "mkv", "avi", "mov"],
+            headgesture::video::WRITTEN_EXTENSIONS,
         )?;
     }
     let calibration = match (&args.calib, input.is_stereo()) {

@@ -533,20 +533,21 @@ impl Corpus {
 
 /// The tracker's per-frame details CSV written beside an angle CSV: `<stem>.frames.csv`.
 pub fn details_csv_path(angles_csv: &Path) -> PathBuf {
-    let stem = angles_csv
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "angles".into());
-    angles_csv.with_file_name(format!("{stem}.frames.csv"))
+    beside(angles_csv, "frames.csv")
 }
 
 /// The record of a tracking written beside its angle CSV: `<stem>.tracking.json`.
 pub fn tracking_record_path(angles_csv: &Path) -> PathBuf {
+    beside(angles_csv, "tracking.json")
+}
+
+/// `<stem>.<suffix>` in the folder of the angle CSV `angles_csv`.
+fn beside(angles_csv: &Path, suffix: &str) -> PathBuf {
     let stem = angles_csv
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "angles".into());
-    angles_csv.with_file_name(format!("{stem}.tracking.json"))
+    angles_csv.with_file_name(format!("{stem}.{suffix}"))
 }
 
 /// Version of [`TrackingRecord`] files.
