@@ -545,10 +545,16 @@ fn a_failed_corpus_synth_leaves_no_half_speaker() {
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success(), "exit 0 without ffmpeg: {stderr}");
     assert!(
-        stderr.contains("ffmpeg") && stderr.contains("is removed"),
+        stderr.contains("ffmpeg") && stderr.contains("nothing was kept"),
         "{stderr}"
     );
     assert!(!out.exists(), "the half-written speaker is still there");
+    assert_eq!(entries(d.path()), ["empty-path"], "left beside it");
+    // An empty folder stays empty.
+    let empty = d.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    assert!(!synth(&empty, &[]).status.success());
+    assert!(entries(&empty).is_empty());
     let kept = d.path().join("kept");
     std::fs::create_dir(&kept).unwrap();
     std::fs::write(kept.join("notes.txt"), b"mine").unwrap();
@@ -559,4 +565,86 @@ fn a_failed_corpus_synth_leaves_no_half_speaker() {
         kept.join("story1/audio.wav").exists(),
         "nothing is removed there"
     );
+}
+
+/// The names in a folder, sorted.
+fn entries(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// A `corpus synth` killed outright (no chance to clean up) leaves no half speaker at `--out`: only the
+/// hidden folder it was generating into, which does not stop the next run. The next run's report names
+/// the files where they end up.
+#[test]
+fn a_killed_corpus_synth_leaves_no_half_speaker() {
+    if Command::new("ffmpeg").arg("-version").output().is_err() {
+        println!(
+            "skipped: no ffmpeg on the PATH, and the run must still be writing videos when killed"
+        );
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("speaker");
+    let mut child = bin()
+        .args(["corpus", "synth", "--stories", "2", "--story-seconds", "40"])
+        .args(["--size", "320x240", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until the speech of a story is written, then kill it while its videos are rendered.
+    let started = std::time::Instant::now();
+    let staged = loop {
+        let hidden = entries(d.path())
+            .into_iter()
+            .find(|n| n.starts_with(".speaker.synth-"));
+        if let Some(h) = hidden
+            && d.path().join(&h).join("story1/audio.wav").exists()
+        {
+            break h;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "finished before the speech of the first story was seen"
+        );
+        assert!(started.elapsed().as_secs() < 120, "no speech after 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let finished = child.try_wait().unwrap().is_some();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!finished, "the run finished before it could be killed");
+    assert!(!out.exists(), "a half speaker is at --out");
+    assert_eq!(entries(d.path()), std::slice::from_ref(&staged));
+    // The next run needs no --force, and its report names the files under --out.
+    let r = bin()
+        .args(["corpus", "synth", "--stories", "1", "--story-seconds", "5"])
+        .args(["--no-video", "--json", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    for path in [
+        &report["out_dir"],
+        &report["manifest"],
+        &report["planted"],
+        &report["stories"][0]["audio"],
+        &report["stories"][0]["truth"],
+    ] {
+        let path = Path::new(path.as_str().unwrap());
+        assert!(
+            path.starts_with(&out),
+            "{} is not under --out",
+            path.display()
+        );
+        assert!(path.exists(), "{}", path.display());
+    }
+    assert_eq!(entries(d.path()), [staged, "speaker".to_string()]);
 }

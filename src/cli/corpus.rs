@@ -332,45 +332,21 @@ fn synth(a: SynthArgs) -> anyhow::Result<()> {
         coupling: a.coupling,
         baseline_m: a.baseline_m,
     };
-    // A folder that was new or empty holds only what this run writes: a run that fails or is
-    // cancelled removes it again, so that the next run needs no --force.
-    let existed = a.out.exists();
+    // A folder that is new or empty gets the speaker only once it is complete (generated beside it and
+    // renamed into place), so a run that fails, is cancelled or is killed leaves it as it was. One that
+    // held files before (--force) is written in place and keeps everything.
     let fresh = !holds_anything(&a.out);
     let bar = TermProgress::new();
     let sink = |p| bar.report(p);
     let ctl = Control::new(&sink, cancel_flag());
-    let report = synthetic::synthesize(&a.out, &params, ctl);
-    bar.finish();
-    let report = match report {
-        Ok(r) => r,
-        Err(e) if fresh && holds_anything(&a.out) => {
-            let removed = if existed {
-                std::fs::read_dir(&a.out).and_then(|entries| {
-                    entries.into_iter().try_for_each(|e| {
-                        let p = e?.path();
-                        if p.is_dir() {
-                            std::fs::remove_dir_all(&p)
-                        } else {
-                            std::fs::remove_file(&p)
-                        }
-                    })
-                })
-            } else {
-                std::fs::remove_dir_all(&a.out)
-            };
-            return Err(anyhow::Error::new(e).context(match removed {
-                Ok(()) => format!(
-                    "nothing was kept: what was written of the speaker in {} is removed",
-                    a.out.display()
-                ),
-                Err(r) => format!(
-                    "what was written of the speaker in {} could not all be removed ({r})",
-                    a.out.display()
-                ),
-            }));
-        }
-        Err(e) => return Err(e.into()),
+    let report = if fresh {
+        synthetic::synthesize_new(&a.out, &params, ctl)
+            .with_context(|| format!("nothing was kept in {}", a.out.display()))
+    } else {
+        synthetic::synthesize(&a.out, &params, ctl).map_err(anyhow::Error::from)
     };
+    bar.finish();
+    let report = report?;
     if a.json {
         print_json(&report)?;
     } else {

@@ -420,68 +420,8 @@ fn create_synthetic(cx: &mut AppCtx<'_>, params: SynthParams, dir: PathBuf) {
         "new corpus",
         format!("Generating a synthetic speaker in {}", dir.display()),
         move |ctl| {
-            match std::fs::symlink_metadata(&dir) {
-                Ok(m) if m.file_type().is_symlink() => anyhow::bail!(
-                    "{} is a symbolic link: choose the folder it points to, or a new name",
-                    dir.display()
-                ),
-                Ok(m) if !m.is_dir() => anyhow::bail!(
-                    "{} is a file, not a folder: choose an empty folder or a new name",
-                    dir.display()
-                ),
-                Ok(_) => {
-                    if std::fs::read_dir(&dir)
-                        .map(|mut e| e.next().is_some())
-                        .unwrap_or(true)
-                    {
-                        anyhow::bail!(
-                            "{} is not empty: a synthetic speaker is generated into an empty or new \
-                             folder, so that nothing there is written over",
-                            dir.display()
-                        );
-                    }
-                }
-                Err(_) => {}
-            }
-            let (Some(parent), Some(name)) = (dir.parent(), dir.file_name()) else {
-                anyhow::bail!("{} cannot hold a corpus: choose a folder", dir.display());
-            };
-            if !parent.as_os_str().is_empty() && !parent.is_dir() {
-                anyhow::bail!(
-                    "cannot generate into {}: the folder {} does not exist",
-                    dir.display(),
-                    parent.display()
-                );
-            }
-            static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-            let tmp = parent.join(format!(
-                ".{}.synth-{}-{}",
-                name.to_string_lossy(),
-                std::process::id(),
-                NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
-            ));
-            let result = crate::corpus::synthetic::synthesize(&tmp, &params, ctl)
-                .map_err(anyhow::Error::from)
-                .and_then(|r| {
-                    // A cancel after the last story started still leaves nothing.
-                    ctl.check()?;
-                    // Replaces `dir` only while it is absent or still an empty folder.
-                    std::fs::rename(&tmp, &dir).map_err(|e| {
-                        anyhow::anyhow!(
-                            "cannot move the generated speaker into {} ({e}); was something saved \
-                             there meanwhile?",
-                            dir.display()
-                        )
-                    })?;
-                    Ok(r)
-                });
-            let report = match result {
-                Ok(r) => r,
-                Err(e) => {
-                    let _ = std::fs::remove_dir_all(&tmp);
-                    return Err(e);
-                }
-            };
+            // Generated beside `dir` and moved into place, so a cancelled or failed run leaves nothing.
+            let report = crate::corpus::synthetic::synthesize_new(&dir, &params, ctl)?;
             let manifest = dir.join("corpus.json");
             Ok(apply(move |s: &mut State| {
                 s.messages.push(format!(

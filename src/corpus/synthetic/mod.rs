@@ -3,7 +3,8 @@
 //! finds the planted mapping, how close synthesis comes). The MVGL-MASAL database of §5.1 is not public;
 //! this plays its part: stories of one speaker with 30 fps rectified stereo video and 16 kHz speech.
 //!
-//! [`synthesize`] writes, under the output folder:
+//! [`synthesize`] writes, under the output folder ([`synthesize_new`] the same, all at once into a new or
+//! empty folder):
 //! - `corpus.json` — the manifest (stereo source with its calibration, or with `video = false` the true
 //!   angles CSV); the last story is the test split;
 //! - `<story>/audio.wav` (16 kHz, [`voice`]), `<story>/left.mkv`, `<story>/right.mkv` ([`scene`]);
@@ -96,6 +97,9 @@ pub enum SynthError {
     Video(#[from] VideoError),
     #[error(transparent)]
     Cancelled(#[from] Cancelled),
+    /// [`synthesize_new`]'s folder is not one it may generate into.
+    #[error("cannot generate a synthetic speaker into {}: {reason}", dir.display())]
+    Target { dir: PathBuf, reason: String },
 }
 
 /// The most stories one synthetic speaker has (the paper's 21-minute corpus is 14 stories of 90 s).
@@ -542,6 +546,104 @@ pub fn synthesize(
         head_model_s,
         total_s: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// [`synthesize`] into `dir`, which must be absent or an empty folder, so that a run that does not finish
+/// leaves `dir` as it was. The speaker is generated in a hidden folder beside it
+/// (`.NAME.synth-PID-N`; missing parent folders are created), which is renamed onto `dir` once
+/// everything is written (rename replaces an empty folder). A run that fails or is cancelled, also after the last story started, removes that
+/// folder; one killed outright leaves only it, under a name that says what it is. The report names the
+/// files under `dir`.
+pub fn synthesize_new(
+    dir: &Path,
+    p: &SynthParams,
+    ctl: Control,
+) -> Result<SynthReport, SynthError> {
+    let target = |reason: String| SynthError::Target {
+        dir: dir.to_path_buf(),
+        reason,
+    };
+    match std::fs::symlink_metadata(dir) {
+        Ok(m) if m.file_type().is_symlink() => {
+            return Err(target(
+                "it is a symbolic link; give the folder it points to, or a new name".into(),
+            ));
+        }
+        Ok(m) if !m.is_dir() => {
+            return Err(target("it is a file, not a folder".into()));
+        }
+        Ok(_) => {
+            let empty = std::fs::read_dir(dir)
+                .map_err(|e| FileError::new("listing", dir, e))?
+                .next()
+                .is_none();
+            if !empty {
+                return Err(target(
+                    "it is not empty; a synthetic speaker goes into an empty or new folder, so that \
+                     nothing there is written over"
+                        .into(),
+                ));
+            }
+        }
+        Err(_) => {}
+    }
+    let (Some(parent), Some(name)) = (dir.parent(), dir.file_name()) else {
+        return Err(target("that path cannot be a folder".into()));
+    };
+    let parent = if parent.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        parent
+    };
+    std::fs::create_dir_all(parent).map_err(|e| FileError::new("creating folder", parent, e))?;
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let tmp = parent.join(format!(
+        ".{}.synth-{}-{}",
+        name.to_string_lossy(),
+        std::process::id(),
+        NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+    ));
+    let result = synthesize(&tmp, p, ctl).and_then(|mut r| {
+        ctl.check()?;
+        // Replaces `dir` only while it is absent or still an empty folder.
+        std::fs::rename(&tmp, dir).map_err(|e| {
+            target(format!(
+                "moving the generated speaker there failed ({e}); was something saved there \
+                 meanwhile? Nothing was kept"
+            ))
+        })?;
+        r.relocate(&tmp, dir);
+        Ok(r)
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    result
+}
+
+impl SynthReport {
+    /// The report of a speaker whose folder moved from `from` to `to`.
+    fn relocate(&mut self, from: &Path, to: &Path) {
+        let moved = |p: &mut PathBuf| {
+            if let Ok(rest) = p.strip_prefix(from) {
+                *p = if rest.as_os_str().is_empty() {
+                    to.to_path_buf()
+                } else {
+                    to.join(rest)
+                };
+            }
+        };
+        moved(&mut self.out_dir);
+        moved(&mut self.manifest);
+        moved(&mut self.planted);
+        for s in &mut self.stories {
+            moved(&mut s.audio);
+            moved(&mut s.truth);
+            for v in [&mut s.left, &mut s.right].into_iter().flatten() {
+                moved(v);
+            }
+        }
+    }
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), FileError> {
