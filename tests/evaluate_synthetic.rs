@@ -202,3 +202,62 @@ fn hundred_trials_are_reproducible_with_a_seed() {
     assert_eq!(v["gamma_gp"]["eps_n"].as_array().unwrap().len(), 2);
     assert!(v["iohmm"]["eps_e"].is_array() && v["mean_pose"]["eps_m"].is_array());
 }
+
+/// The expected-motion row is the mean of the trials' motion along sampled label paths: with the
+/// sampled rule and one trial it is the Γgp row itself; over many trials it is closer to the original
+/// than the trials are on average (the triangle inequality, frame by frame: ε_e and ε_m of a mean motion
+/// are at most the mean of theirs) and damped (smaller diversity on every axis); it is the same on one
+/// thread as on many (summed in trial order).
+#[test]
+fn the_expected_motion_is_the_mean_of_the_sampled_trials() {
+    use headgesture::synthesis::LabelDecoding;
+    let f = fixture();
+    let stories = test_stories();
+    let p = |trials, decoding| {
+        let mut p = EvaluateParams {
+            trials,
+            seed: 3,
+            oracle_keep: vec![],
+            ..EvaluateParams::default()
+        };
+        p.synthesis.label_decoding = decoding;
+        p
+    };
+    let run = |p: &EvaluateParams| evaluate(&f.model, &stories, Split::Test, p, &Control::none());
+    let one = run(&p(1, LabelDecoding::Sampled)).unwrap();
+    let x = one.gamma_gp_expected.as_ref().unwrap();
+    assert_eq!(
+        [x.eps_n[0], x.eps_m[0], x.eps_e[0]],
+        [
+            one.gamma_gp.eps_n[0],
+            one.gamma_gp.eps_m[0],
+            one.gamma_gp.eps_e[0]
+        ]
+    );
+    let many = run(&p(40, LabelDecoding::Sampled)).unwrap();
+    let (x, g) = (many.gamma_gp_expected.as_ref().unwrap(), &many.gamma_gp);
+    assert!(x.eps_e[0] < g.eps_e[0], "{:?} {:?}", x.eps_e, g.eps_e);
+    assert!(x.eps_m[0] < g.eps_m[0], "{:?} {:?}", x.eps_m, g.eps_m);
+    assert_eq!(x.eps_e[1], 0.0);
+    for axis in 0..3 {
+        assert!(
+            x.diversity[axis][0] < g.diversity[axis][0],
+            "axis {axis}: {:?} {:?}",
+            x.diversity,
+            g.diversity
+        );
+    }
+    // Under the paper's Viterbi rule the row still draws its label paths.
+    let viterbi = run(&p(40, LabelDecoding::Viterbi)).unwrap();
+    let xv = viterbi.gamma_gp_expected.as_ref().unwrap();
+    assert!(
+        (xv.eps_e[0] - x.eps_e[0]).abs() < 0.15 * x.eps_e[0],
+        "{xv:?} {x:?}"
+    );
+    let single = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| run(&p(40, LabelDecoding::Viterbi)).unwrap());
+    assert_eq!(single, viterbi);
+}

@@ -25,6 +25,16 @@
 //!   it: how well a prosody→gesture mapping must label the frames before its generated motion beats,
 //!   say, the mean pose on ε_e on this corpus.
 //!
+//! - **`gamma_gp_expected`** — beyond the paper, a yardstick for the squared-error measures: the
+//!   frame-wise mean, over the trials, of Γgp's motion with its gesture labels read along a state path
+//!   *drawn* from Γp's posterior ([`crate::synthesis::LabelDecoding::Sampled`]; the Γgp row's own
+//!   draws when its rule is already that one), then the same generation. It estimates the model's
+//!   expected motion given the speech, E[angles | ℓ^p], which no single trial is: a generator that draws
+//!   full-size gestures from even the right distribution pays the spread of that distribution twice
+//!   in squared error, its mean pays it once. So it says whether Γgp *knows* more about the motion
+//!   than a still head does, where the Γgp row says how well its lively motion scores. It is one
+//!   motion (std 0) and it is damped (see its diversity): not an animation.
+//!
 //! Each method is run `trials` times (default 100; trial t uses seed `seed + t`, one ChaCha8 stream per
 //! method), and every measure is reported as [mean, std] over trials (std with n − 1) — Table 1's layout:
 //! ε_n (eq. 20), ε_m (eq. 21, Σ = covariance of the original angles of the whole split), ε_e (degrees).
@@ -46,7 +56,8 @@ use crate::hmm::iohmm::{Iohmm, IohmmParams};
 use crate::metrics::{self, MeanStd};
 use crate::progress::Control;
 use crate::synthesis::{
-    SpeechStats, SynthesisParams, generate_angles, predict_gesture_labels, prosody_labels,
+    LabelDecoding, SpeechStats, SynthesisParams, generate_angles, predict_gesture_labels,
+    prosody_labels,
 };
 use crate::time::{PROSODY_RATE_HZ, resample_nearest};
 
@@ -128,6 +139,10 @@ pub struct Evaluation {
     pub random_segments: MethodScores,
     pub mean_pose: MethodScores,
     pub oracle_labels: MethodScores,
+    /// The mean over the trials of Γgp's motion along sampled label paths (module docs); one motion,
+    /// so every std is 0. None in evaluations saved before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma_gp_expected: Option<MethodScores>,
     /// The oracle labels degraded segment by segment, one row per [`EvaluateParams::oracle_keep`].
     #[serde(default)]
     pub oracle_degraded: Vec<DegradedOracle>,
@@ -217,6 +232,9 @@ pub const MAX_IOHMM_STATES: usize = 1000;
 
 /// The most synthesis trials one evaluation runs (each trial synthesizes the whole test split).
 pub const MAX_TRIALS: usize = 100_000;
+
+/// Trials run side by side before their motions are added to the expected motion's sum.
+const EXPECTED_CHUNK: usize = 32;
 
 fn trained_iohmm(model: &AnalysisModel, states: usize, seed: u64) -> Result<Iohmm, AnalysisError> {
     let [mg, mp, _] = model.pattern_counts();
@@ -531,84 +549,125 @@ pub fn evaluate(
     let done = std::sync::atomic::AtomicU64::new(0);
     ctl.report(stage, 0, params.trials as u64);
 
-    // Methods: 0 Γgp, 1 IOHMM, 2 random segments, 3 oracle, then one degraded oracle per keep.
+    // Methods: 0 Γgp, 1 IOHMM, 2 random segments, 3 oracle, then one degraded oracle per keep, then
+    // (unless Γgp's own labels are already drawn) Γgp along sampled label paths for the expected motion.
     let methods = 4 + params.oracle_keep.len();
     let decoding = params.synthesis.label_decoding;
-    type Trial = (Vec<TrialMeasures>, Vec<f64>);
-    let trials: Vec<Result<Trial, AnalysisError>> = (0..params.trials)
-        .into_par_iter()
-        .map(|trial| {
-            ctl.check()?;
-            let seed = params.seed.wrapping_add(trial as u64);
-            let mut out: Vec<TrialMeasures> = Vec::with_capacity(methods);
-            let mut agreement = Vec::with_capacity(1 + params.oracle_keep.len());
-            for method in 0..methods {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                rng.set_stream(method as u64 + 1);
-                let mut synth = Vec::with_capacity(original.len());
-                let mut same = 0usize;
-                for (i, p) in prepared.iter().enumerate() {
-                    let labels = match method {
-                        0 if decoding.is_random() => {
-                            let (_, l) = predict_gesture_labels(
-                                model.gamma_gp(),
-                                &p.prosody,
-                                decoding,
-                                story_seed(seed, i),
-                            )?;
-                            same += agreeing(&l, &p.oracle_labels);
-                            l
-                        }
-                        0 => p.gamma_labels.clone(),
-                        1 => p.iohmm_labels.clone(),
-                        2 => {
-                            random_segments(p.story.gesture_frames(), &prior, &durations, &mut rng)
-                        }
-                        3 => p.oracle_labels.clone(),
-                        k => {
-                            let l = degrade(
-                                &p.oracle_labels,
-                                params.oracle_keep[k - 4],
-                                &share,
-                                &mut rng,
-                            );
-                            same += agreeing(&l, &p.oracle_labels);
-                            l
-                        }
-                    };
-                    let g =
-                        generate_angles(lambda_g, &labels, bounds, &params.synthesis, &mut rng)?;
-                    synth.extend(g.smoothed_deg);
-                }
-                // Slot 0: Γgp's agreement (sampled rules only); then one per degraded row.
-                if method == 0 || method >= 4 {
-                    agreement.push(same as f64 / original.len().max(1) as f64);
-                }
-                out.push(measure(
-                    &original,
-                    &synth,
-                    &cov,
-                    &intensity,
-                    rate,
-                    params.max_lag_s,
-                )?);
+    let expected_method = if decoding.is_random() { 0 } else { methods };
+    let runs = if decoding.is_random() {
+        methods
+    } else {
+        methods + 1
+    };
+    let frames = original.len();
+    type Trial = (Vec<TrialMeasures>, Vec<f64>, Vec<[f64; 3]>);
+    let run_trial = |trial: usize| -> Result<Trial, AnalysisError> {
+        ctl.check()?;
+        let seed = params.seed.wrapping_add(trial as u64);
+        let mut out: Vec<TrialMeasures> = Vec::with_capacity(methods);
+        let mut agreement = Vec::with_capacity(1 + params.oracle_keep.len());
+        let mut expected = Vec::new();
+        for method in 0..runs {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            rng.set_stream(method as u64 + 1);
+            let mut synth = Vec::with_capacity(frames);
+            let mut same = 0usize;
+            for (i, p) in prepared.iter().enumerate() {
+                let labels = match method {
+                    0 if decoding.is_random() => {
+                        let (_, l) = predict_gesture_labels(
+                            model.gamma_gp(),
+                            &p.prosody,
+                            decoding,
+                            story_seed(seed, i),
+                        )?;
+                        same += agreeing(&l, &p.oracle_labels);
+                        l
+                    }
+                    0 => p.gamma_labels.clone(),
+                    1 => p.iohmm_labels.clone(),
+                    2 => random_segments(p.story.gesture_frames(), &prior, &durations, &mut rng),
+                    3 => p.oracle_labels.clone(),
+                    k if k == methods => {
+                        predict_gesture_labels(
+                            model.gamma_gp(),
+                            &p.prosody,
+                            LabelDecoding::Sampled,
+                            story_seed(seed, i),
+                        )?
+                        .1
+                    }
+                    k => {
+                        let l = degrade(
+                            &p.oracle_labels,
+                            params.oracle_keep[k - 4],
+                            &share,
+                            &mut rng,
+                        );
+                        same += agreeing(&l, &p.oracle_labels);
+                        l
+                    }
+                };
+                let g = generate_angles(lambda_g, &labels, bounds, &params.synthesis, &mut rng)?;
+                synth.extend(g.smoothed_deg);
             }
-            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            ctl.report(stage, d, params.trials as u64);
-            Ok((out, agreement))
-        })
-        .collect();
+            if method == expected_method {
+                expected.clone_from(&synth);
+            }
+            if method == methods {
+                continue;
+            }
+            // Slot 0: Γgp's agreement (sampled rules only); then one per degraded row.
+            if method == 0 || method >= 4 {
+                agreement.push(same as f64 / frames.max(1) as f64);
+            }
+            out.push(measure(
+                &original,
+                &synth,
+                &cov,
+                &intensity,
+                rate,
+                params.max_lag_s,
+            )?);
+        }
+        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        ctl.report(stage, d, params.trials as u64);
+        Ok((out, agreement, expected))
+    };
     let mut per: Vec<Vec<TrialMeasures>> = (0..methods).map(|_| Vec::new()).collect();
     let mut agree: Vec<Vec<f64>> = vec![Vec::new(); 1 + params.oracle_keep.len()];
-    for t in trials {
-        let (measures, agreement) = t?;
-        for (k, m) in measures.into_iter().enumerate() {
-            per[k].push(m);
-        }
-        for (k, a) in agreement.into_iter().enumerate() {
-            agree[k].push(a);
+    // The expected motion is summed in trial order (the same bytes for the same seed on any number of
+    // threads), a chunk of trials at a time, so that at most a chunk of motions is held.
+    let mut sum = vec![[0.0f64; 3]; frames];
+    let all: Vec<usize> = (0..params.trials).collect();
+    for chunk in all.chunks(EXPECTED_CHUNK) {
+        let trials: Vec<Result<Trial, AnalysisError>> =
+            chunk.par_iter().map(|&t| run_trial(t)).collect();
+        for t in trials {
+            let (measures, agreement, expected) = t?;
+            for (k, m) in measures.into_iter().enumerate() {
+                per[k].push(m);
+            }
+            for (k, a) in agreement.into_iter().enumerate() {
+                agree[k].push(a);
+            }
+            for (acc, e) in sum.iter_mut().zip(&expected) {
+                for (a, v) in acc.iter_mut().zip(e) {
+                    *a += v;
+                }
+            }
         }
     }
+    let n = params.trials as f64;
+    let expected: Vec<[f64; 3]> = sum.iter().map(|a| a.map(|v| v / n)).collect();
+    let gamma_gp_expected = measure(
+        &original,
+        &expected,
+        &cov,
+        &intensity,
+        rate,
+        params.max_lag_s,
+    )?;
     let oracle_degraded = params
         .oracle_keep
         .iter()
@@ -634,6 +693,7 @@ pub fn evaluate(
         random_segments: scores(&per[2]),
         mean_pose: scores(std::slice::from_ref(&mean_pose)),
         oracle_labels: scores(&per[3]),
+        gamma_gp_expected: Some(scores(std::slice::from_ref(&gamma_gp_expected))),
         oracle_degraded,
         original: OriginalStats {
             std_deg: metrics::axis_std(&original),

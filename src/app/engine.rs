@@ -1038,6 +1038,13 @@ pub fn evaluate(state: &mut State, jobs: &mut Jobs<State>) {
                 row("mean pose", &ev.mean_pose),
                 row("Γgp with the true labels", &ev.oracle_labels),
             ];
+            // What Γgp knows, rather than how its lively motion scores (analysis::evaluate's docs).
+            if let Some(x) = &ev.gamma_gp_expected {
+                rows.push(row(
+                    "Γgp's expected motion (mean of the trials' motion; damped, not an animation)",
+                    x,
+                ));
+            }
             // The yardstick: how good the labels must be (Γgp's own agreement is in the first row's
             // name, measured against the same labels: Λg's decoding of the test motion).
             rows.extend(ev.oracle_degraded.iter().map(|d| {

@@ -135,6 +135,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         row("random_segments", &e.random_segments);
         row("mean_pose", &e.mean_pose);
         row("oracle_labels", &e.oracle_labels);
+        if let Some(x) = &e.gamma_gp_expected {
+            row("gamma_gp_expected", x);
+        }
         for d in &e.oracle_degraded {
             row(
                 &format!("oracle {:.0}% agree", 100.0 * d.agreement[0]),
