@@ -787,3 +787,42 @@ fn a_model_without_its_swept_hmms_still_loads() {
         "{e}"
     );
 }
+
+/// Fig. 9's intensity trajectories stay in a range of levels although the synthetic voice's pauses
+/// hold frames of exact digital silence (−300 dB): those count as the floor 60 dB below the speaker's
+/// mean, not as a level (a pause pattern was drawn at −360 dB).
+#[test]
+fn prosody_trajectories_floor_digital_silence() {
+    use headgesture::analysis::model::TRAJECTORY_INTENSITY_FLOOR_DB;
+    let f = fixture();
+    // The precondition that makes this test able to fail: silent frames inside the patterns' segments.
+    let silent_in_segments: usize = f
+        .model
+        .labels
+        .iter()
+        .map(|l| {
+            let story = f.data.stories.iter().find(|s| s.id == l.id).unwrap();
+            l.prosody_segments
+                .iter()
+                .flat_map(|s| s.start..s.start + s.len())
+                .filter(|&k| story.prosody.intensity_db[k] <= -299.0)
+                .count()
+        })
+        .sum();
+    assert!(silent_in_segments > 0, "no digital silence in the fixture");
+    let i = f.model.prosody.patterns[0]
+        .channels
+        .iter()
+        .position(|c| c == "intensity_db")
+        .unwrap();
+    for p in &f.model.prosody.patterns {
+        for (m, s) in p.mean[i].iter().zip(&p.std[i]) {
+            let (m, s) = (m.unwrap(), s.unwrap());
+            assert!(
+                (-TRAJECTORY_INTENSITY_FLOOR_DB..=40.0).contains(&m) && s <= 50.0,
+                "pattern {}: {m} ± {s} dB",
+                p.pattern
+            );
+        }
+    }
+}

@@ -857,13 +857,7 @@ fn reopening_a_workspace_reloads_its_trained_model_without_stage_one() {
     assert_shows_each(&h, &labels);
     // Choosing another swept M refits nothing from scratch: the saved model kept every swept fit, so the
     // re-choice takes the sweep's own model for that M, and no Stage I sweep runs.
-    let other = saved
-        .gesture
-        .swept
-        .iter()
-        .map(|(m, _)| *m)
-        .find(|&m| m != mg)
-        .expect("two gesture M swept");
+    let other = another_swept_gesture_m(&saved);
     wb(&mut h).state.ws.file.params.stage1.gesture_m = Some(other);
     h.run_steps(2);
     settle(&mut h);
@@ -1209,11 +1203,117 @@ fn another_m_rule_chooses_again_without_a_new_sweep() {
         wb(&mut h).state.analysis.joint.is_some(),
         "Stage II retrained"
     );
-    let saved = AnalysisModel::load(&ws.parent().unwrap().join("models/analysis.json")).unwrap();
+    // Saved beside the saved model until the changed rule is saved (then in its place).
+    let folder = ws.parent().unwrap();
+    let scratch = AnalysisModel::load(&folder.join("models/analysis.unsaved.json")).unwrap();
+    wb(&mut h).state.ws.save().unwrap();
+    let saved = AnalysisModel::load(&folder.join("models/analysis.json")).unwrap();
+    assert_eq!(saved, scratch);
     assert_eq!(
         saved.params.m_rule,
         headgesture::analysis::select::MRule::Crossing
     );
     assert_eq!(saved.gesture.sweep.suggestion.m, crossing[0]);
     assert_eq!(saved.prosody.sweep.suggestion.m, crossing[1]);
+}
+
+/// A swept gesture M other than the model's chosen one.
+fn another_swept_gesture_m(model: &AnalysisModel) -> usize {
+    let chosen = model.gesture.chosen.m;
+    model
+        .gesture
+        .swept
+        .iter()
+        .map(|(m, _)| *m)
+        .find(|&m| m != chosen)
+        .expect("two gesture M swept")
+}
+
+/// The gesture M of the workbench's current model.
+fn chosen_gesture_m(h: &mut Bench<'_>) -> usize {
+    wb(h)
+        .state
+        .analysis
+        .engine
+        .model()
+        .unwrap()
+        .gesture
+        .chosen
+        .m
+}
+
+/// A retraining from unsaved edits leaves the saved workspace file and the model it records as they
+/// were (the new model goes to the scratch file beside it), so after "Don't save" opening the workspace
+/// again reuses the saved model instead of running the analysis again; "Save" moves the new model into
+/// place and records it. (A GUI run-through found the saved model replaced, and a re-run on reopening.)
+#[test]
+fn a_retrain_from_unsaved_edits_keeps_the_saved_model() {
+    use headgesture::app::workspace::{WorkspaceFile, scratch_model_file};
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws, _) = analysed_workspace();
+    let folder = ws.parent().unwrap().to_path_buf();
+    let rel = WorkspaceFile::load(&ws)
+        .unwrap()
+        .models
+        .analysis
+        .expect("model recorded");
+    let (file_before, model_before) = (
+        std::fs::read(&ws).unwrap(),
+        std::fs::read(folder.join(&rel)).unwrap(),
+    );
+    let saved = AnalysisModel::load(&folder.join(&rel)).unwrap();
+    let mg = saved.gesture.chosen.m;
+    let other = another_swept_gesture_m(&saved);
+    let retrain = |h: &mut Bench<'_>| {
+        wb(h).state.ws.file.params.stage1.gesture_m = Some(other);
+        h.run_steps(2);
+        settle(h);
+        let w = wb(h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        assert_eq!(
+            w.state.analysis.engine.model().unwrap().gesture.chosen.m,
+            other
+        );
+    };
+    let mut h = reopened_and_reused(ws.clone());
+    retrain(&mut h);
+    assert_eq!(
+        std::fs::read(&ws).unwrap(),
+        file_before,
+        "the saved workspace was written"
+    );
+    assert_eq!(
+        std::fs::read(folder.join(&rel)).unwrap(),
+        model_before,
+        "the saved model was replaced"
+    );
+    let scratch = folder.join(scratch_model_file(&rel));
+    assert_eq!(
+        AnalysisModel::load(&scratch).unwrap().gesture.chosen.m,
+        other
+    );
+    // "Don't save".
+    wb(&mut h).state.ws.discard_autosave();
+    drop(h);
+    let mut h = reopened_and_reused(ws.clone());
+    assert_eq!(chosen_gesture_m(&mut h), mg);
+    // The same edit, then "Save": the new model is moved into place and recorded.
+    retrain(&mut h);
+    wb(&mut h).state.ws.save().unwrap();
+    assert!(!scratch.exists(), "the scratch model is left");
+    let file = WorkspaceFile::load(&ws).unwrap();
+    assert_eq!(file.models.analysis.as_deref(), Some(rel.as_str()));
+    assert_eq!(
+        AnalysisModel::load(&folder.join(&rel))
+            .unwrap()
+            .gesture
+            .chosen
+            .m,
+        other
+    );
+    drop(h);
+    let mut h = reopened_and_reused(ws);
+    assert_eq!(chosen_gesture_m(&mut h), other);
 }

@@ -9,7 +9,8 @@
 //! - per training story the segments and frame labels of every stream (for TextGrid export and plots);
 //! - per pattern the mean ± standard deviation trajectories over its segments in normalised time
 //!   (Fig. 7: θ, φ, ψ in degrees; Fig. 9: F0 in Hz over voiced frames and intensity in dB relative to the
-//!   speaker's mean), with segment counts and durations;
+//!   speaker's mean, floored [`TRAJECTORY_INTENSITY_FLOOR_DB`] below it), with segment counts and
+//!   durations;
 //! - the prosody parameters with the pooled statistics (applied to every new speech signal), the training
 //!   angle range and mean pose (synthesis bounds and the mean-pose baseline);
 //! - the pattern names the user gave ([`PatternNames`]; defaults G1…, P1…, J1…).
@@ -44,6 +45,12 @@ pub const MODEL_KIND: &str = "headgesture_analysis_model";
 
 /// Normalised-time points of a pattern trajectory.
 pub const TRAJECTORY_POINTS: usize = 50;
+
+/// How far below the speaker's mean intensity a Fig. 9 trajectory goes (dB): quieter frames count as
+/// this floor. Exact digital silence has no level (Praat's marker, −300 dB, in
+/// [`crate::signal::intensity`]); averaged as a level it put a pause pattern at −360 dB and gave
+/// patterns holding a few such frames a spread of 130 dB. Real rooms stay well above it.
+pub const TRAJECTORY_INTENSITY_FLOOR_DB: f64 = 60.0;
 
 /// Serde helper: an HMM stored in its own JSON layout (with `format_version` and `kind`) and validated
 /// on load.
@@ -798,7 +805,8 @@ pub(crate) fn gesture_trajectories(
     )
 }
 
-/// Fig. 9: F0 (Hz, voiced frames) and intensity (dB minus the speaker's mean) of every prosody pattern.
+/// Fig. 9: F0 (Hz, voiced frames) and intensity (dB minus the speaker's mean, floored
+/// [`TRAJECTORY_INTENSITY_FLOOR_DB`] below it) of every prosody pattern.
 pub(crate) fn prosody_trajectories(
     stories: &[&StoryData],
     labels: &[StoryLabels],
@@ -821,7 +829,7 @@ pub(crate) fn prosody_trajectories(
             let f0 = p.f0_hz[k];
             vec![
                 (f0 > 0.0 && p.active[k]).then_some(f0),
-                Some(p.intensity_db[k] - mean_db),
+                Some((p.intensity_db[k] - mean_db).max(-TRAJECTORY_INTENSITY_FLOOR_DB)),
             ]
         },
     )

@@ -52,7 +52,9 @@ use super::analysis::{
 };
 use super::jobs::{Jobs, apply};
 use super::workbench::State;
-use super::workspace::{AnglesSource, Stream, WorkspaceFile};
+use super::workspace::{
+    AnglesSource, Stream, WorkspaceFile, is_scratch_model_file, scratch_model_file,
+};
 
 /// Job keys.
 pub const STAGE1: &str = "stage1";
@@ -502,7 +504,10 @@ fn save_trained(
     let mut kept = None;
     let saved = target.map(|(dir, rel)| {
         let path = dir.join(&rel);
-        kept = set_aside_unrecorded(&path, recorded.as_deref())?;
+        // The scratch file is this workspace's own, and holds no model anyone recorded.
+        if !is_scratch_model_file(&rel) {
+            kept = set_aside_unrecorded(&path, recorded.as_deref())?;
+        }
         model
             .save(&path)
             .map(|()| (dir, rel))
@@ -554,7 +559,7 @@ fn record_saved(
         // with the workspace as a "Save as" takes a model along: copied to the moved file's own
         // model file and recorded there (or, when it cannot be copied, recorded where it was
         // saved, as seen from the workspace's new folder).
-        Some(Ok(at)) if model_dir(s).as_ref() != Some(&at) => {
+        Some(Ok(at)) if !is_home(s, &at) => {
             let file = at.0.join(&at.1);
             if model_dir(s).is_some() && tokens(s).fingerprint == fingerprint {
                 let why = s.ws.take_model_along(&file, &fingerprint).map_err(|e| {
@@ -596,6 +601,27 @@ fn model_dir(state: &State) -> Option<(std::path::PathBuf, String)> {
         .protected()
         .is_none()
         .then(|| (state.ws.dir(), model_file(path)))
+}
+
+/// Where a training saves its model: [`model_dir`], or while the workspace has unsaved edits its
+/// scratch file there ([`scratch_model_file`]). So the model the saved file records, trained from the
+/// saved settings, is not replaced by one trained from edits that may never be saved: after "Don't
+/// save", opening the workspace again reuses it instead of running the analysis again.
+fn training_target(state: &State) -> Option<(std::path::PathBuf, String)> {
+    let (dir, rel) = model_dir(state)?;
+    Some(if state.ws.is_dirty() {
+        let scratch = scratch_model_file(&rel);
+        (dir, scratch)
+    } else {
+        (dir, rel)
+    })
+}
+
+/// Whether a model saved at `at` (a [`training_target`]) is still this workspace's: its model file or
+/// scratch file, in its folder.
+fn is_home(state: &State, at: &(std::path::PathBuf, String)) -> bool {
+    model_dir(state)
+        .is_some_and(|(d, r)| d == at.0 && (r == at.1 || scratch_model_file(&r) == at.1))
 }
 
 fn token_of<T>(slot: &Option<(String, T)>) -> Option<&str> {
@@ -755,7 +781,7 @@ fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         .started
         .insert(STAGE2, k_sweep.clone());
     let (dir, recorded, fingerprint) = (
-        model_dir(state),
+        training_target(state),
         state.ws.recorded_model(),
         t.fingerprint.clone(),
     );
@@ -795,7 +821,7 @@ fn start_choose2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     let key = t.choose2.clone();
     state.analysis.engine.started.insert(STAGE2, key.clone());
     let (dir, recorded, fingerprint) = (
-        model_dir(state),
+        training_target(state),
         state.ws.recorded_model(),
         t.fingerprint.clone(),
     );
@@ -912,7 +938,7 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
             match state.ws.protected() {
                 Some(_) => {
                     "The workspace file could not be opened, so nothing is written beside it: \
-                            use \"Save as…\" in the File menu first."
+                            use \"Save as…\" in the Workspace menu first."
                 }
                 None => "Save the workspace first: the model and TextGrids go next to it.",
             },
@@ -1201,10 +1227,22 @@ fn stream_results(
             rate,
         )?);
     }
+    // The names the plots show, for the model's channel keys.
+    let shown = |key: &str| -> String {
+        match key {
+            "theta_deg" => "θ nod",
+            "phi_deg" => "φ turn",
+            "psi_deg" => "ψ tilt",
+            "pitch_hz" => "F0",
+            "intensity_db" => "intensity",
+            other => other,
+        }
+        .to_owned()
+    };
     let channels = |p: &[PatternTrajectory], default: &[&str]| {
         p.first().map_or_else(
             || default.iter().map(|s| s.to_string()).collect(),
-            |t| t.channels.clone(),
+            |t| t.channels.iter().map(|c| shown(c)).collect(),
         )
     };
     let g = StreamResult {
@@ -1214,7 +1252,7 @@ fn stream_results(
         labels: labels_map(&labels, |l| &l.gesture),
         segments: g_segments,
         trajectories: trajectories(&s1.gesture_patterns),
-        channels: channels(&s1.gesture_patterns, &["θ", "φ", "ψ"]),
+        channels: channels(&s1.gesture_patterns, &["θ nod", "φ turn", "ψ tilt"]),
     };
     let p = StreamResult {
         stream: Stream::Prosody,
@@ -1223,7 +1261,7 @@ fn stream_results(
         labels: labels_map(&labels, |l| &l.prosody),
         segments: p_segments,
         trajectories: trajectories(&s1.prosody_patterns),
-        channels: channels(&s1.prosody_patterns, &["V", "I"]),
+        channels: channels(&s1.prosody_patterns, &["F0", "intensity"]),
     };
     Ok((g, p))
 }

@@ -236,7 +236,8 @@ impl Player {
                 }
             }
             Err(e) => Sound::Unavailable(format!(
-                "No sound device ({e}): playing without sound; the views still play."
+                "No sound: this machine offers no audio output device, so the views play silently \
+                 (the sound library said: {e})."
             )),
         };
     }

@@ -378,7 +378,7 @@ impl Workbench {
                     "Opening the workspace",
                     format!(
                         "{e}. The file is left as it is: this window shows an empty workspace, \
-                         which only \"Save as…\" in the File menu writes"
+                         which only \"Save as…\" in the Workspace menu writes"
                     ),
                 );
                 self.state.ws = Workspace::unreadable(&path, &e);

@@ -217,6 +217,24 @@ pub fn model_file(ws: &std::path::Path) -> String {
     }
 }
 
+/// The scratch file beside the model file `rel` ([`model_file`]): where a training saves its model
+/// while the workspace has unsaved edits, so that the model the saved file records is not replaced by
+/// one trained from settings that may never be saved. "Save" moves it into place
+/// ([`Workspace::save`]); after "Don't save" it is simply not recorded.
+pub fn scratch_model_file(rel: &str) -> String {
+    format!(
+        "{}{SCRATCH_SUFFIX}",
+        rel.strip_suffix(".json").unwrap_or(rel)
+    )
+}
+
+/// Whether `rel` names a scratch model file ([`scratch_model_file`]).
+pub fn is_scratch_model_file(rel: &str) -> bool {
+    rel.ends_with(SCRATCH_SUFFIX)
+}
+
+const SCRATCH_SUFFIX: &str = ".unsaved.json";
+
 /// Trained models saved next to the workspace (relative paths).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
@@ -617,7 +635,7 @@ impl Workspace {
                 "saving the workspace",
                 path,
                 std::io::Error::other(format!(
-                    "{why}, so it is left as it is; use \"Save as…\" in the File menu to write this \
+                    "{why}, so it is left as it is; use \"Save as…\" in the Workspace menu to write this \
                      workspace (nothing was written)"
                 )),
             )),
@@ -684,6 +702,15 @@ impl Workspace {
             .clone()
             .unwrap_or_else(|| PathBuf::from("workspace.json"));
         self.refuse_protected(&path)?;
+        // A model trained while the edits were unsaved goes into place with them.
+        let own = model_file(&path);
+        if self.file.models.analysis.as_deref() == Some(scratch_model_file(&own).as_str()) {
+            let dir = self.dir();
+            let (from, to) = (dir.join(scratch_model_file(&own)), dir.join(&own));
+            std::fs::rename(&from, &to)
+                .map_err(|e| FileError::new("moving the trained model into place", &from, e))?;
+            self.file.models.analysis = Some(own);
+        }
         self.file.save(&path)?;
         self.saved = Some(self.file.clone());
         self.path = Some(path.clone());
@@ -705,8 +732,8 @@ impl Workspace {
             f.models.fingerprint = Some(fingerprint.to_owned());
         };
         set(&mut self.file);
-        if self.protected.is_some() {
-            // Recorded in the document only; "Save as" writes it.
+        if self.protected.is_some() || is_scratch_model_file(rel) {
+            // Recorded in the document only; "Save" ("Save as") writes it.
             return Ok(());
         }
         if let (Some(path), Some(saved)) = (self.path.as_ref(), self.saved.as_mut()) {
@@ -1194,7 +1221,7 @@ mod tests {
         ws.file.params.stage1.m_max = 9;
         let err = ws.save().unwrap_err().to_string();
         assert!(
-            err.contains("\"Save as…\" in the File menu") && err.contains("ws.json"),
+            err.contains("\"Save as…\" in the Workspace menu") && err.contains("ws.json"),
             "{err}"
         );
         let t0 = Instant::now();

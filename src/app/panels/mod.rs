@@ -90,6 +90,9 @@ fn dialog(filters: &[(String, Vec<String>)], file_name: Option<&str>) -> rfd::Fi
     d
 }
 
+/// A dialog answered "no file" sooner than this was most likely never shown.
+const NO_DIALOG: std::time::Duration = std::time::Duration::from_millis(250);
+
 /// Runs `show` (a blocking native dialog) on a worker thread; its choice arrives as
 /// [`Action::Picked`] for `purpose`, and nothing happens when it is cancelled. With the native dialogs
 /// off, `show` is not called and the dialog counts as cancelled.
@@ -100,10 +103,22 @@ fn dialog_job(
     show: impl FnOnce() -> Option<PathBuf> + Send + 'static,
 ) {
     jobs.spawn("dialog", name, move |_| {
+        let shown = std::time::Instant::now();
         let chosen = if native_dialogs() { show() } else { None };
+        // No one closes a dialog this fast: most likely none could open (on Linux the file chooser
+        // comes from the desktop portal, or zenity, and a bare X session has neither), and the
+        // dialog library says only "no file", as for a cancel.
+        let none_opened = native_dialogs() && chosen.is_none() && shown.elapsed() < NO_DIALOG;
         Ok(apply(move |s: &mut State| {
             if let Some(p) = chosen {
                 s.actions.push(Action::Picked(purpose, p));
+            } else if none_opened {
+                s.messages.push(
+                    "No file dialog opened: this desktop offers no file chooser (on Linux, \
+                     xdg-desktop-portal with its GTK or KDE backend, or zenity). Workspace, Save \
+                     (Ctrl+S) still saves in place, and the command line takes any path."
+                        .into(),
+                );
             }
             Ok(())
         }))

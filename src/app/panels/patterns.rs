@@ -58,6 +58,14 @@ pub fn sweep_plot(
     let eps = series(&|r| r.eps_n_norm);
     let raw = rows.clone();
     let chosen = sweep.chosen_m;
+    // Room on the right for the legend, so it covers no point (α is 1 at the largest M).
+    let (lo, hi) = (
+        rows.iter().map(|r| r.m).min().unwrap_or(1) as f64,
+        rows.iter().map(|r| r.m).max().unwrap_or(1) as f64,
+    );
+    const LEGEND_W: f32 = 150.0;
+    let pad = f64::from(LEGEND_W) * (hi - lo).max(1.0)
+        / f64::from((ui.available_width() - LEGEND_W - 60.0).max(120.0));
     let r = Plot::new(id)
         .height(height)
         .allow_drag(false)
@@ -69,6 +77,8 @@ pub fn sweep_plot(
         .y_axis_label("normalised")
         .include_y(0.0)
         .include_y(1.0)
+        .include_x(lo - 0.3)
+        .include_x(hi + 0.3 + pad)
         .label_formatter(move |hover| {
             let egui_plot::HoverPosition::NearDataPoint { position, .. } = hover else {
                 return None;
@@ -330,16 +340,39 @@ impl PatternsPanel {
     }
 }
 
-/// Small multiples: one plot per pattern, each channel's mean with a ± std band.
+/// Small multiples: one card per pattern, each channel's mean with a ± std band over the segments of
+/// that pattern, against the time through the segment (start → end, normalised). Gesture: θ, φ, ψ in
+/// one plot (degrees); prosody: F0 (Hz) and intensity (dB relative to the speaker's mean) in two
+/// plots, since they share no unit.
 fn trajectories(ui: &mut egui::Ui, r: &StreamResult, names: &super::super::workspace::LabelNames) {
     let n = r.trajectories.len().max(1);
     let cols = n.min(6);
-    let h = (ui.available_height() - 24.0).clamp(90.0, 220.0);
-    let colors: Vec<egui::Color32> = if r.stream == Stream::Gesture {
-        theme::ANGLE_COLORS.to_vec()
+    let gesture = r.stream == Stream::Gesture;
+    let (colors, groups, units): (Vec<egui::Color32>, Vec<Vec<usize>>, Vec<&str>) = if gesture {
+        (theme::ANGLE_COLORS.to_vec(), vec![vec![0, 1, 2]], vec!["°"])
     } else {
-        vec![theme::PITCH, theme::ACCENT, theme::INTENSITY]
+        (
+            vec![theme::PITCH, theme::INTENSITY],
+            vec![vec![0], vec![1]],
+            vec!["Hz", "dB re mean"],
+        )
     };
+    // The key: what each colour is, in what unit, and what the x axis is.
+    ui.horizontal_wrapped(|ui| {
+        for (c, name) in r.channels.iter().enumerate() {
+            let (sw, _) = ui.allocate_exact_size(egui::vec2(14.0, 4.0), egui::Sense::hover());
+            ui.painter()
+                .rect_filled(sw, 1.0, colors[c % colors.len()]);
+            let unit = units[groups.iter().position(|g| g.contains(&c)).unwrap_or(0)];
+            ui.label(format!("{name} ({unit})"));
+        }
+        ui.weak(
+            "mean ± std over the pattern's segments; x: time through the segment, from its start to its \
+             end (normalised, so segments of any length line up)",
+        );
+    });
+    let h = (ui.available_height() - 24.0).clamp(90.0, 220.0);
+    let plot_h = (h / groups.len() as f32).max(60.0);
     egui::ScrollArea::horizontal().show(ui, |ui| {
         ui.horizontal(|ui| {
             let w = ((ui.available_width() - 8.0 * cols as f32) / cols as f32).max(150.0);
@@ -352,43 +385,56 @@ fn trajectories(ui: &mut egui::Ui, r: &StreamResult, names: &super::super::works
                         ui.painter()
                             .rect_filled(sw, 2.0, theme::label_color(t.label));
                         ui.label(RichText::new(names.name(r.stream, t.label)).strong());
-                        ui.weak(format!("{}× · {:.2} s", t.count, t.mean_duration_s));
+                        ui.weak(format!("{}× · {:.2} s", t.count, t.mean_duration_s))
+                            .on_hover_text(
+                                "segments in the training stories · their mean duration (the \
+                                 Segments panel lists the test stories' too)",
+                            );
                     });
-                    Plot::new(("trajectory", r.stream.title(), t.label))
-                        .width(w)
-                        .height(h)
-                        .allow_drag(false)
-                        .allow_zoom(false)
-                        .allow_scroll(false)
-                        .show_axes([false, true])
-                        .y_axis_min_width(28.0)
-                        .show(ui, |pu| {
-                            for (c, (mean, std)) in t.mean.iter().zip(&t.std).enumerate() {
-                                let len = mean.len().max(2) - 1;
-                                // Points with a value (F0 is undefined where no segment was voiced).
-                                let keep: Vec<usize> = (0..mean.len().min(std.len()))
-                                    .filter(|&k| mean[k].is_finite() && std[k].is_finite())
-                                    .collect();
-                                let xs: Vec<f64> =
-                                    keep.iter().map(|&k| k as f64 / len as f64).collect();
-                                let lo: Vec<f64> = keep.iter().map(|&k| mean[k] - std[k]).collect();
-                                let hi: Vec<f64> = keep.iter().map(|&k| mean[k] + std[k]).collect();
-                                let mean: Vec<f64> = keep.iter().map(|&k| mean[k]).collect();
-                                let color = colors[c % colors.len()];
-                                let name = r.channels.get(c).cloned().unwrap_or_default();
-                                pu.add(
-                                    FilledArea::new(name.clone(), &xs, &lo, &hi)
-                                        .fill_color(color.gamma_multiply(0.25)),
-                                );
-                                let pts: Vec<[f64; 2]> =
-                                    xs.iter().zip(&mean).map(|(x, y)| [*x, *y]).collect();
-                                pu.line(
-                                    Line::new(name, PlotPoints::new(pts))
-                                        .color(color)
-                                        .width(1.6),
-                                );
-                            }
-                        });
+                    for (g, group) in groups.iter().enumerate() {
+                        Plot::new(("trajectory", r.stream.title(), t.label, g))
+                            .width(w)
+                            .height(plot_h)
+                            .allow_drag(false)
+                            .allow_zoom(false)
+                            .allow_scroll(false)
+                            .show_axes([false, true])
+                            .y_axis_min_width(36.0)
+                            .y_axis_label(units[g])
+                            .show(ui, |pu| {
+                                for &c in group {
+                                    let (Some(mean), Some(std)) = (t.mean.get(c), t.std.get(c))
+                                    else {
+                                        continue;
+                                    };
+                                    let len = mean.len().max(2) - 1;
+                                    // Points with a value (F0 is undefined where no segment was voiced).
+                                    let keep: Vec<usize> = (0..mean.len().min(std.len()))
+                                        .filter(|&k| mean[k].is_finite() && std[k].is_finite())
+                                        .collect();
+                                    let xs: Vec<f64> =
+                                        keep.iter().map(|&k| k as f64 / len as f64).collect();
+                                    let lo: Vec<f64> =
+                                        keep.iter().map(|&k| mean[k] - std[k]).collect();
+                                    let hi: Vec<f64> =
+                                        keep.iter().map(|&k| mean[k] + std[k]).collect();
+                                    let mean: Vec<f64> = keep.iter().map(|&k| mean[k]).collect();
+                                    let color = colors[c % colors.len()];
+                                    let name = r.channels.get(c).cloned().unwrap_or_default();
+                                    pu.add(
+                                        FilledArea::new(name.clone(), &xs, &lo, &hi)
+                                            .fill_color(color.gamma_multiply(0.25)),
+                                    );
+                                    let pts: Vec<[f64; 2]> =
+                                        xs.iter().zip(&mean).map(|(x, y)| [*x, *y]).collect();
+                                    pu.line(
+                                        Line::new(name, PlotPoints::new(pts))
+                                            .color(color)
+                                            .width(1.6),
+                                    );
+                                }
+                            });
+                    }
                 });
             }
         });

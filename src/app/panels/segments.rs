@@ -76,7 +76,12 @@ impl SegmentsPanel {
                 ..Default::default()
             }))
             .show(ui, |ui| {
-                theme::section(ui, "Gesture patterns", "Click to list; type to name.");
+                theme::section(
+                    ui,
+                    "Gesture patterns",
+                    "Segments in every story, test stories too (the Patterns panel's cards count \
+                     the training stories'). Click to list; type to name.",
+                );
                 for l in 0..m {
                     let count = r.segments_of(l).count();
                     ui.horizontal(|ui| {

@@ -236,12 +236,47 @@ impl TransplantPanel {
         };
         let synthesized = super::synthesis::synthesized_for(cx.state, &story_id);
         if self.mode == Mode::Prosody && synthesized.is_none() {
+            if cx.state.analysis.engine.model().is_none() {
+                empty(
+                    ui,
+                    "Prosody transplant needs a trained model",
+                    "Train Stages I and II (Patterns, Joint model); then synthesize from this story's \
+                     speech, and this view plays the model's motion next to the speaker's own.",
+                );
+                return;
+            }
+            // A model, but no synthesis from this story's speech (perhaps one from another story's).
+            let other = cx
+                .state
+                .analysis
+                .synthesis
+                .as_ref()
+                .and_then(|s| s.story.clone());
             empty(
                 ui,
-                "Prosody transplant needs a trained model",
-                "Train Stages I and II (Patterns, Joint model) and synthesize from a speech file in the \
-                 Synthesis panel; then this view plays the model's motion next to the speaker's own.",
+                &format!("No synthesis from {story_id}'s speech yet"),
+                &match other {
+                    Some(o) => format!(
+                        "The last synthesis is from {o}'s speech: pick {o} above, or synthesize from \
+                         {story_id}'s speech here."
+                    ),
+                    None => {
+                        "Synthesize from this story's speech; this view then plays the model's \
+                             motion next to the speaker's own."
+                            .into()
+                    }
+                },
             );
+            if ui
+                .button(format!("Synthesize from {story_id}'s speech"))
+                .clicked()
+            {
+                cx.state
+                    .actions
+                    .push(super::super::workbench::Action::Synthesize(
+                        story.audio_path.clone(),
+                    ));
+            }
             return;
         }
         if !presenter {
