@@ -1054,8 +1054,10 @@ pub fn evaluate(state: &mut State, jobs: &mut Jobs<State>) {
             let mut rows = vec![
                 row(
                     &format!(
-                        "Γgp (this model; labels agree on {:.0} % of frames)",
-                        100.0 * ev.label_agreement.gamma_gp
+                        "Γgp (this model; labels agree on {:.0} % of frames; the most common \
+                         training label's share: {:.0} %)",
+                        100.0 * ev.label_agreement.gamma_gp,
+                        100.0 * ev.label_agreement.majority
                     ),
                     &ev.gamma_gp,
                 ),

@@ -169,7 +169,9 @@ pub fn time_plot<'a>(id: impl egui::AsIdSalt, link: egui::Id, height: f32) -> Pl
         .allow_scroll([true, false])
         .allow_boxed_zoom(false)
         .auto_bounds([false, true])
-        .y_axis_min_width(44.0)
+        // Wide enough for every tick label these plots show ("-0.25", "120"), so stacked plots keep
+        // one x scale and the play head is at one x in all of them.
+        .y_axis_min_width(58.0)
         .show_grid([true, true])
 }
 

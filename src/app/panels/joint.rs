@@ -125,6 +125,14 @@ fn heatmap(
     }
     let label_names: Vec<String> = (0..labels).map(|l| names.name(stream, l)).collect();
     let ln = label_names.clone();
+    // The x axis names the joint patterns (the label timeline's ℓ joint), one mark at the middle of
+    // each branch's states; the hover names the state.
+    let n = states_per_branch.max(1);
+    let branches = states.div_ceil(n);
+    let joint_names: Vec<String> = (0..branches)
+        .map(|b| names.name(Stream::Joint, b))
+        .collect();
+    let middle = move |b: usize| (b * n) as f64 + (n as f64 - 1.0) / 2.0;
     let r = Plot::new(("emissions", stream.title()))
         .height(height)
         .allow_drag(false)
@@ -132,7 +140,17 @@ fn heatmap(
         .allow_scroll(false)
         .allow_boxed_zoom(false)
         .show_grid(false)
-        .x_axis_label("state (branch · state)")
+        .x_axis_label(format!(
+            "joint pattern (its {n} states left to right; hover for each)"
+        ))
+        .x_grid_spacer(move |_| {
+            (0..branches)
+                .map(|b| egui_plot::GridMark {
+                    value: middle(b),
+                    step_size: n as f64,
+                })
+                .collect()
+        })
         .y_axis_formatter(move |mark, _| {
             let i = mark.value.round();
             if (mark.value - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < ln.len() {
@@ -142,13 +160,10 @@ fn heatmap(
             }
         })
         .x_axis_formatter(move |mark, _| {
-            let i = mark.value.round();
-            if (mark.value - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < states {
-                let n = states_per_branch.max(1);
-                format!("{}·{}", i as usize / n + 1, i as usize % n + 1)
-            } else {
-                String::new()
-            }
+            (0..branches)
+                .find(|&b| (mark.value - middle(b)).abs() < 1e-6)
+                .map(|b| joint_names[b].clone())
+                .unwrap_or_default()
         })
         .y_axis_min_width(60.0)
         .show(ui, |pu| {
@@ -178,10 +193,9 @@ fn heatmap(
         let (s, l) = (v.x.round(), v.y.round());
         if s >= 0.0 && l >= 0.0 && (s as usize) < states && (l as usize) < labels {
             let (s, l) = (s as usize, l as usize);
-            let n = states_per_branch.max(1);
             r.response.on_hover_text(format!(
-                "branch {}, state {}: P({} | s) = {:.3}",
-                s / n + 1,
+                "{}, state {}: P({} | s) = {:.3}",
+                names.name(Stream::Joint, s / n),
                 s % n + 1,
                 label_names[l],
                 matrix[s][l]

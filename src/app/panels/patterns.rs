@@ -371,7 +371,8 @@ fn trajectories(ui: &mut egui::Ui, r: &StreamResult, names: &super::super::works
              end (normalised, so segments of any length line up)",
         );
     });
-    let h = (ui.available_height() - 24.0).clamp(90.0, 220.0);
+    // Each plot up to 220 px high, the two of a prosody card sharing what is left below.
+    let h = (ui.available_height() - 40.0).clamp(90.0, 220.0 * groups.len() as f32);
     let plot_h = (h / groups.len() as f32).max(60.0);
     egui::ScrollArea::horizontal().show(ui, |ui| {
         ui.horizontal(|ui| {
