@@ -1217,6 +1217,14 @@ fn another_m_rule_chooses_again_without_a_new_sweep() {
     assert_eq!(saved.prosody.sweep.suggestion.m, crossing[1]);
 }
 
+/// A few frames, then until no job runs; no job may have failed.
+fn settle_without_errors(h: &mut Bench<'_>) {
+    h.run_steps(2);
+    settle(h);
+    let w = wb(h);
+    assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+}
+
 /// A swept gesture M other than the model's chosen one.
 fn another_swept_gesture_m(model: &AnalysisModel) -> usize {
     let chosen = model.gesture.chosen.m;
@@ -1268,37 +1276,72 @@ fn a_retrain_from_unsaved_edits_keeps_the_saved_model() {
     let other = another_swept_gesture_m(&saved);
     let retrain = |h: &mut Bench<'_>| {
         wb(h).state.ws.file.params.stage1.gesture_m = Some(other);
-        h.run_steps(2);
-        settle(h);
-        let w = wb(h);
-        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
-        assert_eq!(
-            w.state.analysis.engine.model().unwrap().gesture.chosen.m,
-            other
-        );
+        settle_without_errors(h);
+        assert_eq!(chosen_gesture_m(h), other);
     };
     let mut h = reopened_and_reused(ws.clone());
     retrain(&mut h);
-    assert_eq!(
-        std::fs::read(&ws).unwrap(),
-        file_before,
-        "the saved workspace was written"
-    );
-    assert_eq!(
-        std::fs::read(folder.join(&rel)).unwrap(),
-        model_before,
-        "the saved model was replaced"
-    );
+    let untouched = |after: &str| {
+        assert_eq!(
+            std::fs::read(&ws).unwrap(),
+            file_before,
+            "{after} wrote the saved workspace"
+        );
+        assert_eq!(
+            std::fs::read(folder.join(&rel)).unwrap(),
+            model_before,
+            "{after} replaced the saved model"
+        );
+    };
+    untouched("a retraining");
     let scratch = folder.join(scratch_model_file(&rel));
-    assert_eq!(
-        AnalysisModel::load(&scratch).unwrap().gesture.chosen.m,
-        other
-    );
+    let scratch_m = || AnalysisModel::load(&scratch).unwrap().gesture.chosen.m;
+    assert_eq!(scratch_m(), other);
+    // "Save model and TextGrids" with the edits unsaved saves where the training did.
+    nav(&mut h, Panel::Joint);
+    h.run_steps(2);
+    h.get_by_label("💾 Save model and TextGrids").click();
+    settle_without_errors(&mut h);
+    untouched("the export");
+    assert!(!folder.join("models/analysis.replaced.json").exists());
+    assert_eq!(scratch_m(), other);
     // "Don't save".
     wb(&mut h).state.ws.discard_autosave();
     drop(h);
     let mut h = reopened_and_reused(ws.clone());
     assert_eq!(chosen_gesture_m(&mut h), mg);
+    // An edit the analysis does not read (a pattern's name) stays unsaved while M goes to another
+    // value and back: the last training has the saved inputs, so its model goes where the saved
+    // file records it (not to the scratch file), and "Don't save" would keep it.
+    let saved_choice = WorkspaceFile::load(&ws).unwrap().params.stage1.gesture_m;
+    wb(&mut h)
+        .state
+        .ws
+        .file
+        .labels
+        .map_mut(headgesture::app::workspace::Stream::Gesture)
+        .insert(0, "nod".into());
+    retrain(&mut h);
+    wb(&mut h).state.ws.file.params.stage1.gesture_m = saved_choice;
+    settle_without_errors(&mut h);
+    assert!(wb(&mut h).state.ws.is_dirty(), "the name is still unsaved");
+    assert_eq!(chosen_gesture_m(&mut h), mg);
+    assert_eq!(
+        wb(&mut h).state.ws.file.models.analysis.as_deref(),
+        Some(rel.as_str())
+    );
+    assert_eq!(
+        AnalysisModel::load(&folder.join(&rel))
+            .unwrap()
+            .gesture
+            .chosen
+            .m,
+        mg
+    );
+    assert_eq!(
+        WorkspaceFile::load(&ws).unwrap().models.analysis.as_deref(),
+        Some(rel.as_str())
+    );
     // The same edit, then "Save": the new model is moved into place and recorded.
     retrain(&mut h);
     wb(&mut h).state.ws.save().unwrap();

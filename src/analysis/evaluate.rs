@@ -29,9 +29,10 @@
 //!   frame-wise mean, over the trials, of Γgp's motion with its gesture labels read along a state path
 //!   *drawn* from Γp's posterior ([`crate::synthesis::LabelDecoding::Sampled`]; the Γgp row's own
 //!   draws when its rule is already that one), then the same generation. It estimates the model's
-//!   expected motion given the speech, E[angles | ℓ^p], which no single trial is: a generator that draws
-//!   full-size gestures from even the right distribution pays the spread of that distribution twice
-//!   in squared error, its mean pays it once. So it says whether Γgp *knows* more about the motion
+//!   expected motion given the speech, E[angles | ℓ^p], which no single trial is. A generator that draws
+//!   full-size gestures from even the right distribution is charged for that distribution's spread:
+//!   in squared error twice as much as its mean is, and in the mean distances ε_m and ε_e at least as
+//!   much (they are convex in the motion). So it says whether Γgp *knows* more about the motion
 //!   than a still head does, where the Γgp row says how well its lively motion scores. It is one
 //!   motion (std 0) and it is damped (see its diversity): not an animation.
 //!
@@ -232,6 +233,9 @@ pub const MAX_IOHMM_STATES: usize = 1000;
 
 /// The most synthesis trials one evaluation runs (each trial synthesizes the whole test split).
 pub const MAX_TRIALS: usize = 100_000;
+
+/// The random stream of the expected motion's generation (the methods use 1, 2, …).
+const EXPECTED_STREAM: u64 = 0xE0;
 
 /// Trials run side by side before their motions are added to the expected motion's sum.
 const EXPECTED_CHUNK: usize = 32;
@@ -569,7 +573,12 @@ pub fn evaluate(
         let mut expected = Vec::new();
         for method in 0..runs {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            rng.set_stream(method as u64 + 1);
+            // A stream of its own for the expected motion, whatever the number of degraded rows.
+            rng.set_stream(if method == methods {
+                EXPECTED_STREAM
+            } else {
+                method as u64 + 1
+            });
             let mut synth = Vec::with_capacity(frames);
             let mut same = 0usize;
             for (i, p) in prepared.iter().enumerate() {

@@ -18,7 +18,9 @@
 //! button) instead of restarting forever.
 //!
 //! **The saved model.** When Stage II finishes, the model is saved atomically as [`model_file`] next to
-//! the workspace (the `headgesture analyze` format, which `synthesize --model` reads) and recorded in the
+//! the workspace (the `headgesture analyze` format, which `synthesize --model` reads), or, when its inputs
+//! are not those of the workspace as saved, as the scratch file beside it ([`scratch_model_file`],
+//! recorded in the open document only and moved into place by Save), and recorded in the
 //! workspace file with a fingerprint of its inputs (corpus manifest, per-story splits, every analysis
 //! parameter and chosen M, and the length and hash of every speech and angle file read), which the
 //! model file also carries. It names no path, so a "Save as" into another folder keeps the model
@@ -190,7 +192,18 @@ fn stage2_key(p: &AnalysisParams) -> String {
 }
 
 fn tokens(state: &State) -> Tokens {
-    let f = &state.ws.file;
+    tokens_of(state, &state.ws.file)
+}
+
+/// The fingerprint the analysis inputs of the workspace *as saved* have, when its corpus is the one
+/// loaded (the corpus is fingerprinted by the loaded manifest); None otherwise.
+fn saved_fingerprint(state: &State) -> Option<String> {
+    let saved = state.ws.saved_file()?;
+    (saved.corpus == state.ws.file.corpus).then(|| tokens_of(state, saved).fingerprint)
+}
+
+/// [`tokens`] of the document `f` (the open one, or the saved one) with the loaded corpus.
+fn tokens_of(state: &State, f: &WorkspaceFile) -> Tokens {
     let mut params = analysis_params(f);
     let synth = stage2_key(&params);
     set_stage2_settings(&mut params, &AnalysisParams::default());
@@ -490,7 +503,8 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
     true
 }
 
-/// Saves a freshly trained model next to the workspace ([`model_file`]) and records it with the
+/// Saves a freshly trained model at `target` (a [`training_target`]: the workspace's [`model_file`], or
+/// its scratch file while the inputs differ from the saved workspace's) and records it with the
 /// fingerprint of its inputs, so that reopening the workspace reloads it instead of re-running.
 /// Returns what to apply on the UI thread; a failed save or record is an error for the error list
 /// (the model stays in use).
@@ -581,8 +595,12 @@ fn record_saved(
             Ok(())
         }
         Some(Ok((_, rel))) => {
-            s.ws.record_model(&rel, &fingerprint)
-                .map_err(|e| anyhow::anyhow!("the model is in use, but could not be recorded: {e}"))
+            s.ws.record_model(&rel, &fingerprint).map_err(|e| {
+                anyhow::anyhow!("the model is in use, but could not be recorded: {e}")
+            })?;
+            promote_if_saved(s).map_err(|e| {
+                anyhow::anyhow!("the model is in use, but could not be moved into place: {e}")
+            })
         }
         Some(Err(e)) => Err(anyhow::anyhow!(
             "the model is in use, but could not be saved: {e}"
@@ -607,14 +625,39 @@ fn model_dir(state: &State) -> Option<(std::path::PathBuf, String)> {
 /// scratch file there ([`scratch_model_file`]). So the model the saved file records, trained from the
 /// saved settings, is not replaced by one trained from edits that may never be saved: after "Don't
 /// save", opening the workspace again reuses it instead of running the analysis again.
-fn training_target(state: &State) -> Option<(std::path::PathBuf, String)> {
+fn training_target(state: &State, fingerprint: &str) -> Option<(std::path::PathBuf, String)> {
     let (dir, rel) = model_dir(state)?;
-    Some(if state.ws.is_dirty() {
-        let scratch = scratch_model_file(&rel);
-        (dir, scratch)
-    } else {
-        (dir, rel)
-    })
+    Some(
+        if saved_fingerprint(state).as_deref() == Some(fingerprint) {
+            (dir, rel)
+        } else {
+            let scratch = scratch_model_file(&rel);
+            (dir, scratch)
+        },
+    )
+}
+
+/// A scratch model the document records goes into place, and into the saved file, as soon as its
+/// inputs are those of the saved workspace (a training from unsaved edits that finished after they
+/// were saved, or after they were undone): "Don't save" must not drop it then.
+fn promote_if_saved(s: &mut State) -> anyhow::Result<()> {
+    let (Some(path), Some(fp)) = (s.ws.path.clone(), s.ws.file.models.fingerprint.clone()) else {
+        return Ok(());
+    };
+    let recorded = s.ws.file.models.analysis.clone().unwrap_or_default();
+    if !is_scratch_model_file(&recorded)
+        || s.ws.protected().is_some()
+        || saved_fingerprint(s).as_deref() != Some(fp.as_str())
+    {
+        return Ok(());
+    }
+    s.ws.promote_scratch(&path)?;
+    let notes = s.ws.take_notes();
+    s.messages.extend(notes);
+    if let Some(rel) = s.ws.file.models.analysis.clone() {
+        s.ws.record_model(&rel, &fp)?;
+    }
+    Ok(())
 }
 
 /// Whether a model saved at `at` (a [`training_target`]) is still this workspace's: its model file or
@@ -781,7 +824,7 @@ fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         .started
         .insert(STAGE2, k_sweep.clone());
     let (dir, recorded, fingerprint) = (
-        training_target(state),
+        training_target(state, &t.fingerprint),
         state.ws.recorded_model(),
         t.fingerprint.clone(),
     );
@@ -821,7 +864,7 @@ fn start_choose2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     let key = t.choose2.clone();
     state.analysis.engine.started.insert(STAGE2, key.clone());
     let (dir, recorded, fingerprint) = (
-        training_target(state),
+        training_target(state, &t.fingerprint),
         state.ws.recorded_model(),
         t.fingerprint.clone(),
     );
@@ -932,7 +975,15 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
             }
         }
     }
-    let Some((dir, rel)) = model_dir(state) else {
+    let fingerprint = model.inputs_fingerprint.clone();
+    // Saved where a training saves it: the scratch file while the settings differ from the saved ones.
+    let target = model_dir(state).and_then(|_| training_target(state, fingerprint.as_deref()?));
+    let Some((dir, rel)) = target.or_else(|| {
+        model_dir(state).map(|(d, r)| {
+            let scratch = scratch_model_file(&r);
+            (d, scratch)
+        })
+    }) else {
         jobs.report_error(
             "Export",
             match state.ws.protected() {
@@ -946,11 +997,14 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
         return;
     };
     let recorded = state.ws.recorded_model();
-    let fingerprint = model.inputs_fingerprint.clone();
     // Kept: once the model is saved, a cancel (or a newer export) still records it and says so.
     jobs.spawn_keeping("export", "Saving the model and TextGrids", move |ctl| {
         let path = dir.join(&rel);
-        let kept = set_aside_unrecorded(&path, recorded.as_deref()).map_err(anyhow::Error::msg)?;
+        let kept = if is_scratch_model_file(&rel) {
+            None
+        } else {
+            set_aside_unrecorded(&path, recorded.as_deref()).map_err(anyhow::Error::msg)?
+        };
         if let Err(e) = model.save(&path) {
             return Err(match &kept {
                 Some(k) => anyhow::anyhow!("{e} (before that, {k})"),
@@ -1004,10 +1058,16 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
             // the workspace's own model file and current: recorded, so a later training or export
             // replaces it instead of setting it aside as another's.
             match fingerprint {
-                Some(fp)
-                    if model_dir(s) == Some((dir, rel.clone())) && tokens(s).fingerprint == fp =>
-                {
-                    if let Err(e) = s.ws.record_model(&rel, &fp) {
+                Some(fp) if is_home(s, &(dir.clone(), rel.clone())) && tokens(s).fingerprint == fp => {
+                    if let Err(e) = s.ws.record_model(&rel, &fp).and_then(|()| {
+                        promote_if_saved(s).map_err(|e| {
+                            crate::fsutil::FileError::new(
+                                "moving the trained model into place",
+                                &path,
+                                std::io::Error::other(e.to_string()),
+                            )
+                        })
+                    }) {
                         let unrecorded = format!("the model was exported, but could not be recorded: {e}");
                         return Err(match failed {
                             Some(f) => anyhow::anyhow!("{f:#}; {unrecorded}"),
@@ -1021,6 +1081,11 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
         }))
     });
 }
+
+/// The first rows of the workbench's Table 1 are its methods (Γgp, the IOHMM, random segments, the
+/// mean pose); the rows after them are yardsticks (the true labels, Γgp's expected motion, the degraded
+/// true labels), which the panel does not mark as best.
+pub const TABLE1_METHODS: usize = 4;
 
 /// Table 1 on the test split, as `headgesture evaluate`.
 pub fn evaluate(state: &mut State, jobs: &mut Jobs<State>) {

@@ -808,7 +808,10 @@ impl Workbench {
 
     /// Saves the workspace; false (with the error in the list) when it was not saved.
     fn save(&mut self) -> bool {
-        match self.state.ws.save() {
+        let saved = self.state.ws.save();
+        let notes = self.state.ws.take_notes();
+        self.state.messages.extend(notes);
+        match saved {
             Ok(p) => {
                 self.state.note_recent(&p);
                 self.state.messages.push(format!("Saved {}", p.display()));

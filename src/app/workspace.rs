@@ -583,6 +583,8 @@ pub struct Workspace {
     /// [`Workspace::record_model`]: it could not be read when opened (damaged, or from a newer build),
     /// and this document is not its content. Only "Save as" (to any path) lifts it.
     protected: Option<String>,
+    /// What a save did beside writing the file, for the status bar ([`Workspace::take_notes`]).
+    notes: Vec<String>,
 }
 
 impl Workspace {
@@ -596,6 +598,7 @@ impl Workspace {
             dirty_since: None,
             autosaved: None,
             protected: None,
+            notes: Vec::new(),
         }
     }
 
@@ -703,14 +706,7 @@ impl Workspace {
             .unwrap_or_else(|| PathBuf::from("workspace.json"));
         self.refuse_protected(&path)?;
         // A model trained while the edits were unsaved goes into place with them.
-        let own = model_file(&path);
-        if self.file.models.analysis.as_deref() == Some(scratch_model_file(&own).as_str()) {
-            let dir = self.dir();
-            let (from, to) = (dir.join(scratch_model_file(&own)), dir.join(&own));
-            std::fs::rename(&from, &to)
-                .map_err(|e| FileError::new("moving the trained model into place", &from, e))?;
-            self.file.models.analysis = Some(own);
-        }
+        self.promote_scratch(&path)?;
         self.file.save(&path)?;
         self.saved = Some(self.file.clone());
         self.path = Some(path.clone());
@@ -723,9 +719,65 @@ impl Workspace {
         Ok(path)
     }
 
+    /// When the document records the scratch model of the workspace file `path`
+    /// ([`scratch_model_file`]), moves it onto the model file ([`model_file`]) and records that in the
+    /// document. A file there that the saved workspace does not record (put there by `analyze --out`,
+    /// say) is first moved aside to `*.replaced.json`, as a training does (the note says so). A scratch
+    /// file that is gone is recorded no more (the next training makes another).
+    pub fn promote_scratch(&mut self, path: &Path) -> Result<(), FileError> {
+        let own = model_file(path);
+        let scratch = scratch_model_file(&own);
+        if self.file.models.analysis.as_deref() != Some(scratch.as_str()) {
+            return Ok(());
+        }
+        let dir = self.dir();
+        let (from, to) = (dir.join(&scratch), dir.join(&own));
+        if !from.is_file() {
+            self.file.models.analysis = None;
+            self.file.models.fingerprint = None;
+            self.notes.push(format!(
+                "the model trained from the unsaved settings ({}) is gone; the next analysis trains \
+                 another",
+                from.display()
+            ));
+            return Ok(());
+        }
+        let recorded_by_saved = self
+            .saved
+            .as_ref()
+            .and_then(|f| f.models.analysis.as_deref())
+            .map(|r| self.resolve(r));
+        let ours = recorded_by_saved
+            .as_deref()
+            .is_some_and(|r| fsutil::same_target(r, &to));
+        if to.symlink_metadata().is_ok() && !ours {
+            let aside = fsutil::move_aside(&to, "replaced")?;
+            self.notes.push(format!(
+                "{} held a model this workspace does not record; it is kept as {}",
+                to.display(),
+                aside.display()
+            ));
+        }
+        std::fs::rename(&from, &to)
+            .map_err(|e| FileError::new("moving the trained model into place", &from, e))?;
+        self.file.models.analysis = Some(own);
+        Ok(())
+    }
+
+    /// What the last saves did beside writing the file (a model moved aside, say), for the status bar.
+    pub fn take_notes(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.notes)
+    }
+
+    /// The workspace as last saved (None before its first save).
+    pub fn saved_file(&self) -> Option<&WorkspaceFile> {
+        self.saved.as_ref()
+    }
+
     /// Records the trained model (`rel`, relative to the workspace folder) and the fingerprint of its
     /// inputs, in the document and in the saved file (only those two fields: other unsaved edits stay
-    /// unsaved, so a model trained from unsaved parameters is found stale on the next open).
+    /// unsaved). A scratch model ([`scratch_model_file`], trained from unsaved settings) is recorded in
+    /// the document only, so the saved file keeps naming the model of its own settings.
     pub fn record_model(&mut self, rel: &str, fingerprint: &str) -> Result<(), FileError> {
         let set = |f: &mut WorkspaceFile| {
             f.models.analysis = Some(rel.to_owned());
@@ -1489,6 +1541,80 @@ mod tests {
         );
         ws.save().unwrap();
         ws
+    }
+
+    /// A model trained from unsaved settings (the scratch file) goes into place on Save: over the
+    /// saved workspace's own model, and a file there that the saved workspace does not record is
+    /// moved aside first, not written over. Until then the saved file names its own model. A scratch
+    /// file that is gone does not stop the save.
+    #[test]
+    fn save_moves_the_scratch_model_into_place() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let mut ws = workspace_with_a_model(d, "saved settings' model");
+        let (own, scratch) = (
+            d.join("a/models/ws.analysis.json"),
+            d.join("a/models/ws.analysis.unsaved.json"),
+        );
+        assert_eq!(
+            scratch_model_file("models/ws.analysis.json"),
+            "models/ws.analysis.unsaved.json"
+        );
+        ws.file.params.stage1.seed += 1;
+        std::fs::write(&scratch, "edited settings' model").unwrap();
+        ws.record_model("models/ws.analysis.unsaved.json", "fnv1a64:4567")
+            .unwrap();
+        let on_disk = WorkspaceFile::load(&d.join("a/ws.json")).unwrap();
+        assert_eq!(
+            on_disk.models.analysis.as_deref(),
+            Some("models/ws.analysis.json")
+        );
+        assert_eq!(on_disk.models.fingerprint.as_deref(), Some("fnv1a64:0123"));
+        ws.save().unwrap();
+        assert!(
+            ws.take_notes().is_empty(),
+            "its own model is replaced without a note"
+        );
+        assert_eq!(
+            std::fs::read_to_string(&own).unwrap(),
+            "edited settings' model"
+        );
+        assert!(!scratch.exists());
+        let on_disk = WorkspaceFile::load(&d.join("a/ws.json")).unwrap();
+        assert_eq!(
+            on_disk.models.analysis.as_deref(),
+            Some("models/ws.analysis.json")
+        );
+        assert_eq!(on_disk.models.fingerprint.as_deref(), Some("fnv1a64:4567"));
+
+        // A model the saved workspace does not record (an `analyze --out`, say) is kept aside.
+        let mut ws = Workspace::new(WorkspaceFile::default(), Some(d.join("a/ws.json")));
+        ws.save().unwrap();
+        std::fs::write(&own, "analyze --out").unwrap();
+        std::fs::write(&scratch, "trained here").unwrap();
+        ws.record_model("models/ws.analysis.unsaved.json", "fnv1a64:89")
+            .unwrap();
+        ws.save().unwrap();
+        let notes = ws.take_notes();
+        assert!(
+            notes
+                .iter()
+                .any(|n| n.contains("ws.analysis.replaced.json")),
+            "{notes:?}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(d.join("a/models/ws.analysis.replaced.json")).unwrap(),
+            "analyze --out"
+        );
+        assert_eq!(std::fs::read_to_string(&own).unwrap(), "trained here");
+
+        // A scratch model that is gone: saved all the same, with no model recorded.
+        ws.record_model("models/ws.analysis.unsaved.json", "fnv1a64:ab")
+            .unwrap();
+        ws.save().unwrap();
+        assert!(ws.take_notes().iter().any(|n| n.contains("is gone")));
+        let on_disk = WorkspaceFile::load(&d.join("a/ws.json")).unwrap();
+        assert_eq!(on_disk.models.analysis, None);
     }
 
     #[test]

@@ -332,9 +332,9 @@ fn synth(a: SynthArgs) -> anyhow::Result<()> {
         coupling: a.coupling,
         baseline_m: a.baseline_m,
     };
-    // A folder that is new or empty gets the speaker only once it is complete (generated beside it and
-    // renamed into place), so a run that fails, is cancelled or is killed leaves it as it was. One that
-    // held files before (--force) is written in place and keeps everything.
+    // A new folder gets the speaker only once it is complete (generated beside it and renamed into
+    // place), and an empty one is emptied again when the run fails or is cancelled
+    // (`synthesize_new`). One that held files before (--force) is written in place and keeps everything.
     let fresh = !holds_anything(&a.out);
     let bar = TermProgress::new();
     let sink = |p| bar.report(p);

@@ -303,7 +303,8 @@ impl SynthesisPanel {
                 theme::section(
                     ui,
                     "Test split, mean ± std over trials (Table 1)",
-                    "ε_n: normalised error (eq. 20), ε_m: Mahalanobis (eq. 21), ε_e: Euclidean (degrees).",
+                    "ε_n: normalised error (eq. 20), ε_m: Mahalanobis (eq. 21), ε_e: Euclidean (degrees). \
+                     Green: the best of the four methods; the rows below the mean pose are yardsticks, not methods.",
                 );
                 egui::Grid::new("table 1")
                     .striped(true)
@@ -314,19 +315,23 @@ impl SynthesisPanel {
                         }
                         ui.end_row();
                         let best = |f: fn(&super::super::analysis::MethodScores) -> f64| {
-                            rows.iter().map(f).fold(f64::INFINITY, f64::min)
+                            rows.iter()
+                                .take(super::super::engine::TABLE1_METHODS)
+                                .map(f)
+                                .fold(f64::INFINITY, f64::min)
                         };
                         let (bn, bm, be) = (
                             best(|r| r.eps_n[0]),
                             best(|r| r.eps_m[0]),
                             best(|r| r.eps_e[0]),
                         );
-                        for r in rows {
+                        for (k, r) in rows.iter().enumerate() {
                             ui.label(&r.method);
+                            let method = k < super::super::engine::TABLE1_METHODS;
                             for (v, b) in [(r.eps_n, bn), (r.eps_m, bm), (r.eps_e, be)] {
                                 let text =
                                     RichText::new(format!("{:.3} ± {:.3}", v[0], v[1])).monospace();
-                                ui.label(if v[0] == b {
+                                ui.label(if method && v[0] == b {
                                     text.color(theme::GOOD).strong()
                                 } else {
                                     text

@@ -549,11 +549,16 @@ pub fn synthesize(
 }
 
 /// [`synthesize`] into `dir`, which must be absent or an empty folder, so that a run that does not finish
-/// leaves `dir` as it was. The speaker is generated in a hidden folder beside it
-/// (`.NAME.synth-PID-N`; missing parent folders are created), which is renamed onto `dir` once
-/// everything is written (rename replaces an empty folder). A run that fails or is cancelled, also after the last story started, removes that
-/// folder; one killed outright leaves only it, under a name that says what it is. The report names the
-/// files under `dir`.
+/// leaves `dir` as it was.
+/// - `dir` absent: the speaker is generated in a hidden folder beside it (`.NAME.synth-PID-K`, a new
+///   one; missing parent folders are created) and renamed to `dir` once everything is written. A run
+///   that fails or is cancelled, also after the last story started, removes that folder; one killed
+///   outright leaves only it, under a name that says what it is.
+/// - `dir` an empty folder (perhaps a mount point, `.`, or in a folder this user cannot write): the
+///   speaker is written in place, since a rename onto it may not be possible, and a run that fails or
+///   is cancelled empties it again. One killed outright leaves what it wrote.
+///
+/// The report names the files under `dir`.
 pub fn synthesize_new(
     dir: &Path,
     p: &SynthParams,
@@ -584,6 +589,14 @@ pub fn synthesize_new(
                         .into(),
                 ));
             }
+            let result = synthesize(dir, p, ctl).and_then(|r| {
+                ctl.check()?;
+                Ok(r)
+            });
+            if result.is_err() {
+                empty_folder(dir);
+            }
+            return result;
         }
         Err(_) => {}
     }
@@ -596,20 +609,29 @@ pub fn synthesize_new(
         parent
     };
     std::fs::create_dir_all(parent).map_err(|e| FileError::new("creating folder", parent, e))?;
-    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let tmp = parent.join(format!(
-        ".{}.synth-{}-{}",
-        name.to_string_lossy(),
-        std::process::id(),
-        NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
-    ));
+    // A folder of its own: never one a killed run left behind (a process id repeats, in containers
+    // always).
+    let mut k = 0u32;
+    let tmp = loop {
+        let tmp = parent.join(format!(
+            ".{}.synth-{}-{k}",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
+        match std::fs::create_dir(&tmp) {
+            Ok(()) => break tmp,
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && k < 10_000 => k += 1,
+            Err(e) => return Err(FileError::new("creating folder", &tmp, e).into()),
+        }
+    };
     let result = synthesize(&tmp, p, ctl).and_then(|mut r| {
         ctl.check()?;
         // Replaces `dir` only while it is absent or still an empty folder.
         std::fs::rename(&tmp, dir).map_err(|e| {
             target(format!(
-                "moving the generated speaker there failed ({e}); was something saved there \
-                 meanwhile? Nothing was kept"
+                "moving the generated speaker there from {} failed ({e}); was something saved \
+                 there meanwhile? Nothing was kept",
+                tmp.display()
             ))
         })?;
         r.relocate(&tmp, dir);
@@ -619,6 +641,20 @@ pub fn synthesize_new(
         let _ = std::fs::remove_dir_all(&tmp);
     }
     result
+}
+
+/// Removes everything in `dir` (what a failed run wrote into a folder that was empty).
+fn empty_folder(dir: &Path) {
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let p = e.path();
+            let _ = if p.is_dir() && !p.is_symlink() {
+                std::fs::remove_dir_all(&p)
+            } else {
+                std::fs::remove_file(&p)
+            };
+        }
+    }
 }
 
 impl SynthReport {
