@@ -214,6 +214,7 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
     std::fs::remove_file(&blocked).unwrap();
     std::fs::create_dir(&blocked).unwrap();
     wb(&mut h).state.ws.file.models.analysis = None;
+    save_as_the_workbench_does(&mut h);
     h.get_by_label("💾 Save model and TextGrids").click();
     h.run_steps(2);
     settle(&mut h);
@@ -1100,7 +1101,7 @@ fn saved_as_while_stage_two_trains(
 }
 
 /// A "Save as" into another folder while Stage II trains: the model is saved beside the old file (where
-/// the job was told to), and, since the inputs have not changed, copied beside the new one and recorded
+/// the job was told to, as its scratch model), and, since the inputs have not changed, copied beside the new one and recorded
 /// there, which then reloads it without Stage I. Had an input changed with the save, that model is not recorded: the
 /// analysis runs again and the new model, saved beside the moved file, is the one recorded.
 #[test]
@@ -1109,7 +1110,13 @@ fn a_model_trained_while_the_workspace_moved_is_recorded_in_the_moved_file() {
         return;
     }
     let (_dir, ws, moved) = saved_as_while_stage_two_trains(|_| {});
-    let old_model = ws.parent().unwrap().join(engine::MODEL_FILE);
+    // (As its scratch model: the workspace there was not saved with those inputs.)
+    let old_model = ws
+        .parent()
+        .unwrap()
+        .join(headgesture::app::workspace::scratch_model_file(
+            engine::MODEL_FILE,
+        ));
     assert!(
         AnalysisModel::load(&old_model).is_ok(),
         "saved where the job began"
@@ -1139,9 +1146,11 @@ fn a_model_trained_while_the_workspace_moved_is_recorded_in_the_moved_file() {
     let own = AnalysisModel::load(&moved.parent().unwrap().join(engine::model_file(&moved)))
         .unwrap()
         .inputs_fingerprint;
-    let old = AnalysisModel::load(&ws.parent().unwrap().join(engine::MODEL_FILE))
-        .unwrap()
-        .inputs_fingerprint;
+    let old = AnalysisModel::load(&ws.parent().unwrap().join(
+        headgesture::app::workspace::scratch_model_file(engine::MODEL_FILE),
+    ))
+    .unwrap()
+    .inputs_fingerprint;
     assert!(own.is_some() && old.is_some() && own != old);
     assert_eq!(own, recorded.models.fingerprint);
 }
@@ -1206,7 +1215,7 @@ fn another_m_rule_chooses_again_without_a_new_sweep() {
     // Saved beside the saved model until the changed rule is saved (then in its place).
     let folder = ws.parent().unwrap();
     let scratch = AnalysisModel::load(&folder.join("models/analysis.unsaved.json")).unwrap();
-    wb(&mut h).state.ws.save().unwrap();
+    save_as_the_workbench_does(&mut h);
     let saved = AnalysisModel::load(&folder.join("models/analysis.json")).unwrap();
     assert_eq!(saved, scratch);
     assert_eq!(
@@ -1215,6 +1224,14 @@ fn another_m_rule_chooses_again_without_a_new_sweep() {
     );
     assert_eq!(saved.gesture.sweep.suggestion.m, crossing[0]);
     assert_eq!(saved.prosody.sweep.suggestion.m, crossing[1]);
+}
+
+/// Saves the workspace as the workbench's Save does (a scratch model trained from what is saved
+/// goes into place first).
+fn save_as_the_workbench_does(h: &mut Bench<'_>) {
+    let state = &mut wb(h).state;
+    engine::prepare_save(state).unwrap();
+    state.ws.save().unwrap();
 }
 
 /// A few frames, then until no job runs; no job may have failed.
@@ -1325,6 +1342,17 @@ fn a_retrain_from_unsaved_edits_keeps_the_saved_model() {
     wb(&mut h).state.ws.file.params.stage1.gesture_m = saved_choice;
     settle_without_errors(&mut h);
     assert!(wb(&mut h).state.ws.is_dirty(), "the name is still unsaved");
+    assert!(
+        !folder.join("models/analysis.replaced.json").exists(),
+        "going back to the saved settings set the saved model aside"
+    );
+    assert_eq!(
+        WorkspaceFile::load(&ws).unwrap().models,
+        WorkspaceFile::parse(std::str::from_utf8(&file_before).unwrap(), &ws)
+            .unwrap()
+            .models,
+        "the saved record changed"
+    );
     assert_eq!(chosen_gesture_m(&mut h), mg);
     assert_eq!(
         wb(&mut h).state.ws.file.models.analysis.as_deref(),
@@ -1344,7 +1372,7 @@ fn a_retrain_from_unsaved_edits_keeps_the_saved_model() {
     );
     // The same edit, then "Save": the new model is moved into place and recorded.
     retrain(&mut h);
-    wb(&mut h).state.ws.save().unwrap();
+    save_as_the_workbench_does(&mut h);
     assert!(!scratch.exists(), "the scratch model is left");
     let file = WorkspaceFile::load(&ws).unwrap();
     assert_eq!(file.models.analysis.as_deref(), Some(rel.as_str()));

@@ -18,10 +18,10 @@
 //! button) instead of restarting forever.
 //!
 //! **The saved model.** When Stage II finishes, the model is saved atomically as [`model_file`] next to
-//! the workspace (the `headgesture analyze` format, which `synthesize --model` reads), or, when its inputs
-//! are not those of the workspace as saved, as the scratch file beside it ([`scratch_model_file`],
-//! recorded in the open document only and moved into place by Save), and recorded in the
-//! workspace file with a fingerprint of its inputs (corpus manifest, per-story splits, every analysis
+//! the workspace (the `headgesture analyze` format, which `synthesize --model` reads): first as the
+//! scratch file beside it ([`scratch_model_file`], recorded in the open document only), moved into place
+//! on the UI thread once its inputs are those of the workspace as saved (at once, or by Save), and
+//! recorded in the workspace file with a fingerprint of its inputs (corpus manifest, per-story splits, every analysis
 //! parameter and chosen M, and the length and hash of every speech and angle file read), which the
 //! model file also carries. It names no path, so a "Save as" into another folder keeps the model
 //! current. The "Save as" copies the model file beside the new workspace file
@@ -503,8 +503,8 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
     true
 }
 
-/// Saves a freshly trained model at `target` (a [`training_target`]: the workspace's [`model_file`], or
-/// its scratch file while the inputs differ from the saved workspace's) and records it with the
+/// Saves a freshly trained model at `target` (a [`training_target`]: the workspace's scratch file) and
+/// records it with the
 /// fingerprint of its inputs, so that reopening the workspace reloads it instead of re-running.
 /// Returns what to apply on the UI thread; a failed save or record is an error for the error list
 /// (the model stays in use).
@@ -518,7 +518,8 @@ fn save_trained(
     let mut kept = None;
     let saved = target.map(|(dir, rel)| {
         let path = dir.join(&rel);
-        // The scratch file is this workspace's own, and holds no model anyone recorded.
+        // The scratch file is this workspace's own, and holds no model anyone recorded (it is the
+        // only target today: `training_target`; any other is checked as a model file was).
         if !is_scratch_model_file(&rel) {
             kept = set_aside_unrecorded(&path, recorded.as_deref())?;
         }
@@ -621,20 +622,37 @@ fn model_dir(state: &State) -> Option<(std::path::PathBuf, String)> {
         .then(|| (state.ws.dir(), model_file(path)))
 }
 
-/// Where a training saves its model: [`model_dir`], or while the workspace has unsaved edits its
-/// scratch file there ([`scratch_model_file`]). So the model the saved file records, trained from the
-/// saved settings, is not replaced by one trained from edits that may never be saved: after "Don't
+/// Where a training (or an export) saves its model: always the scratch file beside the workspace's
+/// model file ([`scratch_model_file`]), written on the job's thread. Only the UI thread moves it
+/// onto the model file ([`promote_if_saved`], and Save: [`prepare_save`]), and only when its inputs
+/// are those of the workspace as saved. So the model the saved file records, trained from the saved
+/// settings, is never replaced by one trained from edits that may never be saved: after "Don't
 /// save", opening the workspace again reuses it instead of running the analysis again.
-fn training_target(state: &State, fingerprint: &str) -> Option<(std::path::PathBuf, String)> {
+fn training_target(state: &State) -> Option<(std::path::PathBuf, String)> {
     let (dir, rel) = model_dir(state)?;
-    Some(
-        if saved_fingerprint(state).as_deref() == Some(fingerprint) {
-            (dir, rel)
-        } else {
-            let scratch = scratch_model_file(&rel);
-            (dir, scratch)
-        },
-    )
+    let scratch = scratch_model_file(&rel);
+    Some((dir, scratch))
+}
+
+/// Before Save: a scratch model the document records goes into place when its fingerprint is that
+/// of the inputs being saved; otherwise it is not what the saved file may name, and the saved
+/// file's own record stays (found stale on open, if it is). Notes go to the status bar.
+pub fn prepare_save(s: &mut State) -> anyhow::Result<()> {
+    let (Some(path), Some(fp)) = (s.ws.path.clone(), s.ws.file.models.fingerprint.clone()) else {
+        return Ok(());
+    };
+    let recorded = s.ws.file.models.analysis.clone().unwrap_or_default();
+    if !is_scratch_model_file(&recorded) || s.ws.protected().is_some() {
+        return Ok(());
+    }
+    if tokens(s).fingerprint == fp {
+        s.ws.promote_scratch(&path)?;
+    } else {
+        s.ws.keep_saved_record();
+    }
+    let notes = s.ws.take_notes();
+    s.messages.extend(notes);
+    Ok(())
 }
 
 /// A scratch model the document records goes into place, and into the saved file, as soon as its
@@ -824,7 +842,7 @@ fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         .started
         .insert(STAGE2, k_sweep.clone());
     let (dir, recorded, fingerprint) = (
-        training_target(state, &t.fingerprint),
+        training_target(state),
         state.ws.recorded_model(),
         t.fingerprint.clone(),
     );
@@ -864,7 +882,7 @@ fn start_choose2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     let key = t.choose2.clone();
     state.analysis.engine.started.insert(STAGE2, key.clone());
     let (dir, recorded, fingerprint) = (
-        training_target(state, &t.fingerprint),
+        training_target(state),
         state.ws.recorded_model(),
         t.fingerprint.clone(),
     );
@@ -976,14 +994,8 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
         }
     }
     let fingerprint = model.inputs_fingerprint.clone();
-    // Saved where a training saves it: the scratch file while the settings differ from the saved ones.
-    let target = model_dir(state).and_then(|_| training_target(state, fingerprint.as_deref()?));
-    let Some((dir, rel)) = target.or_else(|| {
-        model_dir(state).map(|(d, r)| {
-            let scratch = scratch_model_file(&r);
-            (d, scratch)
-        })
-    }) else {
+    // Saved where a training saves it, and moved into place the same way.
+    let Some((dir, rel)) = training_target(state) else {
         jobs.report_error(
             "Export",
             match state.ws.protected() {
@@ -1028,54 +1040,67 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
             Ok(())
         })();
         let kept = kept.map(|k| format!(" ({k})")).unwrap_or_default();
-        let (message, failed) = match grids {
-            Ok(()) => (
-                format!(
-                    "saved {} and {} TextGrid(s) in {}{kept}",
-                    path.display(),
-                    ids.len(),
-                    exports.display(),
-                ),
-                None,
-            ),
-            Err(e) => {
-                let cancelled = super::jobs::is_cancellation(&e);
-                (
-                    format!(
-                        "saved {}{kept}; {written} of {} TextGrid(s) written in {} before the export {}",
-                        path.display(),
-                        ids.len(),
-                        exports.display(),
-                        if cancelled { "was cancelled" } else { "failed" }
-                    ),
-                    (!cancelled).then_some(e),
-                )
-            }
-        };
+        let n_grids = ids.len();
         Ok(apply(move |s: &mut State| {
-            s.messages.push(message);
             // The file is now the workspace's model (as a training saves it), while it is still
-            // the workspace's own model file and current: recorded, so a later training or export
-            // replaces it instead of setting it aside as another's.
-            match fingerprint {
-                Some(fp) if is_home(s, &(dir.clone(), rel.clone())) && tokens(s).fingerprint == fp => {
-                    if let Err(e) = s.ws.record_model(&rel, &fp).and_then(|()| {
-                        promote_if_saved(s).map_err(|e| {
-                            crate::fsutil::FileError::new(
-                                "moving the trained model into place",
-                                &path,
-                                std::io::Error::other(e.to_string()),
-                            )
-                        })
-                    }) {
-                        let unrecorded = format!("the model was exported, but could not be recorded: {e}");
-                        return Err(match failed {
-                            Some(f) => anyhow::anyhow!("{f:#}; {unrecorded}"),
-                            None => anyhow::anyhow!(unrecorded),
-                        });
-                    }
+            // the workspace's own and current: recorded, and moved into place when its inputs are
+            // those saved, so a later training or export replaces it instead of setting it aside.
+            let before = s.messages.len();
+            let mut unrecorded = None;
+            if let Some(fp) = fingerprint
+                && is_home(s, &(dir.clone(), rel.clone()))
+                && tokens(s).fingerprint == fp
+            {
+                let recorded = s
+                    .ws
+                    .record_model(&rel, &fp)
+                    .map_err(anyhow::Error::from)
+                    .and_then(|()| promote_if_saved(s));
+                if let Err(e) = recorded {
+                    unrecorded = Some(format!("the model was exported, but could not be recorded: {e:#}"));
                 }
-                _ => {}
+            }
+            let notes: Vec<String> = s.messages.drain(before..).collect();
+            let notes = if notes.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", notes.join("; "))
+            };
+            // Where the model is now (moved into place, or still the scratch file).
+            let shown = s
+                .ws
+                .recorded_model()
+                .filter(|p| p.is_file())
+                .unwrap_or_else(|| path.clone());
+            let (message, failed) = match grids {
+                Ok(()) => (
+                    format!(
+                        "saved {} and {n_grids} TextGrid(s) in {}{kept}{notes}",
+                        shown.display(),
+                        exports.display(),
+                    ),
+                    None,
+                ),
+                Err(e) => {
+                    let cancelled = super::jobs::is_cancellation(&e);
+                    (
+                        format!(
+                            "saved {}{kept}{notes}; {written} of {n_grids} TextGrid(s) written in {} \
+                             before the export {}",
+                            shown.display(),
+                            exports.display(),
+                            if cancelled { "was cancelled" } else { "failed" }
+                        ),
+                        (!cancelled).then_some(e),
+                    )
+                }
+            };
+            s.messages.push(message);
+            if let Some(unrecorded) = unrecorded {
+                return Err(match failed {
+                    Some(f) => anyhow::anyhow!("{f:#}; {unrecorded}"),
+                    None => anyhow::anyhow!(unrecorded),
+                });
             }
             failed.map_or(Ok(()), Err)
         }))

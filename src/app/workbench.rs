@@ -808,6 +808,11 @@ impl Workbench {
 
     /// Saves the workspace; false (with the error in the list) when it was not saved.
     fn save(&mut self) -> bool {
+        if let Err(e) = engine::prepare_save(&mut self.state) {
+            self.jobs
+                .report_error("Saving the workspace", format!("{e:#}"));
+            return false;
+        }
         let saved = self.state.ws.save();
         let notes = self.state.ws.take_notes();
         self.state.messages.extend(notes);

@@ -705,8 +705,17 @@ impl Workspace {
             .clone()
             .unwrap_or_else(|| PathBuf::from("workspace.json"));
         self.refuse_protected(&path)?;
-        // A model trained while the edits were unsaved goes into place with them.
-        self.promote_scratch(&path)?;
+        // The saved file never names a scratch model: the workbench moves one into place first when
+        // it was trained from what is saved (`engine::prepare_save`); otherwise the saved record stays.
+        if self
+            .file
+            .models
+            .analysis
+            .as_deref()
+            .is_some_and(is_scratch_model_file)
+        {
+            self.keep_saved_record();
+        }
         self.file.save(&path)?;
         self.saved = Some(self.file.clone());
         self.path = Some(path.clone());
@@ -721,7 +730,7 @@ impl Workspace {
 
     /// When the document records the scratch model of the workspace file `path`
     /// ([`scratch_model_file`]), moves it onto the model file ([`model_file`]) and records that in the
-    /// document. A file there that the saved workspace does not record (put there by `analyze --out`,
+    /// document (the caller has checked that its inputs are those to be saved). A file there that the saved workspace does not record (put there by `analyze --out`,
     /// say) is first moved aside to `*.replaced.json`, as a training does (the note says so). A scratch
     /// file that is gone is recorded no more (the next training makes another).
     pub fn promote_scratch(&mut self, path: &Path) -> Result<(), FileError> {
@@ -762,6 +771,15 @@ impl Workspace {
             .map_err(|e| FileError::new("moving the trained model into place", &from, e))?;
         self.file.models.analysis = Some(own);
         Ok(())
+    }
+
+    /// The document's model record becomes the saved file's again (none before the first save).
+    pub fn keep_saved_record(&mut self) {
+        self.file.models.analysis = self.saved.as_ref().and_then(|f| f.models.analysis.clone());
+        self.file.models.fingerprint = self
+            .saved
+            .as_ref()
+            .and_then(|f| f.models.fingerprint.clone());
     }
 
     /// What the last saves did beside writing the file (a model moved aside, say), for the status bar.
@@ -850,7 +868,13 @@ impl Workspace {
                 .is_some_and(|old| crate::fsutil::same_file(path, old));
         // The model's copy: decided now, made once the workspace is saved (a failed save writes
         // nothing), from the recorded model file to the new file's own.
-        let fallback = self.file.models.analysis.clone();
+        // (Never another workspace's scratch model, which that workspace replaces and moves.)
+        let fallback = self
+            .file
+            .models
+            .analysis
+            .clone()
+            .filter(|r| !is_scratch_model_file(r));
         let workspaces: Vec<&Path> = before
             .1
             .iter()
@@ -1570,6 +1594,16 @@ mod tests {
             Some("models/ws.analysis.json")
         );
         assert_eq!(on_disk.models.fingerprint.as_deref(), Some("fnv1a64:0123"));
+        // Saved without moving it (the workbench moves it only when it was trained from what is
+        // saved): the saved record stays, and so does the scratch file.
+        ws.save().unwrap();
+        let on_disk = WorkspaceFile::load(&d.join("a/ws.json")).unwrap();
+        assert_eq!(on_disk.models.fingerprint.as_deref(), Some("fnv1a64:0123"));
+        assert!(scratch.exists());
+        ws.record_model("models/ws.analysis.unsaved.json", "fnv1a64:4567")
+            .unwrap();
+        let path = d.join("a/ws.json");
+        ws.promote_scratch(&path).unwrap();
         ws.save().unwrap();
         assert!(
             ws.take_notes().is_empty(),
@@ -1594,6 +1628,7 @@ mod tests {
         std::fs::write(&scratch, "trained here").unwrap();
         ws.record_model("models/ws.analysis.unsaved.json", "fnv1a64:89")
             .unwrap();
+        ws.promote_scratch(&path).unwrap();
         ws.save().unwrap();
         let notes = ws.take_notes();
         assert!(
@@ -1611,6 +1646,7 @@ mod tests {
         // A scratch model that is gone: saved all the same, with no model recorded.
         ws.record_model("models/ws.analysis.unsaved.json", "fnv1a64:ab")
             .unwrap();
+        ws.promote_scratch(&path).unwrap();
         ws.save().unwrap();
         assert!(ws.take_notes().iter().any(|n| n.contains("is gone")));
         let on_disk = WorkspaceFile::load(&d.join("a/ws.json")).unwrap();

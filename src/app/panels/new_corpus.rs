@@ -412,15 +412,13 @@ fn create_from_talking_heads(cx: &mut AppCtx<'_>, p: PendingImport, out: PathBuf
 }
 
 /// Generates the synthetic speaker `params` into the folder `dir` (a job with progress and Cancel),
-/// then opens its manifest. `dir` must be a new name or an empty folder (not a link). The speaker is
-/// written into a hidden folder beside it and renamed into place when complete, so a cancelled or
-/// failed generation leaves `dir` as it was.
+/// then opens its manifest. `dir` must be a new name or an empty folder (not a link); a cancelled or
+/// failed generation leaves it as it was ([`crate::corpus::synthetic::synthesize_new`]).
 fn create_synthetic(cx: &mut AppCtx<'_>, params: SynthParams, dir: PathBuf) {
     cx.jobs.spawn(
         "new corpus",
         format!("Generating a synthetic speaker in {}", dir.display()),
         move |ctl| {
-            // Generated beside `dir` and moved into place, so a cancelled or failed run leaves nothing.
             let report = crate::corpus::synthetic::synthesize_new(&dir, &params, ctl)?;
             let manifest = dir.join("corpus.json");
             Ok(apply(move |s: &mut State| {

@@ -556,7 +556,7 @@ pub fn synthesize(
 ///   outright leaves only it, under a name that says what it is.
 /// - `dir` an empty folder (perhaps a mount point, `.`, or in a folder this user cannot write): the
 ///   speaker is written in place, since a rename onto it may not be possible, and a run that fails or
-///   is cancelled empties it again. One killed outright leaves what it wrote.
+///   is cancelled removes what it wrote there (nothing else). One killed outright leaves what it wrote.
 ///
 /// The report names the files under `dir`.
 pub fn synthesize_new(
@@ -594,7 +594,7 @@ pub fn synthesize_new(
                 Ok(r)
             });
             if result.is_err() {
-                empty_folder(dir);
+                remove_written(dir, p);
             }
             return result;
         }
@@ -643,17 +643,19 @@ pub fn synthesize_new(
     result
 }
 
-/// Removes everything in `dir` (what a failed run wrote into a folder that was empty).
-fn empty_folder(dir: &Path) {
-    if let Ok(entries) = std::fs::read_dir(dir) {
-        for e in entries.flatten() {
-            let p = e.path();
-            let _ = if p.is_dir() && !p.is_symlink() {
-                std::fs::remove_dir_all(&p)
-            } else {
-                std::fs::remove_file(&p)
-            };
-        }
+/// Removes what a run writes into `dir` (the manifest, `truth/`, the story folders), and nothing
+/// else: what a failed run left in a folder that was empty, but not a file saved there meanwhile.
+fn remove_written(dir: &Path, p: &SynthParams) {
+    let names = ["corpus.json".to_owned(), "truth".to_owned()]
+        .into_iter()
+        .chain((0..p.stories).map(SynthParams::story_id));
+    for name in names {
+        let path = dir.join(name);
+        let _ = if path.is_dir() && !path.is_symlink() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
     }
 }
 
