@@ -1313,6 +1313,13 @@ fn a_retrain_from_unsaved_edits_keeps_the_saved_model() {
     untouched("a retraining");
     let scratch = folder.join(scratch_model_file(&rel));
     let scratch_m = || AnalysisModel::load(&scratch).unwrap().gesture.chosen.m;
+    let saved_m = || {
+        AnalysisModel::load(&folder.join(&rel))
+            .unwrap()
+            .gesture
+            .chosen
+            .m
+    };
     assert_eq!(scratch_m(), other);
     // "Save model and TextGrids" with the edits unsaved saves where the training did.
     nav(&mut h, Panel::Joint);
@@ -1358,14 +1365,7 @@ fn a_retrain_from_unsaved_edits_keeps_the_saved_model() {
         wb(&mut h).state.ws.file.models.analysis.as_deref(),
         Some(rel.as_str())
     );
-    assert_eq!(
-        AnalysisModel::load(&folder.join(&rel))
-            .unwrap()
-            .gesture
-            .chosen
-            .m,
-        mg
-    );
+    assert_eq!(saved_m(), mg);
     assert_eq!(
         WorkspaceFile::load(&ws).unwrap().models.analysis.as_deref(),
         Some(rel.as_str())
@@ -1376,14 +1376,7 @@ fn a_retrain_from_unsaved_edits_keeps_the_saved_model() {
     assert!(!scratch.exists(), "the scratch model is left");
     let file = WorkspaceFile::load(&ws).unwrap();
     assert_eq!(file.models.analysis.as_deref(), Some(rel.as_str()));
-    assert_eq!(
-        AnalysisModel::load(&folder.join(&rel))
-            .unwrap()
-            .gesture
-            .chosen
-            .m,
-        other
-    );
+    assert_eq!(saved_m(), other);
     drop(h);
     let mut h = reopened_and_reused(ws);
     assert_eq!(chosen_gesture_m(&mut h), other);
