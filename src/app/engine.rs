@@ -511,55 +511,20 @@ fn open_saved_model(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) -> bo
 fn save_trained(
     model: &mut AnalysisModel,
     target: Option<(std::path::PathBuf, String)>,
-    recorded: Option<std::path::PathBuf>,
     fingerprint: String,
 ) -> impl FnOnce(&mut State) -> anyhow::Result<()> + Send + 'static {
     model.inputs_fingerprint = Some(fingerprint.clone());
-    let mut kept = None;
+    // The scratch file is this workspace's own and holds no model anyone recorded: what is at the
+    // model file is set aside, if need be, when the scratch model moves there
+    // (`Workspace::promote_scratch`).
     let saved = target.map(|(dir, rel)| {
         let path = dir.join(&rel);
-        // The scratch file is this workspace's own, and holds no model anyone recorded (it is the
-        // only target today: `training_target`; any other is checked as a model file was).
-        if !is_scratch_model_file(&rel) {
-            kept = set_aside_unrecorded(&path, recorded.as_deref())?;
-        }
         model
             .save(&path)
             .map(|()| (dir, rel))
             .map_err(|e| e.to_string())
     });
-    move |s: &mut State| {
-        if let Some(kept) = kept {
-            s.messages.push(kept);
-        }
-        record_saved(s, saved, fingerprint)
-    }
-}
-
-/// Before a model is saved at `path`: a file there that is not the model the workspace records
-/// (`recorded`) is moved aside rather than replaced (one that cannot be read as a model to
-/// `*.unreadable.json`, another model to `*.replaced.json`): it may be one from a newer build, or a
-/// model another workspace or `headgesture analyze --out` put there. `Ok(Some(_))` says what was
-/// done, in words; `Err` when it could not be moved (then nothing may be saved there).
-fn set_aside_unrecorded(path: &Path, recorded: Option<&Path>) -> Result<Option<String>, String> {
-    if !path.exists() || recorded.is_some_and(|r| crate::fsutil::same_target(r, path)) {
-        return Ok(None);
-    }
-    let (tag, what) = match AnalysisModel::load(path) {
-        Ok(_) => ("replaced", "a model this workspace does not record"),
-        Err(_) => ("unreadable", "a file that cannot be read as a model"),
-    };
-    match crate::fsutil::move_aside(path, tag) {
-        Ok(aside) => Ok(Some(format!(
-            "{} held {what}; it is kept as {}",
-            path.display(),
-            aside.display()
-        ))),
-        Err(e) => Err(format!(
-            "{} holds {what}, which could not be moved aside ({e}), so nothing was saved over it",
-            path.display()
-        )),
-    }
+    move |s: &mut State| record_saved(s, saved, fingerprint)
 }
 
 /// Records a model that [`save_trained`] saved (or reports why it was not saved).
@@ -841,11 +806,7 @@ fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         .engine
         .started
         .insert(STAGE2, k_sweep.clone());
-    let (dir, recorded, fingerprint) = (
-        training_target(state),
-        state.ws.recorded_model(),
-        t.fingerprint.clone(),
-    );
+    let (dir, fingerprint) = (training_target(state), t.fingerprint.clone());
     jobs.spawn(STAGE2, "Stage II sweep (joint model)", move |ctl| {
         let sweep2 = analysis::stage2_sweep(&data, &s1, &params, &ctl)?;
         let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
@@ -853,7 +814,7 @@ fn start_stage2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
         let joint = joint_result(&data, &model)?;
         // A cancelled (superseded) job saves nothing: its result would not be applied.
         ctl.check()?;
-        let record = save_trained(&mut model, dir, recorded, fingerprint);
+        let record = save_trained(&mut model, dir, fingerprint);
         let (sweep2, model) = (Arc::new(sweep2), Arc::new(model));
         Ok(apply(move |s: &mut State| {
             let recorded = record(s);
@@ -881,18 +842,14 @@ fn start_choose2(state: &mut State, jobs: &mut Jobs<State>, t: &Tokens) {
     let cj = choice(state.ws.file.params.stage2.joint_m);
     let key = t.choose2.clone();
     state.analysis.engine.started.insert(STAGE2, key.clone());
-    let (dir, recorded, fingerprint) = (
-        training_target(state),
-        state.ws.recorded_model(),
-        t.fingerprint.clone(),
-    );
+    let (dir, fingerprint) = (training_target(state), t.fingerprint.clone());
     jobs.spawn(STAGE2, "Stage II: retrain with the chosen M", move |ctl| {
         let s2 = analysis::stage2_choose(&s1, &sweep2, cj, &params, &ctl)?;
         let mut model = AnalysisModel::assemble(&data, &params, &sweep1, &s1, &sweep2, &s2)?;
         let joint = joint_result(&data, &model)?;
         // A cancelled (superseded) job saves nothing: its result would not be applied.
         ctl.check()?;
-        let record = save_trained(&mut model, dir, recorded, fingerprint);
+        let record = save_trained(&mut model, dir, fingerprint);
         let model = Arc::new(model);
         Ok(apply(move |s: &mut State| {
             let recorded = record(s);
@@ -1008,21 +965,10 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
         );
         return;
     };
-    let recorded = state.ws.recorded_model();
     // Kept: once the model is saved, a cancel (or a newer export) still records it and says so.
     jobs.spawn_keeping("export", "Saving the model and TextGrids", move |ctl| {
         let path = dir.join(&rel);
-        let kept = if is_scratch_model_file(&rel) {
-            None
-        } else {
-            set_aside_unrecorded(&path, recorded.as_deref()).map_err(anyhow::Error::msg)?
-        };
-        if let Err(e) = model.save(&path) {
-            return Err(match &kept {
-                Some(k) => anyhow::anyhow!("{e} (before that, {k})"),
-                None => e.into(),
-            });
-        }
+        model.save(&path)?;
         let ids: Vec<String> = model.labels.iter().map(|l| l.id.clone()).collect();
         let exports = dir.join("exports");
         // The model is saved: whatever happens to the TextGrids, it is recorded below and the note
@@ -1039,7 +985,6 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
             }
             Ok(())
         })();
-        let kept = kept.map(|k| format!(" ({k})")).unwrap_or_default();
         let n_grids = ids.len();
         Ok(apply(move |s: &mut State| {
             // The file is now the workspace's model (as a training saves it), while it is still
@@ -1051,13 +996,14 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
                 && is_home(s, &(dir.clone(), rel.clone()))
                 && tokens(s).fingerprint == fp
             {
-                let recorded = s
-                    .ws
-                    .record_model(&rel, &fp)
-                    .map_err(anyhow::Error::from)
-                    .and_then(|()| promote_if_saved(s));
+                let recorded =
+                    s.ws.record_model(&rel, &fp)
+                        .map_err(anyhow::Error::from)
+                        .and_then(|()| promote_if_saved(s));
                 if let Err(e) = recorded {
-                    unrecorded = Some(format!("the model was exported, but could not be recorded: {e:#}"));
+                    unrecorded = Some(format!(
+                        "the model was exported, but could not be recorded: {e:#}"
+                    ));
                 }
             }
             let notes: Vec<String> = s.messages.drain(before..).collect();
@@ -1067,15 +1013,14 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
                 format!(" ({})", notes.join("; "))
             };
             // Where the model is now (moved into place, or still the scratch file).
-            let shown = s
-                .ws
-                .recorded_model()
-                .filter(|p| p.is_file())
-                .unwrap_or_else(|| path.clone());
+            let shown =
+                s.ws.recorded_model()
+                    .filter(|p| p.is_file())
+                    .unwrap_or_else(|| path.clone());
             let (message, failed) = match grids {
                 Ok(()) => (
                     format!(
-                        "saved {} and {n_grids} TextGrid(s) in {}{kept}{notes}",
+                        "saved {} and {n_grids} TextGrid(s) in {}{notes}",
                         shown.display(),
                         exports.display(),
                     ),
@@ -1085,7 +1030,7 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
                     let cancelled = super::jobs::is_cancellation(&e);
                     (
                         format!(
-                            "saved {}{kept}{notes}; {written} of {n_grids} TextGrid(s) written in {} \
+                            "saved {}{notes}; {written} of {n_grids} TextGrid(s) written in {} \
                              before the export {}",
                             shown.display(),
                             exports.display(),
@@ -1385,31 +1330,6 @@ fn joint_result(
 mod tests {
     use super::*;
     use crate::analysis::{CurvePoint, Suggestion};
-
-    #[test]
-    fn a_file_the_workspace_does_not_record_is_set_aside_before_a_model_is_saved_there() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("models/ws.analysis.json");
-        assert_eq!(set_aside_unrecorded(&path, None), Ok(None), "nothing there");
-        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-        std::fs::write(&path, "{ from a newer build").unwrap();
-        // The workspace's own recorded model is simply replaced by the next training.
-        assert_eq!(set_aside_unrecorded(&path, Some(&path)), Ok(None));
-        assert!(path.is_file());
-        // Recorded elsewhere (or not at all): kept aside, and said so.
-        let other = dir.path().join("elsewhere.json");
-        let said = set_aside_unrecorded(&path, Some(&other))
-            .unwrap()
-            .expect("set aside");
-        assert!(said.contains("cannot be read as a model"), "{said}");
-        let aside = dir.path().join("models/ws.analysis.unreadable.json");
-        assert!(said.contains(&aside.display().to_string()), "{said}");
-        assert!(!path.exists());
-        assert_eq!(
-            std::fs::read_to_string(&aside).unwrap(),
-            "{ from a newer build"
-        );
-    }
 
     #[test]
     fn each_workspace_of_a_folder_has_its_own_model_file() {

@@ -228,6 +228,35 @@ pub fn scratch_model_file(rel: &str) -> String {
     )
 }
 
+/// Before a model is saved at `path`: a file there that is not the model the workspace records
+/// (`recorded`) is moved aside rather than replaced (one that cannot be read as a model to
+/// `*.unreadable.json`, another model to `*.replaced.json`): it may be one from a newer build, or a
+/// model another workspace or `headgesture analyze --out` put there. `Ok(Some(_))` says what was
+/// done, in words; `Err` when it could not be moved (then nothing may be saved there).
+pub fn set_aside_unrecorded(
+    path: &Path,
+    recorded: Option<&Path>,
+) -> Result<Option<String>, String> {
+    if !path.exists() || recorded.is_some_and(|r| crate::fsutil::same_target(r, path)) {
+        return Ok(None);
+    }
+    let (tag, what) = match crate::analysis::AnalysisModel::load(path) {
+        Ok(_) => ("replaced", "a model this workspace does not record"),
+        Err(_) => ("unreadable", "a file that cannot be read as a model"),
+    };
+    match crate::fsutil::move_aside(path, tag) {
+        Ok(aside) => Ok(Some(format!(
+            "{} held {what}; it is kept as {}",
+            path.display(),
+            aside.display()
+        ))),
+        Err(e) => Err(format!(
+            "{} holds {what}, which could not be moved aside ({e}), so nothing was saved over it",
+            path.display()
+        )),
+    }
+}
+
 /// Whether `rel` names a scratch model file ([`scratch_model_file`]).
 pub fn is_scratch_model_file(rel: &str) -> bool {
     rel.ends_with(SCRATCH_SUFFIX)
@@ -730,8 +759,10 @@ impl Workspace {
 
     /// When the document records the scratch model of the workspace file `path`
     /// ([`scratch_model_file`]), moves it onto the model file ([`model_file`]) and records that in the
-    /// document (the caller has checked that its inputs are those to be saved). A file there that the saved workspace does not record (put there by `analyze --out`,
-    /// say) is first moved aside to `*.replaced.json`, as a training does (the note says so). A scratch
+    /// document (the caller has checked that its inputs are those to be saved). A file there that the
+    /// saved workspace does not record (put there by `analyze --out`, say) is first moved aside
+    /// ([`set_aside_unrecorded`]: to `*.replaced.json`, or `*.unreadable.json` if it is no model; the
+    /// note says so). A scratch
     /// file that is gone is recorded no more (the next training makes another).
     pub fn promote_scratch(&mut self, path: &Path) -> Result<(), FileError> {
         let own = model_file(path);
@@ -756,17 +787,14 @@ impl Workspace {
             .as_ref()
             .and_then(|f| f.models.analysis.as_deref())
             .map(|r| self.resolve(r));
-        let ours = recorded_by_saved
-            .as_deref()
-            .is_some_and(|r| fsutil::same_target(r, &to));
-        if to.symlink_metadata().is_ok() && !ours {
-            let aside = fsutil::move_aside(&to, "replaced")?;
-            self.notes.push(format!(
-                "{} held a model this workspace does not record; it is kept as {}",
-                to.display(),
-                aside.display()
-            ));
-        }
+        let kept = set_aside_unrecorded(&to, recorded_by_saved.as_deref()).map_err(|e| {
+            FileError::new(
+                "moving the trained model into place",
+                &to,
+                std::io::Error::other(e),
+            )
+        })?;
+        self.notes.extend(kept);
         std::fs::rename(&from, &to)
             .map_err(|e| FileError::new("moving the trained model into place", &from, e))?;
         self.file.models.analysis = Some(own);
@@ -1567,6 +1595,31 @@ mod tests {
         ws
     }
 
+    #[test]
+    fn a_file_the_workspace_does_not_record_is_set_aside_before_a_model_is_saved_there() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("models/ws.analysis.json");
+        assert_eq!(set_aside_unrecorded(&path, None), Ok(None), "nothing there");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, "{ from a newer build").unwrap();
+        // The workspace's own recorded model is simply replaced by the next training.
+        assert_eq!(set_aside_unrecorded(&path, Some(&path)), Ok(None));
+        assert!(path.is_file());
+        // Recorded elsewhere (or not at all): kept aside, and said so.
+        let other = dir.path().join("elsewhere.json");
+        let said = set_aside_unrecorded(&path, Some(&other))
+            .unwrap()
+            .expect("set aside");
+        assert!(said.contains("cannot be read as a model"), "{said}");
+        let aside = dir.path().join("models/ws.analysis.unreadable.json");
+        assert!(said.contains(&aside.display().to_string()), "{said}");
+        assert!(!path.exists());
+        assert_eq!(
+            std::fs::read_to_string(&aside).unwrap(),
+            "{ from a newer build"
+        );
+    }
+
     /// A model trained from unsaved settings (the scratch file) goes into place on Save: over the
     /// saved workspace's own model, and a file there that the saved workspace does not record is
     /// moved aside first, not written over. Until then the saved file names its own model. A scratch
@@ -1621,7 +1674,9 @@ mod tests {
         );
         assert_eq!(on_disk.models.fingerprint.as_deref(), Some("fnv1a64:4567"));
 
-        // A model the saved workspace does not record (an `analyze --out`, say) is kept aside.
+        // A file the saved workspace does not record is kept aside, by the rule a training's save
+        // used (`set_aside_unrecorded`): this one is no model, so as `*.unreadable.json` (a model
+        // goes to `*.replaced.json`: tests/gui_analysis.rs, the export that sets one aside).
         let mut ws = Workspace::new(WorkspaceFile::default(), Some(d.join("a/ws.json")));
         ws.save().unwrap();
         std::fs::write(&own, "analyze --out").unwrap();
@@ -1634,11 +1689,11 @@ mod tests {
         assert!(
             notes
                 .iter()
-                .any(|n| n.contains("ws.analysis.replaced.json")),
+                .any(|n| n.contains("ws.analysis.unreadable.json")),
             "{notes:?}"
         );
         assert_eq!(
-            std::fs::read_to_string(d.join("a/models/ws.analysis.replaced.json")).unwrap(),
+            std::fs::read_to_string(d.join("a/models/ws.analysis.unreadable.json")).unwrap(),
             "analyze --out"
         );
         assert_eq!(std::fs::read_to_string(&own).unwrap(), "trained here");
