@@ -6,7 +6,7 @@ mod analysis_common;
 
 use analysis_common::fixture;
 use headgesture::analysis::StoryData;
-use headgesture::analysis::evaluate::{EvaluateParams, evaluate};
+use headgesture::analysis::evaluate::{EvaluateParams, MethodScores, evaluate};
 use headgesture::corpus::Split;
 use headgesture::progress::Control;
 
@@ -207,7 +207,8 @@ fn hundred_trials_are_reproducible_with_a_seed() {
 /// sampled rule and one trial it is the Γgp row itself; over many trials it is closer to the original
 /// than the trials are on average (the triangle inequality, frame by frame: ε_e and ε_m of a mean motion
 /// are at most the mean of theirs) and damped (smaller diversity on every axis); it is the same on one
-/// thread as on many (summed in trial order).
+/// thread as on many (summed in trial order). The IOHMM's expected motion (its drawn output paths) is
+/// not its row, and over many trials it is closer than one draw and damped.
 #[test]
 fn the_expected_motion_is_the_mean_of_the_sampled_trials() {
     use headgesture::synthesis::LabelDecoding;
@@ -235,18 +236,30 @@ fn the_expected_motion_is_the_mean_of_the_sampled_trials() {
         ]
     );
     let many = run(&p(40, LabelDecoding::Sampled)).unwrap();
+    // `mean` is closer to the original than `draws` on ε_e and ε_m, and damped on every axis.
+    let closer_and_damped = |mean: &MethodScores, draws: &MethodScores| {
+        assert!(mean.eps_e[0] < draws.eps_e[0], "{mean:?} {draws:?}");
+        assert!(mean.eps_m[0] < draws.eps_m[0], "{mean:?} {draws:?}");
+        for axis in 0..3 {
+            assert!(
+                mean.diversity[axis][0] < draws.diversity[axis][0],
+                "axis {axis}: {:?} {:?}",
+                mean.diversity,
+                draws.diversity
+            );
+        }
+    };
     let (x, g) = (many.gamma_gp_expected.as_ref().unwrap(), &many.gamma_gp);
-    assert!(x.eps_e[0] < g.eps_e[0], "{:?} {:?}", x.eps_e, g.eps_e);
-    assert!(x.eps_m[0] < g.eps_m[0], "{:?} {:?}", x.eps_m, g.eps_m);
+    closer_and_damped(x, g);
     assert_eq!(x.eps_e[1], 0.0);
-    for axis in 0..3 {
-        assert!(
-            x.diversity[axis][0] < g.diversity[axis][0],
-            "axis {axis}: {:?} {:?}",
-            x.diversity,
-            g.diversity
-        );
-    }
+    // The IOHMM's expected motion: one trial is one drawn output path, not the IOHMM row's labels
+    // read off frame by frame; the mean of 40 is closer and damped on every axis.
+    let (i1, i40) = (
+        one.iohmm_expected.as_ref().unwrap(),
+        many.iohmm_expected.as_ref().unwrap(),
+    );
+    assert_ne!(i1.eps_e[0], one.iohmm.eps_e[0]);
+    closer_and_damped(i40, i1);
     // Under the paper's Viterbi rule the row still draws its label paths.
     let viterbi = run(&p(40, LabelDecoding::Viterbi)).unwrap();
     let xv = viterbi.gamma_gp_expected.as_ref().unwrap();

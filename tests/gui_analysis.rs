@@ -608,9 +608,10 @@ fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
         &Control::none(),
     )
     .unwrap();
-    assert_eq!(rows.len(), 6 + ev.oracle_degraded.len());
+    assert_eq!(rows.len(), 7 + ev.oracle_degraded.len());
     assert_eq!(rows[5].eps_m, ev.gamma_gp_expected.unwrap().eps_m);
-    assert_eq!(rows[6].eps_e, ev.oracle_degraded[0].scores.eps_e);
+    assert_eq!(rows[6].eps_n, ev.iohmm_expected.unwrap().eps_n);
+    assert_eq!(rows[7].eps_e, ev.oracle_degraded[0].scores.eps_e);
     assert_eq!(rows[0].eps_n, ev.gamma_gp.eps_n);
     assert_eq!(rows[1].eps_m, ev.iohmm.eps_m);
     assert_eq!(rows[3].eps_e, ev.mean_pose.eps_e);

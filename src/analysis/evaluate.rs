@@ -35,6 +35,9 @@
 //!   much (they are convex in the motion). So it says whether Γgp *knows* more about the motion
 //!   than a still head does, where the Γgp row says how well its lively motion scores. It is one
 //!   motion (std 0) and it is damped (see its diversity): not an animation.
+//! - **`iohmm_expected`** — the same yardstick for the IOHMM, so that the two mappings are compared
+//!   like for like: the mean of its motion along output labels *drawn* from its predictive
+//!   distribution P(ℓ^g | ℓ^p) ([`Iohmm::sample_outputs`]) rather than read off frame by frame.
 //!
 //! Each method is run `trials` times (default 100; trial t uses seed `seed + t`, one ChaCha8 stream per
 //! method), and every measure is reported as [mean, std] over trials (std with n − 1) — Table 1's layout:
@@ -144,6 +147,11 @@ pub struct Evaluation {
     /// so every std is 0. None in evaluations saved before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gamma_gp_expected: Option<MethodScores>,
+    /// The same for the IOHMM: the mean over the trials of its motion along output labels drawn from
+    /// its predictive distribution ([`Iohmm::sample_outputs`]), so that the two mappings' expected
+    /// motions can be compared like for like. None in evaluations saved before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub iohmm_expected: Option<MethodScores>,
     /// The oracle labels degraded segment by segment, one row per [`EvaluateParams::oracle_keep`].
     #[serde(default)]
     pub oracle_degraded: Vec<DegradedOracle>,
@@ -236,6 +244,9 @@ pub const MAX_TRIALS: usize = 100_000;
 
 /// The random stream of the expected motion's generation (the methods use 1, 2, …).
 const EXPECTED_STREAM: u64 = 0xE0;
+
+/// The random stream of the IOHMM's expected motion (its output draws and its generation).
+const IOHMM_EXPECTED_STREAM: u64 = 0xE1;
 
 /// Trials run side by side before their motions are added to the expected motion's sum.
 const EXPECTED_CHUNK: usize = 32;
@@ -553,29 +564,32 @@ pub fn evaluate(
     let done = std::sync::atomic::AtomicU64::new(0);
     ctl.report(stage, 0, params.trials as u64);
 
-    // Methods: 0 Γgp, 1 IOHMM, 2 random segments, 3 oracle, then one degraded oracle per keep, then
-    // (unless Γgp's own labels are already drawn) Γgp along sampled label paths for the expected motion.
+    // Methods: 0 Γgp, 1 IOHMM, 2 random segments, 3 oracle, then one degraded oracle per keep. Then
+    // the expected motions' runs: `methods` = Γgp along sampled label paths (unless Γgp's own labels
+    // are already drawn, when run 0 is it), `methods + 1` = the IOHMM along sampled outputs.
     let methods = 4 + params.oracle_keep.len();
     let decoding = params.synthesis.label_decoding;
-    let expected_method = if decoding.is_random() { 0 } else { methods };
-    let runs = if decoding.is_random() {
-        methods
-    } else {
-        methods + 1
-    };
+    let gamma_expected_run = if decoding.is_random() { 0 } else { methods };
+    let iohmm_expected_run = methods + 1;
+    let runs: Vec<usize> = (0..methods)
+        .chain((!decoding.is_random()).then_some(methods))
+        .chain([iohmm_expected_run])
+        .collect();
     let frames = original.len();
-    type Trial = (Vec<TrialMeasures>, Vec<f64>, Vec<[f64; 3]>);
+    type Trial = (Vec<TrialMeasures>, Vec<f64>, [Vec<[f64; 3]>; 2]);
     let run_trial = |trial: usize| -> Result<Trial, AnalysisError> {
         ctl.check()?;
         let seed = params.seed.wrapping_add(trial as u64);
         let mut out: Vec<TrialMeasures> = Vec::with_capacity(methods);
         let mut agreement = Vec::with_capacity(1 + params.oracle_keep.len());
-        let mut expected = Vec::new();
-        for method in 0..runs {
+        let mut expected = [Vec::new(), Vec::new()];
+        for &method in &runs {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            // A stream of its own for the expected motion, whatever the number of degraded rows.
+            // Streams of their own for the expected motions, whatever the number of degraded rows.
             rng.set_stream(if method == methods {
                 EXPECTED_STREAM
+            } else if method == iohmm_expected_run {
+                IOHMM_EXPECTED_STREAM
             } else {
                 method as u64 + 1
             });
@@ -597,6 +611,11 @@ pub fn evaluate(
                     1 => p.iohmm_labels.clone(),
                     2 => random_segments(p.story.gesture_frames(), &prior, &durations, &mut rng),
                     3 => p.oracle_labels.clone(),
+                    k if k == iohmm_expected_run => {
+                        iohmm.sample_outputs(&p.prosody, &mut rng).map_err(|e| {
+                            AnalysisError::from(e).for_story(&p.story.id, "IOHMM input labels")
+                        })?
+                    }
                     k if k == methods => {
                         predict_gesture_labels(
                             model.gamma_gp(),
@@ -620,8 +639,12 @@ pub fn evaluate(
                 let g = generate_angles(lambda_g, &labels, bounds, &params.synthesis, &mut rng)?;
                 synth.extend(g.smoothed_deg);
             }
-            if method == expected_method {
-                expected.clone_from(&synth);
+            if method == gamma_expected_run {
+                expected[0].clone_from(&synth);
+            }
+            if method == iohmm_expected_run {
+                expected[1] = synth;
+                continue;
             }
             if method == methods {
                 continue;
@@ -647,7 +670,7 @@ pub fn evaluate(
     let mut agree: Vec<Vec<f64>> = vec![Vec::new(); 1 + params.oracle_keep.len()];
     // The expected motion is summed in trial order (the same bytes for the same seed on any number of
     // threads), a chunk of trials at a time, so that at most a chunk of motions is held.
-    let mut sum = vec![[0.0f64; 3]; frames];
+    let mut sums = [vec![[0.0f64; 3]; frames], vec![[0.0f64; 3]; frames]];
     let all: Vec<usize> = (0..params.trials).collect();
     for chunk in all.chunks(EXPECTED_CHUNK) {
         let trials: Vec<Result<Trial, AnalysisError>> =
@@ -660,23 +683,31 @@ pub fn evaluate(
             for (k, a) in agreement.into_iter().enumerate() {
                 agree[k].push(a);
             }
-            for (acc, e) in sum.iter_mut().zip(&expected) {
-                for (a, v) in acc.iter_mut().zip(e) {
-                    *a += v;
+            for (sum, expected) in sums.iter_mut().zip(&expected) {
+                for (acc, e) in sum.iter_mut().zip(expected) {
+                    for (a, v) in acc.iter_mut().zip(e) {
+                        *a += v;
+                    }
                 }
             }
         }
     }
     let n = params.trials as f64;
-    let expected: Vec<[f64; 3]> = sum.iter().map(|a| a.map(|v| v / n)).collect();
-    let gamma_gp_expected = measure(
-        &original,
-        &expected,
-        &cov,
-        &intensity,
-        rate,
-        params.max_lag_s,
-    )?;
+    let mut expected_rows = Vec::with_capacity(2);
+    for sum in &sums {
+        let expected: Vec<[f64; 3]> = sum.iter().map(|a| a.map(|v| v / n)).collect();
+        let m = measure(
+            &original,
+            &expected,
+            &cov,
+            &intensity,
+            rate,
+            params.max_lag_s,
+        )?;
+        expected_rows.push(scores(std::slice::from_ref(&m)));
+    }
+    let iohmm_expected = expected_rows.pop();
+    let gamma_gp_expected = expected_rows.pop();
     let oracle_degraded = params
         .oracle_keep
         .iter()
@@ -702,7 +733,8 @@ pub fn evaluate(
         random_segments: scores(&per[2]),
         mean_pose: scores(std::slice::from_ref(&mean_pose)),
         oracle_labels: scores(&per[3]),
-        gamma_gp_expected: Some(scores(std::slice::from_ref(&gamma_gp_expected))),
+        gamma_gp_expected,
+        iohmm_expected,
         oracle_degraded,
         original: OriginalStats {
             std_deg: metrics::axis_std(&original),

@@ -1108,6 +1108,12 @@ pub fn evaluate(state: &mut State, jobs: &mut Jobs<State>) {
                     x,
                 ));
             }
+            if let Some(x) = &ev.iohmm_expected {
+                rows.push(row(
+                    "the IOHMM's expected motion (the same, along its drawn output labels)",
+                    x,
+                ));
+            }
             // The yardstick: how good the labels must be (Γgp's own agreement is in the first row's
             // name, measured against the same labels: Λg's decoding of the test motion).
             rows.extend(ev.oracle_degraded.iter().map(|d| {

@@ -138,6 +138,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if let Some(x) = &e.gamma_gp_expected {
             row("gamma_gp_expected", x);
         }
+        if let Some(x) = &e.iohmm_expected {
+            row("iohmm_expected", x);
+        }
         for d in &e.oracle_degraded {
             row(
                 &format!("oracle {:.0}% agree", 100.0 * d.agreement[0]),

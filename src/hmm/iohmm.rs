@@ -410,6 +410,44 @@ impl Iohmm {
         Ok(out)
     }
 
+    /// Draws one output sequence from P(y | u), the model's predictive distribution given the inputs
+    /// alone: s_1 from `init[u_1]`, each s_t from `trans[u_t][s_{t−1}]` and each y_t from
+    /// `emit[u_t][s_t]` (ancestral sampling; with the outputs unobserved nothing constrains the path).
+    /// The mean of what these draws generate is the IOHMM's expected motion, the counterpart of Γgp's
+    /// sampled label paths.
+    pub fn sample_outputs<R: Rng + ?Sized>(
+        &self,
+        inputs: &[usize],
+        rng: &mut R,
+    ) -> Result<Vec<usize>, IohmmError> {
+        check_data(&[(inputs, inputs)], self.n_inputs, None)?;
+        let (s, g) = (self.n_states, self.n_outputs);
+        let draw = |rng: &mut R, n: usize, p: &dyn Fn(usize) -> f64| -> usize {
+            let mut r: f64 = rng.random::<f64>();
+            for k in 0..n {
+                r -= p(k);
+                if r < 0.0 {
+                    return k;
+                }
+            }
+            // Rounding left a sliver: the last index with any probability.
+            (0..n).rev().find(|&k| p(k) > 0.0).unwrap_or(n - 1)
+        };
+        let mut out = Vec::with_capacity(inputs.len());
+        let mut state = 0;
+        for (t, &ut) in inputs.iter().enumerate() {
+            state = if t == 0 {
+                draw(rng, s, &|j| self.init_prob(ut, j))
+            } else {
+                let i = state;
+                draw(rng, s, &|j| self.trans_prob(ut, i, j))
+            };
+            let j = state;
+            out.push(draw(rng, g, &|y| self.emit_prob(ut, j, y)));
+        }
+        Ok(out)
+    }
+
     /// Predicts outputs from inputs (posterior decoding, see the module docs).
     pub fn predict(&self, inputs: &[usize]) -> Result<Vec<usize>, IohmmError> {
         self.predict_posterior(inputs)
@@ -487,6 +525,49 @@ mod tests {
     fn tiny_model(seed: u64) -> Iohmm {
         let p = IohmmParams::new(3, 2, 2);
         Iohmm::random(&p, &mut ChaCha8Rng::seed_from_u64(seed))
+    }
+
+    /// The sampler against the brute-force predictive distribution P(y | u) = Σ_s P(s, y | u) on a tiny
+    /// case: every output sequence's share of 200 000 draws lies within 4.5 standard errors of it.
+    #[test]
+    fn sampled_outputs_follow_the_brute_force_predictive_distribution() {
+        // Sharpened rows, so that a draw from the wrong row would show.
+        let mut m = tiny_model(7);
+        let sharpen = |v: &mut Vec<f64>, n: usize| {
+            v.iter_mut().for_each(|x| *x = x.powi(8));
+            v.chunks_mut(n).for_each(normalise);
+        };
+        sharpen(&mut m.init, 3);
+        sharpen(&mut m.trans, 3);
+        sharpen(&mut m.emit, 2);
+        let u = [1, 0, 1, 1];
+        let n = 200_000usize;
+        let mut counts = std::collections::HashMap::new();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..n {
+            *counts
+                .entry(m.sample_outputs(&u, &mut rng).unwrap())
+                .or_insert(0usize) += 1;
+        }
+        let mut total = 0.0;
+        for y in all_paths(2, u.len()) {
+            let p: f64 = all_paths(3, u.len())
+                .iter()
+                .map(|st| path_prob(&m, &u, st, &y))
+                .sum();
+            total += p;
+            let got = counts.get(&y).copied().unwrap_or(0) as f64 / n as f64;
+            let se = (p * (1.0 - p) / n as f64).sqrt();
+            assert!(
+                (got - p).abs() < 4.5 * se,
+                "outputs {y:?}: share {got:.4}, brute force {p:.4} (se {se:.4})"
+            );
+        }
+        assert!(
+            (total - 1.0).abs() < 1e-9,
+            "the brute-force shares sum to {total}"
+        );
+        assert!(m.sample_outputs(&[0, 2], &mut rng).is_err(), "input 2 of 2");
     }
 
     #[test]
