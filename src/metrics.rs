@@ -129,6 +129,10 @@ pub fn axis_std(series: &[[f64; 3]]) -> [f64; 3] {
     }
     let mut out = [0.0; 3];
     for (a, o) in out.iter_mut().enumerate() {
+        // A still axis is exactly still: its rounded mean would leave a std of about 1e-15.
+        if series.iter().all(|e| e[a] == series[0][a]) {
+            continue;
+        }
         let mean = series.iter().map(|e| e[a]).sum::<f64>() / n as f64;
         let var = series.iter().map(|e| (e[a] - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
         *o = var.sqrt();
@@ -262,6 +266,29 @@ impl MeanStd {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A still head's std is 0, not the ~1e-15 its rounded mean leaves (the mean pose's diversity
+    /// printed 5e-15); a moving axis beside it keeps its std (by hand: 0, 1, 0, 1, … over 2700 frames
+    /// → √(675/2699); 3, 5, 3, 5 → √(4/3)).
+    #[test]
+    fn a_still_axis_has_a_std_of_exactly_zero() {
+        let series: Vec<[f64; 3]> = (0..2700)
+            .map(|k| [3.7, 0.1 * 3.0, (k % 2) as f64])
+            .collect();
+        let sd = axis_std(&series);
+        assert_eq!(&sd[..2], &[0.0, 0.0]);
+        assert!(
+            (sd[2] - (2700.0 / 4.0 / 2699.0f64).sqrt()).abs() < 1e-12,
+            "{sd:?}"
+        );
+        let short = [
+            [1.0, 2.0, 3.0],
+            [1.0, 2.0, 5.0],
+            [1.0, 2.0, 3.0],
+            [1.0, 2.0, 5.0],
+        ];
+        assert!((axis_std(&short)[2] - (4.0f64 / 3.0).sqrt()).abs() < 1e-12);
+    }
 
     // Hand-computed case: two frames.
     // e = (1,0,0),(0,2,0); ê = (0,0,0),(0,2,2).
