@@ -393,13 +393,32 @@ fn trajectories(ui: &mut egui::Ui, r: &StreamResult, names: &super::super::works
                             );
                     });
                     for (g, group) in groups.iter().enumerate() {
+                        // The bottom plot of a card names the x axis: the segment's start, middle
+                        // and end (its share of the way through, as the key says).
+                        let bottom = g + 1 == groups.len();
                         Plot::new(("trajectory", r.stream.title(), t.label, g))
                             .width(w)
                             .height(plot_h)
                             .allow_drag(false)
                             .allow_zoom(false)
                             .allow_scroll(false)
-                            .show_axes([false, true])
+                            .show_axes([bottom, true])
+                            .include_x(0.0)
+                            .include_x(1.0)
+                            .x_grid_spacer(|_| {
+                                [0.0, 0.5, 1.0]
+                                    .map(|value| egui_plot::GridMark {
+                                        value,
+                                        step_size: 0.5,
+                                    })
+                                    .to_vec()
+                            })
+                            .x_axis_formatter(|mark, _| match (2.0 * mark.value).round() as i64 {
+                                0 => "start".to_owned(),
+                                1 => "middle".to_owned(),
+                                2 => "end".to_owned(),
+                                _ => String::new(),
+                            })
                             .y_axis_min_width(36.0)
                             .y_axis_label(units[g])
                             .show(ui, |pu| {

@@ -91,7 +91,10 @@ impl SegmentsPanel {
                         let selected = self.label == l;
                         let default = cx.state.ws.file.labels.name(Stream::Gesture, l);
                         if ui
-                            .selectable_label(selected, format!("G{} ({count})", l + 1))
+                            .selectable_label(selected, format!("G{} · {count}×", l + 1))
+                            .on_hover_text(format!(
+                                "list its {count} segments (all stories, test stories too)"
+                            ))
                             .clicked()
                         {
                             self.label = l;
