@@ -646,5 +646,41 @@ fn a_killed_corpus_synth_leaves_no_half_speaker() {
         );
         assert!(path.exists(), "{}", path.display());
     }
+    // It names the killed run's folder.
+    assert_eq!(
+        report["leftovers"],
+        serde_json::json!([d.path().join(&staged)]),
+        "{report}"
+    );
     assert_eq!(entries(d.path()), [staged, "speaker".to_string()]);
+}
+
+/// A hidden folder that a killed `corpus synth` left beside `--out` is named on stderr by the next run
+/// into that name (it is what the killed run wrote, and nothing reads it), and not by a run into another.
+#[test]
+fn corpus_synth_names_what_a_killed_run_left() {
+    let d = tempfile::tempdir().unwrap();
+    let left = d.path().join(".speaker.synth-1-0");
+    std::fs::create_dir_all(left.join("story1")).unwrap();
+    let run = |name: &str| {
+        let r = bin()
+            .args(["corpus", "synth", "--stories", "1", "--story-seconds", "5"])
+            .args(["--no-video", "--out"])
+            .arg(d.path().join(name))
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        String::from_utf8_lossy(&r.stderr).into_owned()
+    };
+    let other = run("another");
+    assert!(!other.contains("was left by"), "{other}");
+    let same = run("speaker");
+    assert!(
+        same.contains(&format!("note: {} was left by a run", left.display())),
+        "{same}"
+    );
+    assert!(
+        left.join("story1").is_dir(),
+        "the leftover is the user's to remove"
+    );
 }

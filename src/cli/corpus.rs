@@ -369,6 +369,13 @@ fn synth(a: SynthArgs) -> anyhow::Result<()> {
             report.total_s
         );
     }
+    for l in &report.leftovers {
+        eprintln!(
+            "note: {} was left by a run into the same folder that was stopped before it finished; \
+             nothing reads it (remove it with rm -r)",
+            l.display()
+        );
+    }
     Ok(())
 }
 

@@ -428,6 +428,13 @@ fn create_synthetic(cx: &mut AppCtx<'_>, params: SynthParams, dir: PathBuf) {
                     dir.display(),
                     report.total_s
                 ));
+                for l in &report.leftovers {
+                    s.messages.push(format!(
+                        "{} was left by a generation into the same folder that was stopped before \
+                         it finished; nothing reads it, and it can be deleted",
+                        l.display()
+                    ));
+                }
                 s.actions.push(Action::Picked(Pick::Corpus, manifest));
                 Ok(())
             }))

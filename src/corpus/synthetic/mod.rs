@@ -238,6 +238,10 @@ pub struct SynthReport {
     pub stories: Vec<StoryReport>,
     pub head_model_s: f64,
     pub total_s: f64,
+    /// Hidden folders beside `out_dir` that an earlier run into the same name left when it was killed
+    /// ([`synthesize_new`]); nothing reads them, and they are named so that the user can remove them.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub leftovers: Vec<PathBuf>,
 }
 
 /// `truth/planted.json`.
@@ -545,6 +549,7 @@ pub fn synthesize(
         stories: stories.into_iter().map(|(_, r)| r).collect(),
         head_model_s,
         total_s: t0.elapsed().as_secs_f64(),
+        leftovers: Vec::new(),
     })
 }
 
@@ -558,7 +563,8 @@ pub fn synthesize(
 ///   speaker is written in place, since a rename onto it may not be possible, and a run that fails or
 ///   is cancelled removes what it wrote there (nothing else). One killed outright leaves what it wrote.
 ///
-/// The report names the files under `dir`.
+/// The report names the files under `dir`, and any hidden folder a killed run into the same name left
+/// beside it ([`SynthReport::leftovers`]).
 pub fn synthesize_new(
     dir: &Path,
     p: &SynthParams,
@@ -635,12 +641,29 @@ pub fn synthesize_new(
             ))
         })?;
         r.relocate(&tmp, dir);
+        r.leftovers = leftovers(parent, &name.to_string_lossy());
         Ok(r)
     });
     if result.is_err() {
         let _ = std::fs::remove_dir_all(&tmp);
     }
     result
+}
+
+/// The hidden folders `.NAME.synth-*` in `parent`: what runs into `parent/NAME` that were killed
+/// outright left (a running one's too, which cannot be told apart here), sorted.
+fn leftovers(parent: &Path, name: &str) -> Vec<PathBuf> {
+    let prefix = format!(".{name}.synth-");
+    let mut out: Vec<PathBuf> = std::fs::read_dir(parent)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
+        .map(|e| e.path())
+        .collect();
+    out.sort();
+    out
 }
 
 /// Removes what a run writes into `dir` (the manifest, `truth/`, the story folders), and nothing
