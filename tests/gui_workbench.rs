@@ -106,6 +106,14 @@ fn starting_a_transplant_plays_both_heads() {
     h.get_by_label("⏸ Pause").click();
     h.run_steps(2);
     assert!(!wb(&mut h).player.is_playing());
+    // Full screen shows the story the picker shows, also one that was never started.
+    wb(&mut h).story = Some("story2".into());
+    h.run_steps(2);
+    assert_eq!(wb(&mut h).player.clip_key(), Some("transplant:story2"));
+    h.get_by_label("⛶ Full screen").click();
+    h.run_steps(3);
+    assert!(wb(&mut h).presenter);
+    assert_eq!(wb(&mut h).player.clip_key(), Some("transplant:story2"));
 }
 
 #[test]
@@ -810,12 +818,16 @@ fn press_and_answer(
     h.run_steps(1);
 }
 
-/// The one error of the list, which must contain `text`; the list is cleared.
+/// The one error of the list, which must contain `text`, and the status line's; the list is cleared.
 fn the_error(h: &mut Bench<'_>, text: &str) {
     let errors = wb(h).jobs.errors().to_vec();
     assert_eq!(errors.len(), 1, "{errors:?}");
     assert!(errors[0].message.contains(text), "{errors:?}");
+    // The status line names it too (not only the counter), until the list is cleared.
+    let line = wb(h).status_line();
+    assert!(line.starts_with("⚠ ") && line.contains(text), "{line}");
     wb(h).jobs.clear_errors();
+    assert!(!wb(h).status_line().starts_with('⚠'));
 }
 
 #[test]

@@ -68,6 +68,8 @@ struct Running<S> {
     keep: bool,
     /// Left by [`Jobs::cancel_all`]: the result is dropped, kept or not.
     abandoned: bool,
+    /// Cancelled by its own Cancel button ([`Jobs::cancel`]), not replaced by a newer job.
+    by_user: bool,
     rx: Receiver<Outcome<S>>,
 }
 
@@ -78,6 +80,8 @@ pub struct Jobs<S> {
     errors: Vec<JobError>,
     /// Names of jobs that finished, most recent last (for the status bar and tests).
     finished: Vec<(String, Duration)>,
+    /// What the user's Cancel stopped, a line each, until [`Jobs::take_stopped`].
+    stopped: Vec<String>,
     waker: Waker,
     next_id: u64,
 }
@@ -89,6 +93,7 @@ impl<S: 'static> Jobs<S> {
             ready: Vec::new(),
             errors: Vec::new(),
             finished: Vec::new(),
+            stopped: Vec::new(),
             waker,
             next_id: 1,
         }
@@ -170,6 +175,7 @@ impl<S: 'static> Jobs<S> {
                 cancel,
                 keep,
                 abandoned: false,
+                by_user: false,
                 rx,
             }),
             Err(e) => self.errors.push(JobError {
@@ -184,11 +190,18 @@ impl<S: 'static> Jobs<S> {
     /// Asks the job to stop (it stops at its next `ctl.check()`); its result will be dropped (unless
     /// it was started by [`Self::spawn_keeping`] and returns one).
     pub fn cancel(&mut self, id: u64) {
-        for r in &self.running {
+        for r in &mut self.running {
             if r.id == id {
                 r.cancel.store(true, Ordering::Relaxed);
+                r.by_user = true;
             }
         }
+    }
+
+    /// What the user's Cancel buttons stopped since the last call, a line each ("Tracking story1:
+    /// cancelled"), for the status line: a cancelled job has no result and no error to show.
+    pub fn take_stopped(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.stopped)
     }
 
     /// Cancels every running job with this key.
@@ -282,6 +295,13 @@ impl<S: 'static> Jobs<S> {
                         outcome
                     };
                     self.finished.push((r.name.clone(), r.started.elapsed()));
+                    if r.by_user && !r.abandoned {
+                        self.stopped.push(if kept {
+                            format!("{}: stopped; what it finished is kept", r.name)
+                        } else {
+                            format!("{}: cancelled", r.name)
+                        });
+                    }
                     self.ready.push((r.key, r.name, outcome));
                 }
                 Err(TryRecvError::Empty) => i += 1,
@@ -440,6 +460,16 @@ mod tests {
         j.cancel(plain);
         assert!(j.wait_all(&mut state, Duration::from_secs(10)));
         assert_eq!(state, vec![1]);
+        // The status line says what each Cancel did.
+        let mut stopped = j.take_stopped();
+        stopped.sort();
+        assert_eq!(
+            stopped,
+            [
+                "kept: stopped; what it finished is kept",
+                "plain: cancelled"
+            ]
+        );
         // Superseded by a newer job with its key: both results are applied.
         j.spawn_keeping("k", "older", until_cancelled(3));
         let newer = j.spawn_keeping("k", "newer", until_cancelled(4));
@@ -447,11 +477,17 @@ mod tests {
         assert!(j.wait_all(&mut state, Duration::from_secs(10)));
         state[1..].sort();
         assert_eq!(state, vec![1, 3, 4]);
+        // Only the one the user cancelled is named (the older was replaced, not cancelled by them).
+        assert_eq!(
+            j.take_stopped(),
+            ["newer: stopped; what it finished is kept"]
+        );
         // Left by cancel_all (quit, another workspace): dropped, kept or not.
         j.spawn_keeping("k", "left", until_cancelled(5));
         j.cancel_all();
         assert!(j.wait_all(&mut state, Duration::from_secs(10)));
         assert_eq!(state, vec![1, 3, 4]);
+        assert!(j.take_stopped().is_empty());
         assert!(j.errors().is_empty(), "{:?}", j.errors());
     }
 
@@ -499,6 +535,8 @@ mod tests {
         assert!(j.wait_all(&mut state, Duration::from_secs(10)));
         assert!(state.is_empty());
         assert!(j.errors().is_empty(), "cancellation is not an error");
+        assert_eq!(j.take_stopped(), ["long: cancelled"]);
+        assert!(j.take_stopped().is_empty(), "said once");
     }
 
     #[test]

@@ -169,14 +169,17 @@ pub const DEFAULT_VIDEO_SIZE: [u32; 2] = [640, 480];
 /// A combo box choosing the size of one head's picture in a rendered video.
 pub fn video_size_combo(ui: &mut egui::Ui, id: &str, size: &mut [u32; 2]) {
     egui::ComboBox::from_id_salt(id)
-        .selected_text(format!("{}×{}", size[0], size[1]))
+        .selected_text(format!("{}×{} per head", size[0], size[1]))
         .show_ui(ui, |ui| {
             for s in VIDEO_SIZES {
                 ui.selectable_value(size, s, format!("{}×{}", s[0], s[1]));
             }
         })
         .response
-        .on_hover_text("The size of one head's picture in a rendered video");
+        .on_hover_text(
+            "The size of one head's picture in a rendered video (two heads side by side make a \
+             picture twice as wide)",
+        );
 }
 
 /// `path` when its extension is one of the format's (any case); else `path` with the format's extension

@@ -405,7 +405,8 @@ fn story_angles(
                     )) => angles_note = Some(e.to_string()),
                     Some((_, _, Err(CorpusError::NotTracked { .. }))) | None => {
                         angles_note = Some(format!(
-                            "not tracked yet: `headgesture track --corpus {}`",
+                            "not tracked yet (Tracking panel: ▶ Track this story; or \
+                             `headgesture track --corpus {}`)",
                             corpus
                                 .map(|c| c.path.display().to_string())
                                 .unwrap_or_else(|| "corpus.json".into())

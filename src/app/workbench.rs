@@ -257,6 +257,10 @@ pub struct Workbench {
     allow_close: bool,
     recover: Option<WorkspaceFile>,
     show_errors: bool,
+    /// The status line: the numbers of errors and messages it has seen, and the newest error while
+    /// nothing newer was said (an error would otherwise only change the counter).
+    status_seen: (usize, usize),
+    status_error: Option<String>,
     last_prosody_params: Option<crate::prosody::ProsodyParams>,
     /// Durations of the last frames' UI code (seconds), for the benchmark.
     pub frame_times: Vec<f64>,
@@ -311,6 +315,8 @@ impl Workbench {
             allow_close: false,
             recover: None,
             show_errors: false,
+            status_seen: (0, 0),
+            status_error: None,
             last_prosody_params: None,
             frame_times: Vec::new(),
             opts: opts.clone(),
@@ -661,6 +667,7 @@ impl Workbench {
         let t0 = Instant::now();
         let ctx = ui.ctx().clone();
         self.jobs.drain(&mut self.state, DRAIN_BUDGET);
+        self.state.messages.extend(self.jobs.take_stopped());
         self.end_failed_demo();
         self.run_actions();
         self.shortcuts(&ctx);
@@ -1192,15 +1199,26 @@ impl Workbench {
     fn status_bar(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             let status = self.jobs.status();
+            self.update_status_line();
             if status.is_empty() {
-                ui.colored_label(theme::GOOD, "•");
-                ui.weak(
-                    self.state
-                        .messages
-                        .last()
-                        .cloned()
-                        .unwrap_or_else(|| "Ready".into()),
-                );
+                match &self.status_error {
+                    Some(e) => {
+                        ui.colored_label(theme::BAD, "⚠");
+                        ui.colored_label(theme::BAD, e).on_hover_text(
+                            "the newest error; the error list on the right has them all",
+                        );
+                    }
+                    None => {
+                        ui.colored_label(theme::GOOD, "•");
+                        ui.weak(
+                            self.state
+                                .messages
+                                .last()
+                                .cloned()
+                                .unwrap_or_else(|| "Ready".into()),
+                        );
+                    }
+                }
             }
             let mut cancel = Vec::new();
             // The newest jobs first; at most three shown in full.
@@ -1251,9 +1269,42 @@ impl Workbench {
         });
     }
 
+    /// What the status line shows when no job runs: the newest error until a message comes after it
+    /// (or the errors are cleared), else the newest message.
+    fn update_status_line(&mut self) {
+        let (errors, messages) = (self.jobs.errors().len(), self.state.messages.len());
+        if errors > self.status_seen.0 {
+            self.status_error = self.jobs.errors().last().map(|e| {
+                let line = format!("{}: {}", e.job, e.message);
+                match line.char_indices().nth(160) {
+                    Some((cut, _)) => format!("{}…", &line[..cut]),
+                    None => line,
+                }
+            });
+        } else if errors < self.status_seen.0 || messages > self.status_seen.1 {
+            self.status_error = None;
+        }
+        self.status_seen = (errors, messages);
+    }
+
+    /// The status line's text when no job runs (tests).
+    pub fn status_line(&mut self) -> String {
+        self.update_status_line();
+        match &self.status_error {
+            Some(e) => format!("⚠ {e}"),
+            None => self
+                .state
+                .messages
+                .last()
+                .cloned()
+                .unwrap_or_else(|| "Ready".into()),
+        }
+    }
+
     /// Applies finished jobs and runs the actions they queued, without drawing (tests, benchmarks).
     pub fn pump(&mut self) {
         self.jobs.drain(&mut self.state, Duration::from_secs(1));
+        self.state.messages.extend(self.jobs.take_stopped());
         self.end_failed_demo();
         self.run_actions();
     }

@@ -266,15 +266,7 @@ fn waiting(ui: &mut egui::Ui, cx: &mut AppCtx<'_>) {
 
 /// A combo box choosing the story the panels show; returns the chosen story's index.
 pub fn story_picker(ui: &mut egui::Ui, cx: &mut AppCtx<'_>) -> Option<usize> {
-    let stories = &cx.state.session.stories;
-    if stories.is_empty() {
-        return None;
-    }
-    let idx = cx
-        .story
-        .as_deref()
-        .and_then(|id| stories.iter().position(|s| s.id == id))
-        .unwrap_or(0);
+    let idx = picked_story(cx)?;
     let mut chosen = idx;
     ui.label("Story");
     egui::ComboBox::from_id_salt("story picker")
@@ -287,6 +279,20 @@ pub fn story_picker(ui: &mut egui::Ui, cx: &mut AppCtx<'_>) -> Option<usize> {
         });
     *cx.story = Some(cx.state.session.stories[chosen].id.clone());
     Some(chosen)
+}
+
+/// The index of the story [`story_picker`] shows (the first when none was picked; None without stories).
+pub fn picked_story(cx: &AppCtx<'_>) -> Option<usize> {
+    let stories = &cx.state.session.stories;
+    if stories.is_empty() {
+        return None;
+    }
+    Some(
+        cx.story
+            .as_deref()
+            .and_then(|id| stories.iter().position(|s| s.id == id))
+            .unwrap_or(0),
+    )
 }
 
 fn story_label(state: &State, i: usize) -> String {

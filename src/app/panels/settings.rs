@@ -81,7 +81,12 @@ fn buttons<T: Clone + PartialEq>(
         {
             reset(draft);
         }
-        if !changed {
+        if changed {
+            ui.colored_label(
+                ui.visuals().warn_fg_color,
+                "edited, not applied: what runs now still uses the settings before these edits",
+            );
+        } else {
             ui.weak("no changes");
         }
     });
@@ -340,6 +345,11 @@ impl<T: Clone + PartialEq> Draft<T> {
     pub(super) fn edit(&mut self, current: &T) -> &mut T {
         self.sync(current);
         self.value.get_or_insert_with(|| current.clone())
+    }
+
+    /// Whether the draft holds edits of `current` that were not applied.
+    pub fn pending(&self, current: &T) -> bool {
+        self.base.as_ref() == Some(current) && self.value.as_ref().is_some_and(|v| v != current)
     }
 
     /// Forgets the draft when the workspace's value changed under it (undo, a click on a sweep plot,

@@ -34,7 +34,8 @@ impl TrackingPanel {
         header(
             ui,
             "Tracking",
-            "§2.1 — stereo frames, tracked head, Euler angles R = Rx(θ)·Ry(φ)·Rz(ψ)",
+            "§2.1 — video frames (a stereo pair or one camera), tracked head, Euler angles \
+             R = Rx(θ)·Ry(φ)·Rz(ψ)",
         );
         if no_corpus(ui, cx) {
             return;
@@ -116,6 +117,13 @@ impl TrackingPanel {
                 if busy {
                     ui.spinner();
                 }
+                if self.settings.pending(&cx.state.ws.file.params.tracking) {
+                    ui.colored_label(
+                        ui.visuals().warn_fg_color,
+                        "the tracker settings below are edited but not applied: tracking uses \
+                         the applied ones",
+                    );
+                }
             }
             match (&story.angles, &story.angles_note) {
                 (Some(a), _) => {
@@ -151,13 +159,26 @@ impl TrackingPanel {
         let has_overlay = story.angles.as_ref().is_some_and(|a| !a.overlay.is_empty());
         let avail = ui.available_size();
         let video_h = (avail.y * 0.55).max(160.0);
-        if story.video.is_some() {
+        if let Some(video) = &story.video {
             let ctx = ui.ctx().clone();
+            // A single video has one view: no empty "right camera" beside it.
+            let stereo = video.right.is_some();
             ui.horizontal(|ui| {
                 let w = (ui.available_width() - 12.0) / 2.0;
-                for (name, tex) in [("left", &mut self.left), ("right", &mut self.right)] {
+                let views = [
+                    (
+                        if stereo {
+                            "left camera"
+                        } else {
+                            "the camera (a single video)"
+                        },
+                        &mut self.left,
+                    ),
+                    ("right camera", &mut self.right),
+                ];
+                for (name, tex) in views.into_iter().take(if stereo { 2 } else { 1 }) {
                     ui.vertical(|ui| {
-                        ui.label(RichText::new(format!("{name} camera")).weak());
+                        ui.label(RichText::new(name).weak());
                         let size = egui::vec2(w, video_h - 24.0);
                         let (rect, _) = ui.allocate_exact_size(size, egui::Sense::hover());
                         ui.painter().rect_filled(rect, 4.0, egui::Color32::BLACK);
@@ -182,7 +203,7 @@ impl TrackingPanel {
                                             ),
                                             egui::Color32::WHITE,
                                         );
-                                        if name == "left"
+                                        if name != "right camera"
                                             && let Some(o) = &overlay
                                         {
                                             draw_overlay(ui.painter(), r, scale, o);
@@ -223,11 +244,16 @@ impl TrackingPanel {
                 }
             });
             if has_overlay {
-                ui.weak("Left view: the fitted face ellipse E_k and the points the tracker kept (green).");
+                ui.weak(
+                    "Left view: the fitted face ellipse E_k and the points the tracker kept (green). \
+                     The angles are the head's rotation from its pose in the tracker's reference \
+                     frame (the first frame it found the face in), which counts as 0°: stories \
+                     tracked one by one may differ by a constant offset.",
+                );
             } else {
                 ui.weak(
                     "Tracked points and the fitted face ellipse are drawn on the left view once the \
-                     story is tracked (`headgesture track --corpus …` writes them next to the angles).",
+                     story is tracked (▶ Track this story, above; or `headgesture track --corpus …`).",
                 );
             }
         } else {

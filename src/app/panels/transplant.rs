@@ -22,7 +22,10 @@ use super::super::motion::{self, MotionExport, MotionFormat, MotionPane};
 
 use super::super::theme;
 use super::super::workbench::AppCtx;
-use super::{Pick, empty, header, load_story_clip, no_corpus, pick_file, save_file, story_picker};
+use super::{
+    Pick, empty, header, load_story_clip, no_corpus, pick_file, picked_story, save_file,
+    story_picker,
+};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
@@ -198,31 +201,40 @@ impl TransplantPanel {
                     .on_hover_text("Model A driven by speaker B's speech");
                 ui.separator();
                 idx = story_picker(ui, cx).unwrap_or(0);
-                ui.separator();
-                ui.label("Head B");
-                let name = self
-                    .mesh_b
-                    .as_ref()
-                    .map(|m| m.mesh().name.clone())
-                    .unwrap_or_else(|| "built-in head (second skin)".into());
-                ui.label(RichText::new(name).weak());
-                if ui.button("Load mesh…").clicked() {
-                    pick_file(
-                        cx.jobs,
-                        Pick::SecondMesh,
-                        &[("Head mesh", &["glb", "gltf", "obj"])],
-                    );
-                }
-                if self.mesh_b.is_some() && ui.small_button("Built-in").clicked() {
-                    self.mesh_b = None;
-                    cx.state.ws.file.second_mesh = None;
+                // Head B is the gesture transplant's second face; a prosody transplant shows both
+                // motions on head A.
+                if self.mode == Mode::Gesture {
+                    ui.separator();
+                    ui.label("Head B");
+                    let name = self
+                        .mesh_b
+                        .as_ref()
+                        .map(|m| m.mesh().name.clone())
+                        .unwrap_or_else(|| "built-in head (second skin)".into());
+                    ui.label(RichText::new(name).weak());
+                    if ui.button("Load mesh…").clicked() {
+                        pick_file(
+                            cx.jobs,
+                            Pick::SecondMesh,
+                            &[("Head mesh", &["glb", "gltf", "obj"])],
+                        );
+                    }
+                    if self.mesh_b.is_some() && ui.small_button("Built-in").clicked() {
+                        self.mesh_b = None;
+                        cx.state.ws.file.second_mesh = None;
+                    }
                 }
             });
-            if let Some(e) = &self.mesh_b_error {
+            if let Some(e) = self
+                .mesh_b_error
+                .as_ref()
+                .filter(|_| self.mode == Mode::Gesture)
+            {
                 ui.colored_label(theme::BAD, e);
             }
-        } else if let Some(r) = &self.running {
-            idx = cx.state.session.index_of(&r.story).unwrap_or(0);
+        } else {
+            // Full screen shows the story the picker shows (not the last started one).
+            idx = picked_story(cx).unwrap_or(0);
         }
         let story = &cx.state.session.stories[idx];
         let story_id = story.id.clone();
