@@ -145,6 +145,20 @@ fn the_analysis_fills_patterns_segments_and_joint_model() {
     h.get_by_label("1").click();
     h.run_steps(3);
     assert!(wb(&mut h).player.is_playing());
+    // Any cell of a row selects it, not only its number: the first row's start time.
+    let (first, start) = {
+        let g = wb(&mut h).state.analysis.gesture.clone().unwrap();
+        let (i, s) = g.segments_of(0).next().unwrap();
+        (
+            i,
+            headgesture::app::playback::clock(s.start as f64 / g.rate_hz),
+        )
+    };
+    wb(&mut h).panels.segments.selected = None;
+    h.run_steps(1);
+    h.get_by_label(&start).click();
+    h.run_steps(3);
+    assert_eq!(wb(&mut h).panels.segments.selected, Some(first));
     // Naming G1 "Nod" (the Segments panel's text field) renames it everywhere.
     wb(&mut h)
         .state
@@ -700,11 +714,14 @@ fn a_stage_that_cannot_run_says_why_and_is_not_retried_forever() {
     assert!(wb(&mut h).is_ready());
     nav(&mut h, Panel::Patterns);
     h.run_steps(3);
-    assert!(
-        h.query_by_label_contains("too little gesture data")
-            .is_some(),
-        "the Patterns panel says why"
+    // The Patterns panel says why, and so does the status line (the newest error).
+    assert_eq!(
+        h.query_all_by_label_contains("too little gesture data")
+            .count(),
+        2,
+        "the Patterns panel and the status line say why"
     );
+    assert!(wb(&mut h).status_line().contains("too little gesture data"));
 }
 
 #[test]

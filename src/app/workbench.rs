@@ -1230,10 +1230,17 @@ impl Workbench {
                     .as_ref()
                     .map(|p| format!(" — {} ({}/{})", p.stage, p.done, p.total))
                     .unwrap_or_default();
-                ui.add(
+                let bar = ui.add(
                     egui::ProgressBar::new(frac)
                         .desired_width(150.0)
                         .show_percentage(),
+                );
+                // The track, so that what is left shows (its fill is close to the status bar's).
+                ui.painter().rect_stroke(
+                    bar.rect,
+                    bar.rect.height() / 2.0,
+                    egui::Stroke::new(1.0, egui::Color32::from_gray(0x55)),
+                    egui::StrokeKind::Inside,
                 );
                 ui.label(format!("{}{stage}", st.name))
                     .on_hover_text(format!("{:.0} s", st.elapsed.as_secs_f64()));

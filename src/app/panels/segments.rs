@@ -158,10 +158,23 @@ impl SegmentsPanel {
                             {
                                 clicked = Some(i);
                             }
-                            ui.monospace(&s.story);
-                            ui.monospace(clock(s.start as f64 / r.rate_hz));
-                            ui.monospace(format!("{:.2} s", s.duration_s(r.rate_hz)));
-                            ui.monospace(format!("{:.1}", s.log_likelihood));
+                            // Every cell of the row plays the segment, not only its number.
+                            for cell in [
+                                s.story.clone(),
+                                clock(s.start as f64 / r.rate_hz),
+                                format!("{:.2} s", s.duration_s(r.rate_hz)),
+                                format!("{:.1}", s.log_likelihood),
+                            ] {
+                                let text = RichText::new(cell).monospace();
+                                let text = if sel { text.strong() } else { text };
+                                if ui
+                                    .add(egui::Label::new(text).sense(egui::Sense::click()))
+                                    .on_hover_cursor(egui::CursorIcon::PointingHand)
+                                    .clicked()
+                                {
+                                    clicked = Some(i);
+                                }
+                            }
                             ui.end_row();
                         }
                     });

@@ -367,7 +367,13 @@ impl SynthesisPanel {
             end_s: duration,
         });
         ui.horizontal(|ui| {
-            ui.label(RichText::new(super::super::workbench::short(&s.wav)).strong());
+            // The story's name first: every talking_heads clip's speech is called audio.wav.
+            let source = match &s.story {
+                Some(story) => format!("{story}'s speech"),
+                None => super::super::workbench::short(&s.wav),
+            };
+            ui.label(RichText::new(source).strong())
+                .on_hover_text(s.wav.display().to_string());
             ui.weak(format!(
                 "{} frames at {} fps, seed {}{}",
                 s.synthesized.len(),

@@ -257,24 +257,30 @@ impl TransplantPanel {
                 );
                 return;
             }
-            // A model, but no synthesis from this story's speech (perhaps one from another story's).
-            let other = cx
-                .state
-                .analysis
-                .synthesis
-                .as_ref()
-                .and_then(|s| s.story.clone());
+            // A model, but no synthesis from this story's speech (perhaps one from another story's,
+            // or from a speech file that is no story: the Synthesis panel keeps one synthesis).
+            let last = cx.state.analysis.synthesis.as_ref();
+            let other = last.and_then(|s| s.story.clone());
+            let outside = last
+                .filter(|s| s.story.is_none())
+                .map(|s| super::super::workbench::short(&s.wav));
             empty(
                 ui,
                 &format!("No synthesis from {story_id}'s speech yet"),
-                &match other {
-                    Some(o) => format!(
+                &match (other, outside) {
+                    (Some(o), _) => format!(
                         "The last synthesis is from {o}'s speech: pick {o} above, or synthesize from \
                          {story_id}'s speech here."
                     ),
-                    None => {
-                        "Synthesize from this story's speech; this view then plays the model's \
-                             motion next to the speaker's own."
+                    (None, Some(f)) => format!(
+                        "The last synthesis is from {f}, which is no story of this corpus: the \
+                         Synthesis panel plays it (there is no recorded motion to set beside it). \
+                         To show another speaker's speech here, add their recording to the corpus \
+                         as a story (Import panel), then synthesize from it."
+                    ),
+                    (None, None) => {
+                        "Synthesize from this story's speech; this view then plays the \
+                                     model's motion next to the speaker's own."
                             .into()
                     }
                 },
