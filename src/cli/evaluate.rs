@@ -119,7 +119,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         let row = |name: &str, m: &MethodScores| {
             eprintln!(
-                "{name:>16}  eps_n {:.4} ± {:.4}   eps_m {:.4} ± {:.4}   eps_e {:.3} ± {:.3} deg",
+                "{name:>17}  eps_n {:.4} ± {:.4}   eps_m {:.4} ± {:.4}   eps_e {:.3} ± {:.3} deg",
                 m.eps_n[0], m.eps_n[1], m.eps_m[0], m.eps_m[1], m.eps_e[0], m.eps_e[1]
             )
         };
