@@ -662,6 +662,9 @@ fn corpus_synth_names_what_a_killed_run_left() {
     let d = tempfile::tempdir().unwrap();
     let left = d.path().join(".speaker.synth-1-0");
     std::fs::create_dir_all(left.join("story1")).unwrap();
+    // Not a leftover of a run into `speaker`: one into `speaker.synth-x`, and a name of no run.
+    std::fs::create_dir(d.path().join(".speaker.synth-x.synth-1-0")).unwrap();
+    std::fs::create_dir(d.path().join(".speaker.synth-old")).unwrap();
     let run = |name: &str| {
         let r = bin()
             .args(["corpus", "synth", "--stories", "1", "--story-seconds", "5"])
@@ -679,6 +682,7 @@ fn corpus_synth_names_what_a_killed_run_left() {
         same.contains(&format!("note: {} was left by a run", left.display())),
         "{same}"
     );
+    assert_eq!(same.matches("was left by").count(), 1, "{same}");
     assert!(
         left.join("story1").is_dir(),
         "the leftover is the user's to remove"

@@ -207,8 +207,8 @@ fn hundred_trials_are_reproducible_with_a_seed() {
 /// sampled rule and one trial it is the Γgp row itself; over many trials it is closer to the original
 /// than the trials are on average (the triangle inequality, frame by frame: ε_e and ε_m of a mean motion
 /// are at most the mean of theirs) and damped (smaller diversity on every axis); it is the same on one
-/// thread as on many (summed in trial order). The IOHMM's expected motion (its drawn output paths) is
-/// not its row, and over many trials it is closer than one draw and damped.
+/// thread as on many (summed in trial order). The IOHMM's expected motion over many trials is closer
+/// than one draw and damped.
 #[test]
 fn the_expected_motion_is_the_mean_of_the_sampled_trials() {
     use headgesture::synthesis::LabelDecoding;
@@ -252,13 +252,12 @@ fn the_expected_motion_is_the_mean_of_the_sampled_trials() {
     let (x, g) = (many.gamma_gp_expected.as_ref().unwrap(), &many.gamma_gp);
     closer_and_damped(x, g);
     assert_eq!(x.eps_e[1], 0.0);
-    // The IOHMM's expected motion: one trial is one drawn output path, not the IOHMM row's labels
-    // read off frame by frame; the mean of 40 is closer and damped on every axis.
+    // The IOHMM's expected motion: the mean of 40 drawn label paths is closer than one draw and damped
+    // on every axis (that the draws are not the IOHMM row's labels is `hmm::iohmm`'s unit test).
     let (i1, i40) = (
         one.iohmm_expected.as_ref().unwrap(),
         many.iohmm_expected.as_ref().unwrap(),
     );
-    assert_ne!(i1.eps_e[0], one.iohmm.eps_e[0]);
     closer_and_damped(i40, i1);
     // Under the paper's Viterbi rule the row still draws its label paths.
     let viterbi = run(&p(40, LabelDecoding::Viterbi)).unwrap();

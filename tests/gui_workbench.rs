@@ -341,6 +341,31 @@ fn a_broken_workspace_lands_in_the_error_list() {
     nav(&mut h, Panel::Import);
     h.run_steps(3);
     assert!(h.query_all_by_label_contains("problem").next().is_some());
+    // The status line shows the newest error on one line; dismissing an older one keeps it, dismissing
+    // it or a job that finishes without an error ends it.
+    assert!(wb(&mut h).status_line().contains("nowhere/corpus.json"));
+    wb(&mut h).jobs.report_error("Second", "line one\nline two");
+    assert_eq!(wb(&mut h).status_line(), "⚠ Second: line one line two");
+    wb(&mut h).jobs.dismiss_error(0);
+    assert_eq!(wb(&mut h).status_line(), "⚠ Second: line one line two");
+    wb(&mut h).jobs.dismiss_error(0);
+    assert!(!wb(&mut h).status_line().starts_with('⚠'));
+    wb(&mut h).jobs.report_error("Third", "again");
+    assert!(wb(&mut h).status_line().starts_with("⚠ Third"));
+    wb(&mut h).jobs.spawn("quiet", "a job that works", |_| {
+        Ok(headgesture::app::jobs::apply(|_: &mut _| Ok(())))
+    });
+    for _ in 0..100 {
+        wb(&mut h).pump();
+        if wb(&mut h).jobs.pending() == 0 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(
+        !wb(&mut h).status_line().starts_with('⚠'),
+        "a finished job is newer than the error"
+    );
 }
 
 #[test]
@@ -714,9 +739,23 @@ fn tracking_a_story_from_the_panel_writes_the_corpus_file_and_reloads() {
         wb(&mut h).state.ws.file.params.tracking.smooth,
         "a draft edit is not applied yet"
     );
+    // ...and the panel says so, beside the settings' buttons and beside the Track button.
+    let pending = [
+        "edited, not applied",
+        "the tracker settings below are edited but not applied",
+    ];
+    for text in pending {
+        assert!(h.query_by_label_contains(text).is_some(), "{text}");
+    }
     h.get_by_label("Apply tracker settings").click();
     h.run_steps(3);
     assert!(!wb(&mut h).state.ws.file.params.tracking.smooth);
+    for text in pending {
+        assert!(
+            h.query_by_label_contains(text).is_none(),
+            "{text} after Apply"
+        );
+    }
     h.get_by_label("▶ Track again").click();
     h.run_steps(3);
     settle(&mut h);

@@ -36,8 +36,9 @@
 //!   than a still head does, where the Γgp row says how well its lively motion scores. It is one
 //!   motion (std 0) and it is damped (see its diversity): not an animation.
 //! - **`iohmm_expected`** — the same yardstick for the IOHMM, so that the two mappings are compared
-//!   like for like: the mean of its motion along output labels *drawn* from its predictive
-//!   distribution P(ℓ^g | ℓ^p) ([`Iohmm::sample_outputs`]) rather than read off frame by frame.
+//!   like for like: the mean of its motion along state paths *drawn* from P(s | ℓ^p), each state read
+//!   as its most probable gesture label as eq. 19 reads Γgp's ([`Iohmm::sample_outputs`] with
+//!   [`OutputDraw::MostLikely`]), rather than the frame-wise posterior decoding of the `iohmm` row.
 //!
 //! Each method is run `trials` times (default 100; trial t uses seed `seed + t`, one ChaCha8 stream per
 //! method), and every measure is reported as [mean, std] over trials (std with n − 1) — Table 1's layout:
@@ -56,7 +57,7 @@ use serde::{Deserialize, Serialize};
 use super::data::{StoryData, load_split};
 use super::{AnalysisError, AnalysisModel};
 use crate::corpus::{Corpus, Split};
-use crate::hmm::iohmm::{Iohmm, IohmmParams};
+use crate::hmm::iohmm::{Iohmm, IohmmParams, OutputDraw};
 use crate::metrics::{self, MeanStd};
 use crate::progress::Control;
 use crate::synthesis::{
@@ -147,8 +148,8 @@ pub struct Evaluation {
     /// so every std is 0. None in evaluations saved before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gamma_gp_expected: Option<MethodScores>,
-    /// The same for the IOHMM: the mean over the trials of its motion along output labels drawn from
-    /// its predictive distribution ([`Iohmm::sample_outputs`]), so that the two mappings' expected
+    /// The same for the IOHMM: the mean over the trials of its motion along drawn state paths, each
+    /// state read as its most probable label (module docs), so that the two mappings' expected
     /// motions can be compared like for like. None in evaluations saved before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub iohmm_expected: Option<MethodScores>,
@@ -611,11 +612,11 @@ pub fn evaluate(
                     1 => p.iohmm_labels.clone(),
                     2 => random_segments(p.story.gesture_frames(), &prior, &durations, &mut rng),
                     3 => p.oracle_labels.clone(),
-                    k if k == iohmm_expected_run => {
-                        iohmm.sample_outputs(&p.prosody, &mut rng).map_err(|e| {
+                    k if k == iohmm_expected_run => iohmm
+                        .sample_outputs(&p.prosody, OutputDraw::MostLikely, &mut rng)
+                        .map_err(|e| {
                             AnalysisError::from(e).for_story(&p.story.id, "IOHMM input labels")
-                        })?
-                    }
+                        })?,
                     k if k == methods => {
                         predict_gesture_labels(
                             model.gamma_gp(),

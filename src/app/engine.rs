@@ -1053,8 +1053,8 @@ pub fn export(state: &mut State, jobs: &mut Jobs<State>) {
 }
 
 /// The first rows of the workbench's Table 1 are its methods (Γgp, the IOHMM, random segments, the
-/// mean pose); the rows after them are yardsticks (the true labels, Γgp's expected motion, the degraded
-/// true labels), which the panel does not mark as best.
+/// mean pose); the rows after them are yardsticks (the true labels, Γgp's and the IOHMM's expected motions,
+/// the degraded true labels), which the panel does not mark as best.
 pub const TABLE1_METHODS: usize = 4;
 
 /// Table 1 on the test split, as `headgesture evaluate`.
@@ -1110,7 +1110,7 @@ pub fn evaluate(state: &mut State, jobs: &mut Jobs<State>) {
             }
             if let Some(x) = &ev.iohmm_expected {
                 rows.push(row(
-                    "the IOHMM's expected motion (the same, along its drawn output labels)",
+                    "the IOHMM's expected motion (the same, along its drawn state paths)",
                     x,
                 ));
             }

@@ -257,10 +257,11 @@ pub struct Workbench {
     allow_close: bool,
     recover: Option<WorkspaceFile>,
     show_errors: bool,
-    /// The status line: the numbers of errors and messages it has seen, and the newest error while
-    /// nothing newer was said (an error would otherwise only change the counter).
-    status_seen: (usize, usize),
-    status_error: Option<String>,
+    /// The status line: the numbers of errors, messages and finished jobs it has seen, and the newest
+    /// error (when it was reported, and its text) while nothing newer happened (an error would
+    /// otherwise only change the counter).
+    status_seen: (usize, usize, usize),
+    status_error: Option<(Instant, String)>,
     last_prosody_params: Option<crate::prosody::ProsodyParams>,
     /// Durations of the last frames' UI code (seconds), for the benchmark.
     pub frame_times: Vec<f64>,
@@ -315,7 +316,7 @@ impl Workbench {
             allow_close: false,
             recover: None,
             show_errors: false,
-            status_seen: (0, 0),
+            status_seen: (0, 0, 0),
             status_error: None,
             last_prosody_params: None,
             frame_times: Vec::new(),
@@ -1201,7 +1202,7 @@ impl Workbench {
             let status = self.jobs.status();
             self.update_status_line();
             if status.is_empty() {
-                match &self.status_error {
+                match self.status_error.as_ref().map(|(_, e)| e) {
                     Some(e) => {
                         ui.colored_label(theme::BAD, "⚠");
                         ui.colored_label(theme::BAD, e).on_hover_text(
@@ -1276,29 +1277,41 @@ impl Workbench {
         });
     }
 
-    /// What the status line shows when no job runs: the newest error until a message comes after it
-    /// (or the errors are cleared), else the newest message.
+    /// What the status line shows when no job runs: the newest error until something newer happens (a
+    /// message, or a job that finishes without an error) or it is dismissed, else the newest message.
     fn update_status_line(&mut self) {
-        let (errors, messages) = (self.jobs.errors().len(), self.state.messages.len());
-        if errors > self.status_seen.0 {
+        let seen = (
+            self.jobs.errors().len(),
+            self.state.messages.len(),
+            self.jobs.finished().len(),
+        );
+        if seen.0 > self.status_seen.0 {
             self.status_error = self.jobs.errors().last().map(|e| {
-                let line = format!("{}: {}", e.job, e.message);
-                match line.char_indices().nth(160) {
+                // One line: a message may hold a tool's output.
+                let line = format!("{}: {}", e.job, e.message).replace(['\n', '\r'], " ");
+                let line = match line.char_indices().nth(160) {
                     Some((cut, _)) => format!("{}…", &line[..cut]),
                     None => line,
-                }
+                };
+                (e.at, line)
             });
-        } else if errors < self.status_seen.0 || messages > self.status_seen.1 {
+        } else if seen.1 > self.status_seen.1 || seen.2 > self.status_seen.2 {
+            self.status_error = None;
+        } else if seen.0 < self.status_seen.0
+            && let Some((at, _)) = &self.status_error
+            && !self.jobs.errors().iter().any(|e| e.at == *at)
+        {
+            // That error was dismissed (an older one's dismissal keeps it).
             self.status_error = None;
         }
-        self.status_seen = (errors, messages);
+        self.status_seen = seen;
     }
 
     /// The status line's text when no job runs (tests).
     pub fn status_line(&mut self) -> String {
         self.update_status_line();
         match &self.status_error {
-            Some(e) => format!("⚠ {e}"),
+            Some((_, e)) => format!("⚠ {e}"),
             None => self
                 .state
                 .messages

@@ -372,7 +372,8 @@ fn synth(a: SynthArgs) -> anyhow::Result<()> {
     for l in &report.leftovers {
         eprintln!(
             "note: {} was left by a run into the same folder that was stopped before it finished; \
-             nothing reads it (remove it with rm -r)",
+             nothing reads it (remove it with rm -r, unless another corpus synth into that folder \
+             is still running)",
             l.display()
         );
     }

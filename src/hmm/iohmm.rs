@@ -157,6 +157,15 @@ fn check_data(
     Ok(())
 }
 
+/// How [`Iohmm::sample_outputs`] reads an output off each drawn state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OutputDraw {
+    /// Drawn from the state's output distribution.
+    Sampled,
+    /// The state's most probable output (as eq. 19 reads Γgp's gesture labels).
+    MostLikely,
+}
+
 /// A fitted IOHMM. Probabilities are stored flat: `init[u*S + j]`, `trans[(u*S + i)*S + j]`,
 /// `emit[(u*S + j)*G + y]`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -410,14 +419,21 @@ impl Iohmm {
         Ok(out)
     }
 
-    /// Draws one output sequence from P(y | u), the model's predictive distribution given the inputs
-    /// alone: s_1 from `init[u_1]`, each s_t from `trans[u_t][s_{t−1}]` and each y_t from
-    /// `emit[u_t][s_t]` (ancestral sampling; with the outputs unobserved nothing constrains the path).
-    /// The mean of what these draws generate is the IOHMM's expected motion, the counterpart of Γgp's
-    /// sampled label paths.
+    /// Draws a state path from P(s | u), the model's distribution of paths given the inputs alone (s_1
+    /// from `init[u_1]`, each s_t from `trans[u_t][s_{t−1}]`: ancestral sampling, since with the
+    /// outputs unobserved nothing else constrains the path), and reads an output off each state:
+    /// - [`OutputDraw::Sampled`]: y_t drawn from `emit[u_t][s_t]`, so that the sequence is a draw from
+    ///   the predictive distribution P(y | u);
+    /// - [`OutputDraw::MostLikely`]: y_t = argmax_y `emit[u_t][s_t]`, the counterpart of eq. 19, which
+    ///   reads Γgp's gesture label off each state of a Γp path. Draws of this kind do not chatter
+    ///   between outputs within a state, as independent draws of y_t do.
+    ///
+    /// The mean of what the [`OutputDraw::MostLikely`] draws generate is the IOHMM's expected motion in
+    /// the evaluation, as Γgp's is the mean over its sampled state paths.
     pub fn sample_outputs<R: Rng + ?Sized>(
         &self,
         inputs: &[usize],
+        rule: OutputDraw,
         rng: &mut R,
     ) -> Result<Vec<usize>, IohmmError> {
         check_data(&[(inputs, inputs)], self.n_inputs, None)?;
@@ -443,9 +459,23 @@ impl Iohmm {
                 draw(rng, s, &|j| self.trans_prob(ut, i, j))
             };
             let j = state;
-            out.push(draw(rng, g, &|y| self.emit_prob(ut, j, y)));
+            out.push(match rule {
+                OutputDraw::Sampled => draw(rng, g, &|y| self.emit_prob(ut, j, y)),
+                OutputDraw::MostLikely => self.most_likely_output(ut, j),
+            });
         }
         Ok(out)
+    }
+
+    /// argmax_y P(y | s = j, u) (the first on a tie).
+    fn most_likely_output(&self, u: usize, j: usize) -> usize {
+        (0..self.n_outputs).fold(0, |b, y| {
+            if self.emit_prob(u, j, y) > self.emit_prob(u, j, b) {
+                y
+            } else {
+                b
+            }
+        })
     }
 
     /// Predicts outputs from inputs (posterior decoding, see the module docs).
@@ -527,8 +557,9 @@ mod tests {
         Iohmm::random(&p, &mut ChaCha8Rng::seed_from_u64(seed))
     }
 
-    /// The sampler against the brute-force predictive distribution P(y | u) = Σ_s P(s, y | u) on a tiny
-    /// case: every output sequence's share of 200 000 draws lies within 4.5 standard errors of it.
+    /// The sampler against brute force on a tiny case: every output sequence's share of 200 000 draws
+    /// lies within 4.5 standard errors of its probability, P(y | u) = Σ_s P(s, y | u) for drawn
+    /// outputs, and Σ_s P(s | u) [y_t = argmax emit(u_t, s_t) for every t] for the most likely ones.
     #[test]
     fn sampled_outputs_follow_the_brute_force_predictive_distribution() {
         // Sharpened rows, so that a draw from the wrong row would show.
@@ -542,32 +573,67 @@ mod tests {
         sharpen(&mut m.emit, 2);
         let u = [1, 0, 1, 1];
         let n = 200_000usize;
-        let mut counts = std::collections::HashMap::new();
-        let mut rng = ChaCha8Rng::seed_from_u64(11);
-        for _ in 0..n {
-            *counts
-                .entry(m.sample_outputs(&u, &mut rng).unwrap())
-                .or_insert(0usize) += 1;
-        }
-        let mut total = 0.0;
-        for y in all_paths(2, u.len()) {
-            let p: f64 = all_paths(3, u.len())
-                .iter()
-                .map(|st| path_prob(&m, &u, st, &y))
-                .sum();
-            total += p;
-            let got = counts.get(&y).copied().unwrap_or(0) as f64 / n as f64;
-            let se = (p * (1.0 - p) / n as f64).sqrt();
+        // P(s | u) of a state path: the outputs unobserved.
+        let state_path_prob = |st: &[usize]| -> f64 {
+            (1..u.len()).fold(m.init_prob(u[0], st[0]), |p, t| {
+                p * m.trans_prob(u[t], st[t - 1], st[t])
+            })
+        };
+        let argmax = |ut: usize, j: usize| -> usize {
+            if m.emit_prob(ut, j, 1) > m.emit_prob(ut, j, 0) {
+                1
+            } else {
+                0
+            }
+        };
+        for rule in [OutputDraw::Sampled, OutputDraw::MostLikely] {
+            let mut counts = std::collections::HashMap::new();
+            let mut rng = ChaCha8Rng::seed_from_u64(11);
+            for _ in 0..n {
+                *counts
+                    .entry(m.sample_outputs(&u, rule, &mut rng).unwrap())
+                    .or_insert(0usize) += 1;
+            }
+            let mut total = 0.0;
+            for y in all_paths(2, u.len()) {
+                let p: f64 = all_paths(3, u.len())
+                    .iter()
+                    .map(|st| match rule {
+                        OutputDraw::Sampled => path_prob(&m, &u, st, &y),
+                        OutputDraw::MostLikely => {
+                            let mapped = (0..u.len()).all(|t| argmax(u[t], st[t]) == y[t]);
+                            if mapped { state_path_prob(st) } else { 0.0 }
+                        }
+                    })
+                    .sum();
+                total += p;
+                let got = counts.get(&y).copied().unwrap_or(0) as f64 / n as f64;
+                let se = (p * (1.0 - p) / n as f64).sqrt();
+                assert!(
+                    (got - p).abs() < 4.5 * se.max(1e-12),
+                    "{rule:?}: outputs {y:?}: share {got:.4}, brute force {p:.4} (se {se:.4})"
+                );
+            }
             assert!(
-                (got - p).abs() < 4.5 * se,
-                "outputs {y:?}: share {got:.4}, brute force {p:.4} (se {se:.4})"
+                (total - 1.0).abs() < 1e-9,
+                "{rule:?}: the brute-force shares sum to {total}"
+            );
+            assert!(
+                m.sample_outputs(&[0, 2], rule, &mut rng).is_err(),
+                "input 2 of 2"
             );
         }
-        assert!(
-            (total - 1.0).abs() < 1e-9,
-            "the brute-force shares sum to {total}"
-        );
-        assert!(m.sample_outputs(&[0, 2], &mut rng).is_err(), "input 2 of 2");
+        // The most likely outputs are not the frame-wise posterior decoding: another draw, another path.
+        let long: Vec<usize> = (0..200).map(|t| (t / 7) % 2).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let a = m
+            .sample_outputs(&long, OutputDraw::MostLikely, &mut rng)
+            .unwrap();
+        let b = m
+            .sample_outputs(&long, OutputDraw::MostLikely, &mut rng)
+            .unwrap();
+        assert_ne!(a, b);
+        assert_ne!(a, m.predict(&long).unwrap());
     }
 
     #[test]

@@ -431,7 +431,8 @@ fn create_synthetic(cx: &mut AppCtx<'_>, params: SynthParams, dir: PathBuf) {
                 for l in &report.leftovers {
                     s.messages.push(format!(
                         "{} was left by a generation into the same folder that was stopped before \
-                         it finished; nothing reads it, and it can be deleted",
+                         it finished; nothing reads it, and it can be deleted (unless another \
+                         generation into that folder is still running)",
                         l.display()
                     ));
                 }

@@ -79,6 +79,12 @@ impl TrackingPanel {
             .map(|a| a.angles.len())
             .unwrap_or_else(|| (story.duration_s() * rate).round() as usize);
 
+        // Whether the story's angles were tracked (the Track button then reads "Track again").
+        let tracked_before = story
+            .angles
+            .as_ref()
+            .is_some_and(|a| a.source.starts_with("tracked"));
+
         // Transport with a frame counter.
         ui.horizontal(|ui| {
             ui.add_space(0.0);
@@ -95,11 +101,7 @@ impl TrackingPanel {
             ui.separator();
             if story.video.is_some() {
                 let busy = cx.jobs.is_busy("tracking");
-                let tracked = story
-                    .angles
-                    .as_ref()
-                    .is_some_and(|a| a.source.starts_with("tracked"));
-                let label = if tracked {
+                let label = if tracked_before {
                     "▶ Track again"
                 } else {
                     "▶ Track this story"
@@ -164,7 +166,11 @@ impl TrackingPanel {
             // A single video has one view: no empty "right camera" beside it.
             let stereo = video.right.is_some();
             ui.horizontal(|ui| {
-                let w = (ui.available_width() - 12.0) / 2.0;
+                let w = if stereo {
+                    (ui.available_width() - 12.0) / 2.0
+                } else {
+                    ui.available_width()
+                };
                 let views = [
                     (
                         if stereo {
@@ -243,18 +249,25 @@ impl TrackingPanel {
                     });
                 }
             });
+            let view = if stereo { "the left view" } else { "the view" };
             if has_overlay {
-                ui.weak(
-                    "Left view: the fitted face ellipse E_k and the points the tracker kept (green). \
+                ui.weak(format!(
+                    "On {view}: the fitted face ellipse E_k and the points the tracker kept (green). \
                      The angles are the head's rotation from its pose in the tracker's reference \
-                     frame (the first frame it found the face in), which counts as 0°: stories \
-                     tracked one by one may differ by a constant offset.",
-                );
+                     frame (normally the first good frame; a new one after a long loss), which \
+                     counts as 0°: stories tracked one by one may differ by a constant offset."
+                ));
             } else {
-                ui.weak(
-                    "Tracked points and the fitted face ellipse are drawn on the left view once the \
-                     story is tracked (▶ Track this story, above; or `headgesture track --corpus …`).",
-                );
+                let button = if tracked_before {
+                    "▶ Track again"
+                } else {
+                    "▶ Track this story"
+                };
+                ui.weak(format!(
+                    "Tracked points and the fitted face ellipse are drawn on {view} by a tracking \
+                     run of this workbench or of the CLI ({button}, above; or `headgesture track \
+                     --corpus …`)."
+                ));
             }
         } else {
             empty(

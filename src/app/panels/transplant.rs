@@ -275,8 +275,10 @@ impl TransplantPanel {
                     (None, Some(f)) => format!(
                         "The last synthesis is from {f}, which is no story of this corpus: the \
                          Synthesis panel plays it (there is no recorded motion to set beside it). \
-                         To show another speaker's speech here, add their recording to the corpus \
-                         as a story (Import panel), then synthesize from it."
+                         To show another speaker's speech here, add their recording (speech and \
+                         head motion) to the corpus as a test story (Import panel; it then counts \
+                         in Table 1, and as a train story it would change the model), then \
+                         synthesize from it."
                     ),
                     (None, None) => {
                         "Synthesize from this story's speech; this view then plays the \

@@ -650,15 +650,25 @@ pub fn synthesize_new(
     result
 }
 
-/// The hidden folders `.NAME.synth-*` in `parent`: what runs into `parent/NAME` that were killed
+/// The hidden folders `.NAME.synth-PID-K` in `parent`: what runs into `parent/NAME` that were killed
 /// outright left (a running one's too, which cannot be told apart here), sorted.
 fn leftovers(parent: &Path, name: &str) -> Vec<PathBuf> {
     let prefix = format!(".{name}.synth-");
+    // PID-K exactly, so that a run into `NAME.synth-x` is not taken for one into `NAME`.
+    let ours = |file: &str| {
+        file.strip_prefix(&prefix)
+            .and_then(|rest| rest.split_once('-'))
+            .is_some_and(|(pid, k)| {
+                [pid, k]
+                    .iter()
+                    .all(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+            })
+    };
     let mut out: Vec<PathBuf> = std::fs::read_dir(parent)
         .into_iter()
         .flatten()
         .flatten()
-        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+        .filter(|e| ours(&e.file_name().to_string_lossy()))
         .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
         .map(|e| e.path())
         .collect();
