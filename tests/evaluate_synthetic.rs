@@ -46,6 +46,23 @@ fn a_trial_count_beyond_its_bounds_is_refused_before_any_work() {
     }
 }
 
+/// More degraded-oracle rows than the bound are refused (their random streams would reach the expected
+/// motions'), as is a keep that is no probability.
+#[test]
+fn degraded_oracle_rows_beyond_their_bounds_are_refused() {
+    let f = fixture();
+    let stories = test_stories();
+    for (keep, says) in [(vec![0.5; 101], "at most 100"), (vec![1.5], "in [0, 1]")] {
+        let p = EvaluateParams {
+            trials: 1,
+            oracle_keep: keep,
+            ..EvaluateParams::default()
+        };
+        let e = evaluate(&f.model, &stories, Split::Test, &p, &Control::none()).unwrap_err();
+        assert!(e.to_string().contains(says), "{e}");
+    }
+}
+
 /// The error of an evaluation of the fixture's model on `stories`, as text.
 fn evaluation_error(stories: &[StoryData]) -> String {
     let p = EvaluateParams::default();

@@ -243,6 +243,10 @@ pub const MAX_IOHMM_STATES: usize = 1000;
 /// The most synthesis trials one evaluation runs (each trial synthesizes the whole test split).
 pub const MAX_TRIALS: usize = 100_000;
 
+/// The most degraded-oracle rows one evaluation runs; their random streams (5, 6, …) then stay below
+/// the expected motions' ones.
+pub const MAX_ORACLE_KEEP: usize = 100;
+
 /// The random stream of the expected motion's generation (the methods use 1, 2, …).
 const EXPECTED_STREAM: u64 = 0xE0;
 
@@ -453,6 +457,15 @@ pub fn evaluate(
         return Err(AnalysisError::InvalidParameter {
             name: "oracle_keep",
             reason: format!("a probability in [0, 1], got {k}"),
+        });
+    }
+    if params.oracle_keep.len() > MAX_ORACLE_KEEP {
+        return Err(AnalysisError::InvalidParameter {
+            name: "oracle_keep",
+            reason: format!(
+                "{} rows: at most {MAX_ORACLE_KEEP} (each is a synthesis per trial)",
+                params.oracle_keep.len()
+            ),
         });
     }
     let rate = model.gesture_rate_hz;
