@@ -250,7 +250,7 @@ pub const MAX_ORACLE_KEEP: usize = 100;
 /// The random stream of the expected motion's generation (the methods use 1, 2, …).
 const EXPECTED_STREAM: u64 = 0xE0;
 
-/// The random stream of the IOHMM's expected motion (its output draws and its generation).
+/// The random stream of the IOHMM's expected motion (its state-path draws and its generation).
 const IOHMM_EXPECTED_STREAM: u64 = 0xE1;
 
 /// Trials run side by side before their motions are added to the expected motion's sum.
@@ -580,7 +580,7 @@ pub fn evaluate(
 
     // Methods: 0 Γgp, 1 IOHMM, 2 random segments, 3 oracle, then one degraded oracle per keep. Then
     // the expected motions' runs: `methods` = Γgp along sampled label paths (unless Γgp's own labels
-    // are already drawn, when run 0 is it), `methods + 1` = the IOHMM along sampled outputs.
+    // are already drawn, when run 0 is it), `methods + 1` = the IOHMM along drawn state paths.
     let methods = 4 + params.oracle_keep.len();
     let decoding = params.synthesis.label_decoding;
     let gamma_expected_run = if decoding.is_random() { 0 } else { methods };

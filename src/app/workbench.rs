@@ -1295,7 +1295,8 @@ impl Workbench {
                 };
                 (e.at, line)
             });
-        } else if seen.1 > self.status_seen.1 || seen.2 > self.status_seen.2 {
+        } else if seen.1 != self.status_seen.1 || seen.2 != self.status_seen.2 {
+            // A message (or a new document's messages), or a job that finished without an error.
             self.status_error = None;
         } else if seen.0 < self.status_seen.0
             && let Some((at, _)) = &self.status_error
