@@ -123,6 +123,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 m.eps_n[0], m.eps_n[1], m.eps_m[0], m.eps_m[1], m.eps_e[0], m.eps_e[1]
             )
         };
+        // The mean pose and the expected motions are one motion each: no spread over trials.
+        let one = |name: &str, m: &MethodScores| {
+            eprintln!(
+                "{name:>17}  eps_n {:.4}            eps_m {:.4}            eps_e {:.3}         deg  (one motion)",
+                m.eps_n[0], m.eps_m[0], m.eps_e[0]
+            )
+        };
         eprintln!(
             "{} frames of {:?} ({} trials, {:.1} s)",
             e.frames,
@@ -133,13 +140,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         row("gamma_gp", &e.gamma_gp);
         row("iohmm", &e.iohmm);
         row("random_segments", &e.random_segments);
-        row("mean_pose", &e.mean_pose);
+        one("mean_pose", &e.mean_pose);
         row("oracle_labels", &e.oracle_labels);
         if let Some(x) = &e.gamma_gp_expected {
-            row("gamma_gp_expected", x);
+            one("gamma_gp_expected", x);
         }
         if let Some(x) = &e.iohmm_expected {
-            row("iohmm_expected", x);
+            one("iohmm_expected", x);
         }
         for d in &e.oracle_degraded {
             row(
