@@ -22,6 +22,7 @@ pub mod mesh;
 pub mod metrics;
 pub mod progress;
 pub mod prosody;
+pub mod sampling;
 pub mod signal;
 pub mod synthesis;
 pub mod time;

@@ -17,6 +17,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::sampling::draw_index;
+
 /// Format version of the serialized [`Iohmm`].
 pub const IOHMM_FORMAT_VERSION: u32 = 1;
 
@@ -369,14 +371,7 @@ impl Iohmm {
         // Best output and its log-probability for every (input, state).
         let best_out: Vec<(usize, f64)> = (0..self.n_inputs * s)
             .map(|us| {
-                let row = &self.emit[us * self.n_outputs..(us + 1) * self.n_outputs];
-                let (y, p) = row
-                    .iter()
-                    .enumerate()
-                    .fold(
-                        (0, f64::NEG_INFINITY),
-                        |b, (y, &p)| if p > b.1 { (y, p) } else { b },
-                    );
+                let (y, p) = self.most_likely_output(us / s, us % s);
                 (y, p.ln())
             })
             .collect();
@@ -437,45 +432,38 @@ impl Iohmm {
         rng: &mut R,
     ) -> Result<Vec<usize>, IohmmError> {
         check_data(&[(inputs, inputs)], self.n_inputs, None)?;
-        let (s, g) = (self.n_states, self.n_outputs);
-        let draw = |rng: &mut R, n: usize, p: &dyn Fn(usize) -> f64| -> usize {
-            let mut r: f64 = rng.random::<f64>();
-            for k in 0..n {
-                r -= p(k);
-                if r < 0.0 {
-                    return k;
-                }
-            }
-            // Rounding left a sliver: the last index with any probability.
-            (0..n).rev().find(|&k| p(k) > 0.0).unwrap_or(n - 1)
-        };
+        let s = self.n_states;
         let mut out = Vec::with_capacity(inputs.len());
         let mut state = 0;
         for (t, &ut) in inputs.iter().enumerate() {
+            // The flat rows of `init`, `trans` and `emit` (see the struct's docs).
             state = if t == 0 {
-                draw(rng, s, &|j| self.init_prob(ut, j))
+                draw_index(rng, &self.init[ut * s..][..s])
             } else {
-                let i = state;
-                draw(rng, s, &|j| self.trans_prob(ut, i, j))
+                draw_index(rng, &self.trans[(ut * s + state) * s..][..s])
             };
-            let j = state;
             out.push(match rule {
-                OutputDraw::Sampled => draw(rng, g, &|y| self.emit_prob(ut, j, y)),
-                OutputDraw::MostLikely => self.most_likely_output(ut, j),
+                OutputDraw::Sampled => draw_index(rng, self.emit_row(ut, state)),
+                OutputDraw::MostLikely => self.most_likely_output(ut, state).0,
             });
         }
         Ok(out)
     }
 
-    /// argmax_y P(y | s = j, u) (the first on a tie).
-    fn most_likely_output(&self, u: usize, j: usize) -> usize {
-        (0..self.n_outputs).fold(0, |b, y| {
-            if self.emit_prob(u, j, y) > self.emit_prob(u, j, b) {
-                y
-            } else {
-                b
-            }
-        })
+    /// P(y | s = j, u) for every y.
+    fn emit_row(&self, u: usize, j: usize) -> &[f64] {
+        &self.emit[(u * self.n_states + j) * self.n_outputs..][..self.n_outputs]
+    }
+
+    /// argmax_y P(y | s = j, u) and that probability (the first on a tie).
+    fn most_likely_output(&self, u: usize, j: usize) -> (usize, f64) {
+        self.emit_row(u, j)
+            .iter()
+            .enumerate()
+            .fold(
+                (0, f64::NEG_INFINITY),
+                |b, (y, &p)| if p > b.1 { (y, p) } else { b },
+            )
     }
 
     /// Predicts outputs from inputs (posterior decoding, see the module docs).

@@ -25,6 +25,7 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
 
 use crate::gesture::euler::rotation_from_euler;
+use crate::sampling::draw_index;
 use crate::time::{GESTURE_RATE_HZ, PROSODY_RATE_HZ};
 
 pub const GESTURE_NAMES: [&str; 5] = ["nod", "turn_left", "turn_right", "tilt_left", "tilt_right"];
@@ -491,18 +492,6 @@ pub struct StoryPlan {
 
 fn uniform(rng: &mut ChaCha8Rng, r: [f64; 2]) -> f64 {
     rng.random_range(r[0]..r[1])
-}
-
-fn draw_index(rng: &mut ChaCha8Rng, weights: &[f64]) -> usize {
-    let total: f64 = weights.iter().sum();
-    let mut x = rng.random::<f64>() * total;
-    for (i, w) in weights.iter().enumerate() {
-        if x < *w {
-            return i;
-        }
-        x -= w;
-    }
-    weights.iter().rposition(|w| *w > 0.0).unwrap_or(0)
 }
 
 /// Gesture excursion shape at relative time `u` ∈ [0, 1] (0 at both ends).
