@@ -656,11 +656,11 @@ pub fn evaluate(
             if method == gamma_expected_run {
                 expected[0].clone_from(&synth);
             }
-            if method == iohmm_expected_run {
-                expected[1] = synth;
-                continue;
-            }
-            if method == methods {
+            // An expected motion's own run is summed, not scored by itself.
+            if method >= methods {
+                if method == iohmm_expected_run {
+                    expected[1] = synth;
+                }
                 continue;
             }
             // Slot 0: Γgp's agreement (sampled rules only); then one per degraded row.
@@ -707,8 +707,7 @@ pub fn evaluate(
         }
     }
     let n = params.trials as f64;
-    let mut expected_rows = Vec::with_capacity(2);
-    for sum in &sums {
+    let expected_row = |sum: &[[f64; 3]]| -> Result<MethodScores, AnalysisError> {
         let expected: Vec<[f64; 3]> = sum.iter().map(|a| a.map(|v| v / n)).collect();
         let m = measure(
             &original,
@@ -718,10 +717,10 @@ pub fn evaluate(
             rate,
             params.max_lag_s,
         )?;
-        expected_rows.push(scores(std::slice::from_ref(&m)));
-    }
-    let iohmm_expected = expected_rows.pop();
-    let gamma_gp_expected = expected_rows.pop();
+        Ok(scores(std::slice::from_ref(&m)))
+    };
+    let gamma_gp_expected = Some(expected_row(&sums[0])?);
+    let iohmm_expected = Some(expected_row(&sums[1])?);
     let oracle_degraded = params
         .oracle_keep
         .iter()

@@ -603,13 +603,9 @@ fn training_target(state: &State) -> Option<(std::path::PathBuf, String)> {
 /// of the inputs being saved; otherwise it is not what the saved file may name, and the saved
 /// file's own record stays (found stale on open, if it is). Notes go to the status bar.
 pub fn prepare_save(s: &mut State) -> anyhow::Result<()> {
-    let (Some(path), Some(fp)) = (s.ws.path.clone(), s.ws.file.models.fingerprint.clone()) else {
+    let Some((path, fp)) = recorded_scratch(s) else {
         return Ok(());
     };
-    let recorded = s.ws.file.models.analysis.clone().unwrap_or_default();
-    if !is_scratch_model_file(&recorded) || s.ws.protected().is_some() {
-        return Ok(());
-    }
     if tokens(s).fingerprint == fp {
         s.ws.promote_scratch(&path)?;
     } else {
@@ -624,14 +620,10 @@ pub fn prepare_save(s: &mut State) -> anyhow::Result<()> {
 /// inputs are those of the saved workspace (a training from unsaved edits that finished after they
 /// were saved, or after they were undone): "Don't save" must not drop it then.
 fn promote_if_saved(s: &mut State) -> anyhow::Result<()> {
-    let (Some(path), Some(fp)) = (s.ws.path.clone(), s.ws.file.models.fingerprint.clone()) else {
+    let Some((path, fp)) = recorded_scratch(s) else {
         return Ok(());
     };
-    let recorded = s.ws.file.models.analysis.clone().unwrap_or_default();
-    if !is_scratch_model_file(&recorded)
-        || s.ws.protected().is_some()
-        || saved_fingerprint(s).as_deref() != Some(fp.as_str())
-    {
+    if saved_fingerprint(s).as_deref() != Some(fp.as_str()) {
         return Ok(());
     }
     s.ws.promote_scratch(&path)?;
@@ -641,6 +633,15 @@ fn promote_if_saved(s: &mut State) -> anyhow::Result<()> {
         s.ws.record_model(&rel, &fp)?;
     }
     Ok(())
+}
+
+/// The workspace file and the fingerprint of the scratch model the open document records, when it
+/// records one and the workspace may be written ([`prepare_save`], [`promote_if_saved`]).
+fn recorded_scratch(s: &State) -> Option<(std::path::PathBuf, String)> {
+    let path = s.ws.path.clone()?;
+    let fp = s.ws.file.models.fingerprint.clone()?;
+    let recorded = s.ws.file.models.analysis.as_deref().unwrap_or_default();
+    (is_scratch_model_file(recorded) && s.ws.protected().is_none()).then_some((path, fp))
 }
 
 /// Whether a model saved at `at` (a [`training_target`]) is still this workspace's: its model file or

@@ -1200,24 +1200,19 @@ impl Workbench {
     fn status_bar(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             let status = self.jobs.status();
+            // Every frame, jobs or not, so that the error shown is the newest event's.
             self.update_status_line();
             if status.is_empty() {
-                match self.status_error.as_ref().map(|(_, e)| e) {
-                    Some(e) => {
+                match self.status_text() {
+                    (true, e) => {
                         ui.colored_label(theme::BAD, "⚠");
                         ui.colored_label(theme::BAD, e).on_hover_text(
                             "the newest error; the error list on the right has them all",
                         );
                     }
-                    None => {
+                    (false, m) => {
                         ui.colored_label(theme::GOOD, "•");
-                        ui.weak(
-                            self.state
-                                .messages
-                                .last()
-                                .cloned()
-                                .unwrap_or_else(|| "Ready".into()),
-                        );
+                        ui.weak(m);
                     }
                 }
             }
@@ -1308,17 +1303,27 @@ impl Workbench {
         self.status_seen = seen;
     }
 
-    /// The status line's text when no job runs (tests).
-    pub fn status_line(&mut self) -> String {
+    /// What the status line shows when no job runs: whether it is an error, and its text.
+    fn status_text(&mut self) -> (bool, String) {
         self.update_status_line();
         match &self.status_error {
-            Some((_, e)) => format!("⚠ {e}"),
-            None => self
-                .state
-                .messages
-                .last()
-                .cloned()
-                .unwrap_or_else(|| "Ready".into()),
+            Some((_, e)) => (true, e.clone()),
+            None => (
+                false,
+                self.state
+                    .messages
+                    .last()
+                    .cloned()
+                    .unwrap_or_else(|| "Ready".into()),
+            ),
+        }
+    }
+
+    /// The status line's text when no job runs, an error marked "⚠ " (tests).
+    pub fn status_line(&mut self) -> String {
+        match self.status_text() {
+            (true, e) => format!("⚠ {e}"),
+            (false, m) => m,
         }
     }
 

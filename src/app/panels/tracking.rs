@@ -182,7 +182,11 @@ impl TrackingPanel {
                     ),
                     ("right camera", &mut self.right),
                 ];
-                for (name, tex) in views.into_iter().take(if stereo { 2 } else { 1 }) {
+                for (k, (name, tex)) in views
+                    .into_iter()
+                    .take(if stereo { 2 } else { 1 })
+                    .enumerate()
+                {
                     ui.vertical(|ui| {
                         ui.label(RichText::new(name).weak());
                         let size = egui::vec2(w, video_h - 24.0);
@@ -209,7 +213,8 @@ impl TrackingPanel {
                                             ),
                                             egui::Color32::WHITE,
                                         );
-                                        if name != "right camera"
+                                        // The tracker's overlay is of the first (left) view.
+                                        if k == 0
                                             && let Some(o) = &overlay
                                         {
                                             draw_overlay(ui.painter(), r, scale, o);
