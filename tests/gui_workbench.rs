@@ -597,41 +597,18 @@ fn angles_tracked_into_the_corpus_show_with_lost_frames_and_overlay() {
         eprintln!("skipping: needs the GPU adapter and ffmpeg (video stories)");
         return;
     }
-    use headgesture::vision::run::DETAILS_HEADER;
     // story1 loses its workspace entry (the demo points it at the true angles) and gets what
     // `headgesture track --corpus` writes instead: tracked/story1.csv and tracked/story1.frames.csv.
     let (dir, ws_path) = workspace_without_story1_angles();
-    let corpus = dir.path().join("corpus");
-    let tracked = corpus.join("tracked");
-    std::fs::create_dir_all(&tracked).unwrap();
-    std::fs::copy(
-        corpus.join("truth/story1/angles.csv"),
-        tracked.join("story1.csv"),
-    )
-    .unwrap();
-    let cols = DETAILS_HEADER.split(',').count();
-    let row = |frame: usize, quality: &str, ellipse: &str, points: &str| {
-        let mut c = vec![String::new(); cols];
-        c[0] = frame.to_string();
-        c[2] = quality.into();
-        for (i, v) in ellipse
-            .split(' ')
-            .enumerate()
-            .filter(|_| !ellipse.is_empty())
-        {
-            c[11 + i] = v.into();
-        }
-        c[cols - 1] = points.into();
-        c.join(",")
-    };
-    let details = [
-        DETAILS_HEADER.to_string(),
-        row(0, "reference", "32 24 10 14 5", "30.5 20.25;33 26"),
-        row(1, "incremental", "32 24 10 14 5", "30.5 20.25"),
-        row(5, "no_face", "", ""),
-    ]
-    .join("\n");
-    std::fs::write(tracked.join("story1.frames.csv"), details).unwrap();
+    let tracked = dir.path().join("corpus/tracked");
+    track_story1_into(
+        &dir.path().join("corpus"),
+        &[
+            (0, "reference", "32 24 10 14 5", "30.5 20.25;33 26"),
+            (1, "incremental", "32 24 10 14 5", "30.5 20.25"),
+            (5, "no_face", "", ""),
+        ],
+    );
 
     let mut h = harness(Start::File(ws_path.clone()), SIZE);
     settle(&mut h);
@@ -823,6 +800,33 @@ fn workspace_without_story1_angles() -> (tempfile::TempDir, std::path::PathBuf) 
 }
 
 /// Every file under `dir` (relative path → bytes).
+/// Writes what `headgesture track --corpus` leaves for story1: `tracked/story1.csv` (here the true
+/// angles) and `tracked/story1.frames.csv` with one row per (frame, quality, ellipse "cx cy a b deg" or
+/// "", landmark points "x y;x y" or "").
+fn track_story1_into(corpus: &std::path::Path, rows: &[(usize, &str, &str, &str)]) {
+    use headgesture::vision::run::DETAILS_HEADER;
+    let tracked = corpus.join("tracked");
+    std::fs::create_dir_all(&tracked).unwrap();
+    std::fs::copy(
+        corpus.join("truth/story1/angles.csv"),
+        tracked.join("story1.csv"),
+    )
+    .unwrap();
+    let cols = DETAILS_HEADER.split(',').count();
+    let mut lines = vec![DETAILS_HEADER.to_string()];
+    for &(frame, quality, ellipse, points) in rows {
+        let mut c = vec![String::new(); cols];
+        c[0] = frame.to_string();
+        c[2] = quality.into();
+        for (i, v) in ellipse.split_whitespace().enumerate() {
+            c[11 + i] = v.into();
+        }
+        c[cols - 1] = points.into();
+        lines.push(c.join(","));
+    }
+    std::fs::write(tracked.join("story1.frames.csv"), lines.join("\n")).unwrap();
+}
+
 fn tree(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     let mut out = std::collections::BTreeMap::new();
     let mut stack = vec![dir.to_path_buf()];
@@ -1154,4 +1158,222 @@ fn recent_workspaces_are_kept_listed_and_opened() {
     h.run_steps(2);
     assert!(!wb(&mut h).state.ws.is_dirty(), "saved");
     assert_eq!(listed(), [ws_path, other, copy, gone]);
+}
+
+/// The Cancel of the status bar stops a long job, and the status line then says which job it stopped
+/// and that it was cancelled (a cancelled job has no result and no error to show otherwise). Only frames
+/// are stepped after the click, as the window would run them (no `pump`, which says it too).
+#[test]
+fn a_cancel_says_so_in_the_status_line() {
+    use std::time::Instant;
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (dir, ws) = workspace_copy();
+    let mut h = harness(Start::File(ws), SIZE);
+    settle(&mut h);
+    let corpus_before = wb(&mut h).state.ws.corpus_path();
+    nav(&mut h, Panel::Import);
+    h.get_by_label("Create a corpus").click();
+    h.run_steps(3);
+    // A synthetic speaker far too long to finish before the Cancel: 50 stories (the most the form's
+    // field keeps) of 5 minutes' speech, about 10 s on two cores; a Cancel stops it within a story.
+    {
+        let f = &mut wb(&mut h).panels.import.create;
+        f.choose_file = false;
+        f.synth.stories = 50;
+        f.synth.story_seconds = 300.0;
+        f.synth.seed = 11;
+        f.synth.video = false;
+    }
+    h.run_steps(2);
+    assert_eq!(wb(&mut h).jobs.pending(), 0, "no job runs before Generate");
+    h.get_by_label("Generate").click();
+    h.run_steps(3);
+    let out = dir.path().join("corpora/synthetic-seed11");
+    let name = format!("Generating a synthetic speaker in {}", out.display());
+    // Still running: the status bar shows the job with its Cancel (the only one).
+    let names: Vec<String> = wb(&mut h)
+        .jobs
+        .status()
+        .iter()
+        .map(|s| s.name.clone())
+        .collect();
+    assert_eq!(names, std::slice::from_ref(&name), "the generation runs");
+    // Until its first progress report the status bar shows the name alone; the stage and its counts
+    // then lengthen the text. The Cancel must stay where the eye found it (it once followed the text
+    // and jumped 230 points right when the stage appeared, so that a click aimed at it missed).
+    let cancel_at = h.get_by_label("Cancel").rect();
+    let t0 = Instant::now();
+    while h.query_by_label_contains(&format!("{name} — ")).is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "the status bar shows no progress of {name:?}"
+        );
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(wb(&mut h).jobs.is_busy("new corpus"), "still running");
+    let moved = h.get_by_label("Cancel").rect();
+    assert!(
+        (moved.min - cancel_at.min).length() < 0.5,
+        "the Cancel moved when the stage appeared: {cancel_at:?} → {moved:?}"
+    );
+    h.get_by_label("Cancel").click();
+    h.run_steps(2);
+    assert!(
+        !wb(&mut h).jobs.is_busy("new corpus"),
+        "the Cancel reached the job: {:?}",
+        wb(&mut h).jobs.status()
+    );
+    let t0 = Instant::now();
+    while wb(&mut h).jobs.pending() > 0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the cancelled generation has not stopped after 30 s: {:?}",
+            wb(&mut h)
+                .jobs
+                .status()
+                .iter()
+                .map(|s| (s.name.clone(), s.cancelling))
+                .collect::<Vec<_>>()
+        );
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.run_steps(2);
+    // It was cancelled, not finished: nothing was opened and nothing is left where it wrote.
+    assert!(
+        wb(&mut h).jobs.errors().is_empty(),
+        "a cancel is not an error: {:?}",
+        wb(&mut h).jobs.errors()
+    );
+    assert_eq!(wb(&mut h).state.ws.corpus_path(), corpus_before);
+    assert!(!out.exists(), "nothing at {}", out.display());
+    let expected = format!("{name}: cancelled");
+    let line = wb(&mut h).status_line();
+    assert_eq!(
+        line, expected,
+        "the status line says what the Cancel stopped"
+    );
+    assert!(
+        h.query_by_label(&expected).is_some(),
+        "the status bar shows {expected:?}"
+    );
+}
+
+/// A story with one video (not a stereo pair) shows one view, named as such and as wide as the panel,
+/// with no empty "right camera" beside it; the hints say "the view", name the Track button as it reads,
+/// and, once tracked, explain the tracker's reference frame.
+#[test]
+fn a_single_video_story_tracks_in_one_full_width_view() {
+    use headgesture::corpus::{Manifest, Motion};
+    if gpu_or_skip().is_none() || !headgesture::video::ffmpeg_available() {
+        eprintln!("skipping: needs the GPU adapter and ffmpeg (video stories)");
+        return;
+    }
+    // story1's left video becomes the story's one video (`"kind": "video"`).
+    let (dir, ws_path) = workspace_copy();
+    let manifest_path = dir.path().join("corpus/corpus.json");
+    let mut m: Manifest =
+        serde_json::from_str(&std::fs::read_to_string(&manifest_path).unwrap()).unwrap();
+    assert_eq!(m.stories[0].id, "story1");
+    let Motion::Stereo { left, rate_hz, .. } = m.stories[0].motion.clone() else {
+        panic!("story1 is a stereo pair: {:?}", m.stories[0].motion)
+    };
+    m.stories[0].motion = Motion::Video {
+        path: left,
+        intrinsics: None,
+        rate_hz,
+    };
+    m.save(&manifest_path).unwrap();
+
+    // What the Tracking panel paints (not AccessKit labels): the texts, and the black view rectangles.
+    fn painted(h: &Bench<'_>) -> (Vec<String>, Vec<egui::Rect>) {
+        fn walk(s: &egui::Shape, texts: &mut Vec<String>, views: &mut Vec<egui::Rect>) {
+            match s {
+                egui::Shape::Vec(v) => v.iter().for_each(|s| walk(s, texts, views)),
+                egui::Shape::Text(t) => texts.push(t.galley.text().to_owned()),
+                egui::Shape::Rect(r)
+                    if r.fill == egui::Color32::BLACK
+                        && r.rect.width() > 100.0
+                        && r.rect.height() > 100.0 =>
+                {
+                    views.push(r.rect)
+                }
+                _ => {}
+            }
+        }
+        let (mut texts, mut views) = (Vec::new(), Vec::new());
+        for c in &h.output().shapes {
+            walk(&c.shape, &mut texts, &mut views);
+        }
+        (texts, views)
+    }
+    let one_full_width_view = |h: &mut Bench<'_>| {
+        assert!(
+            h.query_by_label("the camera (a single video)").is_some(),
+            "the one view is named as such"
+        );
+        for text in ["right camera", "left camera"] {
+            assert!(h.query_by_label(text).is_none(), "no {text:?} view");
+        }
+        let (texts, views) = painted(h);
+        assert!(
+            !texts.iter().any(|t| t.contains("no video for this view")),
+            "no empty view: {texts:?}"
+        );
+        // The panel list is 196 points wide; the rest, less margins, is the view's.
+        let central = SIZE[0] - 196.0;
+        assert!(
+            views.len() == 1 && views[0].width() > 0.9 * central,
+            "one view, about {central} points wide: {views:?}"
+        );
+    };
+
+    let mut h = harness(Start::File(ws_path.clone()), SIZE);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        let v = w.state.session.stories[0].video.as_ref().expect("a video");
+        assert!(v.right.is_none(), "story1 has one video: {v:?}");
+    }
+    nav(&mut h, Panel::Tracking);
+    h.run_steps(3);
+    one_full_width_view(&mut h);
+    // Not tracked yet (the workspace's angles are the true ones): the hint names the Track button.
+    assert!(h.query_by_label("▶ Track this story").is_some());
+    let hint = "drawn on the view by a tracking run of this workbench or of the CLI \
+                (▶ Track this story, above;";
+    assert!(h.query_by_label_contains(hint).is_some(), "{hint}");
+    drop(h);
+
+    // Tracked into the corpus (as `headgesture track --corpus` writes it, with a details CSV): the
+    // button reads "Track again", and the note explains the angles' reference frame.
+    let mut file = WorkspaceFile::load(&ws_path).unwrap();
+    assert!(file.tracked.remove("story1").is_some());
+    file.save(&ws_path).unwrap();
+    track_story1_into(
+        &dir.path().join("corpus"),
+        &[(0, "reference", "32 24 10 14 5", "30.5 20.25")],
+    );
+    let mut h = harness(Start::File(ws_path), SIZE);
+    settle(&mut h);
+    {
+        let w = wb(&mut h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        let a = w.state.session.stories[0].angles.as_ref().expect("angles");
+        assert!(a.source.contains("tracked/story1.csv"), "{}", a.source);
+    }
+    nav(&mut h, Panel::Tracking);
+    h.run_steps(3);
+    one_full_width_view(&mut h);
+    assert!(h.query_by_label("▶ Track again").is_some());
+    for note in [
+        "On the view: the fitted face ellipse",
+        "in the tracker's reference frame",
+    ] {
+        assert!(h.query_by_label_contains(note).is_some(), "{note}");
+    }
 }

@@ -1238,13 +1238,15 @@ impl Workbench {
                     egui::Stroke::new(1.0, egui::Color32::from_gray(0x55)),
                     egui::StrokeKind::Inside,
                 );
-                ui.label(format!("{}{stage}", st.name))
-                    .on_hover_text(format!("{:.0} s", st.elapsed.as_secs_f64()));
+                // The Cancel before the text, so that it stays where it is while the stage and its
+                // counts change length (after the text it moved with every progress report).
                 if st.cancelling {
                     ui.weak("cancelling…");
                 } else if ui.small_button("Cancel").clicked() {
                     cancel.push(st.id);
                 }
+                ui.label(format!("{}{stage}", st.name))
+                    .on_hover_text(format!("{:.0} s", st.elapsed.as_secs_f64()));
                 ui.separator();
             }
             if status.len() > 3 {
