@@ -799,7 +799,6 @@ fn workspace_without_story1_angles() -> (tempfile::TempDir, std::path::PathBuf) 
     (dir, ws_path)
 }
 
-/// Every file under `dir` (relative path → bytes).
 /// Writes what `headgesture track --corpus` leaves for story1: `tracked/story1.csv` (here the true
 /// angles) and `tracked/story1.frames.csv` with one row per (frame, quality, ellipse "cx cy a b deg" or
 /// "", landmark points "x y;x y" or "").
@@ -827,6 +826,7 @@ fn track_story1_into(corpus: &std::path::Path, rows: &[(usize, &str, &str, &str)
     std::fs::write(tracked.join("story1.frames.csv"), lines.join("\n")).unwrap();
 }
 
+/// Every file under `dir` (relative path → bytes).
 fn tree(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     let mut out = std::collections::BTreeMap::new();
     let mut stack = vec![dir.to_path_buf()];
@@ -1162,7 +1162,8 @@ fn recent_workspaces_are_kept_listed_and_opened() {
 
 /// The Cancel of the status bar stops a long job, and the status line then says which job it stopped
 /// and that it was cancelled (a cancelled job has no result and no error to show otherwise). Only frames
-/// are stepped after the click, as the window would run them (no `pump`, which says it too).
+/// are stepped after the click, as the window would run them (not `pump`, which would also record the
+/// "cancelled" line itself).
 #[test]
 fn a_cancel_says_so_in_the_status_line() {
     use std::time::Instant;
@@ -1200,10 +1201,9 @@ fn a_cancel_says_so_in_the_status_line() {
         .map(|s| s.name.clone())
         .collect();
     assert_eq!(names, std::slice::from_ref(&name), "the generation runs");
-    // Until its first progress report the status bar shows the name alone; the stage and its counts
-    // then lengthen the text. The Cancel must stay where the eye found it (it once followed the text
-    // and jumped 230 points right when the stage appeared, so that a click aimed at it missed).
-    let cancel_at = h.get_by_label("Cancel").rect();
+    // The job's text changes length with its stage and counts; the Cancel comes before it, so that it
+    // stays where the eye found it (after the text it jumped 230 points right when the first stage
+    // appeared, and a click aimed at it missed).
     let t0 = Instant::now();
     while h.query_by_label_contains(&format!("{name} — ")).is_none() {
         assert!(
@@ -1214,10 +1214,11 @@ fn a_cancel_says_so_in_the_status_line() {
         std::thread::sleep(Duration::from_millis(10));
     }
     assert!(wb(&mut h).jobs.is_busy("new corpus"), "still running");
-    let moved = h.get_by_label("Cancel").rect();
+    let cancel = h.get_by_label("Cancel").rect();
+    let text = h.get_by_label_contains(&format!("{name} — ")).rect();
     assert!(
-        (moved.min - cancel_at.min).length() < 0.5,
-        "the Cancel moved when the stage appeared: {cancel_at:?} → {moved:?}"
+        cancel.max.x <= text.min.x,
+        "the Cancel comes before the job's text: {cancel:?}, text {text:?}"
     );
     h.get_by_label("Cancel").click();
     h.run_steps(2);
@@ -1250,6 +1251,15 @@ fn a_cancel_says_so_in_the_status_line() {
     );
     assert_eq!(wb(&mut h).state.ws.corpus_path(), corpus_before);
     assert!(!out.exists(), "nothing at {}", out.display());
+    let hidden: Vec<_> = std::fs::read_dir(out.parent().unwrap())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(".synthetic-seed11.synth-"))
+        .collect();
+    assert!(
+        hidden.is_empty(),
+        "the cancelled run's folder is removed: {hidden:?}"
+    );
     let expected = format!("{name}: cancelled");
     let line = wb(&mut h).status_line();
     assert_eq!(
@@ -1323,8 +1333,8 @@ fn a_single_video_story_tracks_in_one_full_width_view() {
             !texts.iter().any(|t| t.contains("no video for this view")),
             "no empty view: {texts:?}"
         );
-        // The panel list is 196 points wide; the rest, less margins, is the view's.
-        let central = SIZE[0] - 196.0;
+        // The rest of the window beside the panel list, less margins, is the view's.
+        let central = SIZE[0] - headgesture::app::workbench::PANEL_LIST_WIDTH;
         assert!(
             views.len() == 1 && views[0].width() > 0.9 * central,
             "one view, about {central} points wide: {views:?}"

@@ -5,11 +5,11 @@ For each seed: `corpus synth --no-video` (4 × 90 s, stories 1–3 train, 4 test
 between runs: an existing corpus or model is reused), `analyze`, `evaluate` (100 trials), then prints
 per seed the chosen M's against the planted counts with the adjusted Rand indices, and ε_n / ε_m / ε_e
 of every method with Γgp's label agreement and the degraded-oracle rows, plus the planted per-frame
-ceiling of tools/planted_bayes.py, and last each seed's check of the issue-6 goals: as the issue
-words them, and as revised for ε_m / ε_e (README; also written to `--goals-json PATH`). Extra
-arguments after `--` go to `evaluate` (for example `-- --label-decoding sampled`). `--coupling C`
-generates speakers whose joint patterns put C on their primary prosody pattern instead of the default
-0.7 (`corpus synth --coupling`), in OUT/cCseedS.
+ceiling of tools/planted_bayes.py, and last each seed's check of the issue-6 goals as the issue
+words them, with Γgp's expected motion against the baselines' beside them (also written to
+`--goals-json PATH`). Extra arguments after `--` go to `evaluate` (for example
+`-- --label-decoding sampled`). `--coupling C` generates speakers whose joint patterns put C on their
+primary prosody pattern instead of the default 0.7 (`corpus synth --coupling`), in OUT/cCseedS.
 
     python3 tools/seed_table.py [--bin target/release/headgesture] [--out /tmp/seeds] [--seeds 1-6]
         [--coupling C] [--m-rule alpha_knee|crossing] [--goals-json PATH] [-- ARGS]
@@ -48,41 +48,39 @@ def fmt(m):
 
 
 MEASURES = ("eps_n", "eps_m", "eps_e")
-BOTH = ["issue", "revised"]
 
 
 def goals(an, ev):
-    """The issue-6 goals of one synthetic speaker, each as {goal, measured, met, wordings}.
+    """The issue-6 goals of one synthetic speaker, each as {goal, measured, met, counted}.
 
-    As the issue words them: Stage I gesture ARI >= 0.8, the suggested gesture and prosody M within +-1 of
-    the planted counts, and Γgp's Table 1 row (the §4 synthesis, mean over the trials) below each of the
-    IOHMM's, random segments' and the mean pose's on each measure. As revised (README): the same, except
-    that on ε_m and ε_e Γgp must beat random segments only. The comparisons the revision drops are still
-    checked and printed, with Γgp's expected motion against the IOHMM's and the mean pose's ("reported":
-    counted in neither wording). Lower is better on every measure; a tie is not a win.
+    Counted (the goals as the issue words them): Stage I gesture ARI >= 0.8, the suggested gesture and
+    prosody M within +-1 of the planted counts, and Γgp's Table 1 row (the §4 synthesis, mean over the
+    trials) below each of the IOHMM's, random segments' and the mean pose's on each measure. Reported
+    beside them, not counted: Γgp's expected motion against the IOHMM's and the mean pose's on ε_m and
+    ε_e, where it exists (evaluate of stop 26 on). Lower is better on every measure; a tie is not a win.
     """
-    r = an["recovery"]
-    out = [
-        {"goal": "Stage I gesture ARI >= 0.8", "measured": round(r["gesture_ari"], 3),
-         "met": r["gesture_ari"] >= 0.8, "wordings": BOTH},
-    ]
-    for i, stream in enumerate(("gesture", "prosody")):
-        chosen, planted = r["chosen"][i], r["planted"][i]
-        out.append({"goal": f"suggested {stream} M = planted {planted} +- 1", "measured": chosen,
-                    "met": abs(chosen - planted) <= 1, "wordings": BOTH})
+    out = []
+    r = an.get("recovery")
+    if r:
+        out.append({"goal": "Stage I gesture ARI >= 0.8", "measured": round(r["gesture_ari"], 3),
+                    "met": r["gesture_ari"] >= 0.8, "counted": True})
+        for i, stream in enumerate(("gesture", "prosody")):
+            chosen, planted = r["chosen"][i], r["planted"][i]
+            out.append({"goal": f"suggested {stream} M = planted {planted} +- 1", "measured": chosen,
+                        "met": abs(chosen - planted) <= 1, "counted": True})
 
-    def beats(row, other, m, wordings):
+    def beats(row, other, m, counted):
         a, b = ev[row][m][0], ev[other][m][0]
         return {"goal": f"{row} < {other} on {m}", "measured": [round(a, 4), round(b, 4)], "met": a < b,
-                "wordings": wordings}
+                "counted": counted}
 
     for m in MEASURES:
         for other in ("iohmm", "random_segments", "mean_pose"):
-            both = m == "eps_n" or other == "random_segments"
-            out.append(beats("gamma_gp", other, m, BOTH if both else ["issue"]))
-    for m in MEASURES[1:]:
-        for other in ("iohmm_expected", "mean_pose"):
-            out.append(beats("gamma_gp_expected", other, m, []))
+            out.append(beats("gamma_gp", other, m, True))
+    if "gamma_gp_expected" in ev and "iohmm_expected" in ev:
+        for m in MEASURES[1:]:
+            for other in ("iohmm_expected", "mean_pose"):
+                out.append(beats("gamma_gp_expected", other, m, False))
     return out
 
 
@@ -143,19 +141,19 @@ def main():
             cells = "; ".join(f"{o['agreement'][0]:.2f} → {fmt(o['scores'])}" for o in ev.get("oracle_degraded", []))
             print(f"| {s} | {cells} |")
     print()
+    # The goals name the default speaker (seed 1); other seeds, couplings or evaluate options are checked
+    # against them all the same.
     print("| seed | goal | measured | met |")
     print("|---|---|---|---|")
     checks = {}
     for s, an, ev, _ in rows:
         checks[s] = goals(an, ev)
         for g in checks[s]:
-            tag = "" if g["wordings"] == BOTH else f" ({g['wordings'][0]} only)" if g["wordings"] else " (reported)"
+            tag = "" if g["counted"] else " (reported)"
             print(f"| {s} | {g['goal']}{tag} | {g['measured']} | {'yes' if g['met'] else '**no**'} |")
     for s, gs in checks.items():
-        for wording in BOTH:
-            sel = [g for g in gs if wording in g["wordings"]]
-            print(f"seed {s}, goals as {'the issue words them' if wording == 'issue' else 'revised'}: "
-                  f"{sum(g['met'] for g in sel)} of {len(sel)} met")
+        counted = [g for g in gs if g["counted"]]
+        print(f"seed {s}: {sum(g['met'] for g in counted)} of {len(counted)} goals met")
     if a.goals_json:
         pathlib.Path(a.goals_json).write_text(json.dumps({str(s): gs for s, gs in checks.items()}, indent=1))
 

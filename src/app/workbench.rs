@@ -235,6 +235,9 @@ pub struct AppCtx<'a> {
     pub presenter: &'a mut bool,
 }
 
+/// The width of the panel list on the left, in points (the rest of the window is the panel's).
+pub const PANEL_LIST_WIDTH: f32 = 196.0;
+
 pub struct Workbench {
     pub state: State,
     pub jobs: Jobs<State>,
@@ -695,7 +698,7 @@ impl Workbench {
                 .show(ui, |ui| self.status_bar(ui));
             egui::Panel::left("panel list")
                 .resizable(false)
-                .exact_size(196.0)
+                .exact_size(PANEL_LIST_WIDTH)
                 .frame(
                     egui::Frame::new()
                         .fill(egui::Color32::from_rgb(0x13, 0x15, 0x19))
@@ -1238,8 +1241,9 @@ impl Workbench {
                     egui::Stroke::new(1.0, egui::Color32::from_gray(0x55)),
                     egui::StrokeKind::Inside,
                 );
-                // The Cancel before the text, so that it stays where it is while the stage and its
-                // counts change length (after the text it moved with every progress report).
+                // The Cancel before the text, so that the newest job's stays where it is while the
+                // stage and its counts change length (after the text it moved with every progress
+                // report). Those of older jobs still move with the text before them.
                 if st.cancelling {
                     ui.weak("cancelling…");
                 } else if ui.small_button("Cancel").clicked() {
