@@ -405,10 +405,7 @@ fn save_as_before_a_switch_refuses_the_workspace_being_opened() {
         return;
     }
     let (dir, ws_path) = workspace_copy();
-    let other = dir.path().join("other.json");
-    let mut other_file = WorkspaceFile::load(&ws_path).unwrap();
-    other_file.params.stage1.m_max = 9;
-    other_file.save(&other).unwrap();
+    let other = other_workspace(&ws_path);
     let other_text = std::fs::read_to_string(&other).unwrap();
     let mut h = harness(Start::File(ws_path.clone()), SIZE);
     settle(&mut h);
@@ -797,6 +794,16 @@ fn workspace_without_story1_angles() -> (tempfile::TempDir, std::path::PathBuf) 
     assert!(file.tracked.remove("story1").is_some());
     file.save(&ws_path).unwrap();
     (dir, ws_path)
+}
+
+/// `other.json` beside `ws_path`: the same workspace with another largest Stage I M (9), to tell the two
+/// apart once opened.
+fn other_workspace(ws_path: &std::path::Path) -> std::path::PathBuf {
+    let other = ws_path.with_file_name("other.json");
+    let mut file = WorkspaceFile::load(ws_path).unwrap();
+    file.params.stage1.m_max = 9;
+    file.save(&other).unwrap();
+    other
 }
 
 /// Writes what `headgesture track --corpus` leaves for story1: `tracked/story1.csv` (here the true
@@ -1386,4 +1393,95 @@ fn a_single_video_story_tracks_in_one_full_width_view() {
     ] {
         assert!(h.query_by_label_contains(note).is_some(), "{note}");
     }
+}
+
+/// On a desktop without a file chooser (a bare X session), every file dialog asks for a typed path
+/// instead: the typed path is taken in the workspace's folder and arrives as the dialog's answer would
+/// (here: open another workspace, then save it as a new one), a missing file is named before the button
+/// is pressed and cannot be opened, and Cancel asks nothing more.
+#[test]
+fn without_a_file_chooser_a_typed_path_stands_in_for_the_dialog() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (dir, ws_path) = workspace_copy();
+    let other = other_workspace(&ws_path);
+    let mut h = harness(Start::File(ws_path.clone()), SIZE);
+    settle(&mut h);
+    // As after a dialog that could not open (the tests' dialogs never open).
+    wb(&mut h).state.no_file_chooser = true;
+    let menu = |h: &mut Bench<'_>, item: &str| {
+        h.get_by_label("Workspace").click();
+        h.run_steps(2);
+        h.get_by_label(item).click();
+        h.run_steps(2);
+        run_until(h, |h| !wb(h).jobs.is_busy("dialog"));
+        h.run_steps(2);
+    };
+    let path_field = |h: &mut Bench<'_>, text: &str| {
+        h.get_by_label("Path").focus();
+        h.run_steps(1);
+        h.get_by_label("Path").type_text(text);
+        h.run_steps(2);
+    };
+
+    // Open…: a missing file is named, and its Open does nothing.
+    menu(&mut h, "Open…");
+    assert!(
+        h.query_by_label("Type a path").is_some(),
+        "the prompt opens"
+    );
+    path_field(&mut h, "nope.json");
+    let missing = dir.path().join("nope.json");
+    assert!(
+        h.query_by_label(&format!("no such file: {}", missing.display()))
+            .is_some(),
+        "the missing file is named"
+    );
+    h.get_by_label("Open").click();
+    h.run_steps(3);
+    assert!(h.query_by_label("Type a path").is_some(), "still asking");
+    assert_eq!(wb(&mut h).state.ws.path.as_deref(), Some(ws_path.as_path()));
+    h.get_by_label("Cancel").click();
+    h.run_steps(3);
+    assert!(h.query_by_label("Type a path").is_none(), "cancelled");
+    assert!(wb(&mut h).state.path_prompt.is_none());
+
+    // A relative path, in the workspace's folder.
+    menu(&mut h, "Open…");
+    path_field(&mut h, "other.json");
+    h.get_by_label("Open").click();
+    settle_ok(&mut h);
+    assert_eq!(
+        wb(&mut h).state.ws.path.as_deref(),
+        Some(other.as_path()),
+        "opened the typed workspace"
+    );
+    assert_eq!(wb(&mut h).state.ws.file.params.stage1.m_max, 9);
+
+    // Save as…: the proposed name is there to edit; a new name writes a new workspace.
+    menu(&mut h, "Save as…");
+    assert_eq!(
+        wb(&mut h)
+            .state
+            .path_prompt
+            .as_ref()
+            .map(|p| p.text.clone()),
+        Some("workspace.json".to_owned()),
+        "the proposed file name"
+    );
+    assert!(
+        h.query_by_label_contains("exists and will be replaced")
+            .is_some(),
+        "an existing file is said to be replaced"
+    );
+    wb(&mut h).state.path_prompt.as_mut().unwrap().text.clear();
+    h.run_steps(1);
+    path_field(&mut h, "saved copy.json");
+    h.get_by_label("Save").click();
+    settle_ok(&mut h);
+    let saved = dir.path().join("saved copy.json");
+    assert_eq!(WorkspaceFile::load(&saved).unwrap().params.stage1.m_max, 9);
+    assert_eq!(wb(&mut h).state.ws.path.as_deref(), Some(saved.as_path()));
+    assert!(h.query_by_label("Type a path").is_none());
 }

@@ -202,6 +202,13 @@ pub struct State {
     pub analysis: panels::AnalysisState,
     /// The recently used workspaces ("Open recent").
     pub recent: super::recent::Recent,
+    /// Set once a file dialog could not open (this desktop offers no file chooser), so that the message
+    /// saying so is said once; each dialog that cannot open asks for a typed path instead
+    /// ([`panels::PathPrompt`]). With the native dialogs off (the headless harness) every dialog does
+    /// so while it is set, as on such a desktop.
+    pub no_file_chooser: bool,
+    /// The typed-path dialog being shown, if any.
+    pub path_prompt: Option<panels::PathPrompt>,
 }
 
 impl State {
@@ -304,6 +311,8 @@ impl Workbench {
                     .collect(),
                 analysis: panels::AnalysisState::default(),
                 recent,
+                no_file_chooser: false,
+                path_prompt: None,
             },
             jobs: Jobs::new(waker.clone()),
             panel: opts.panel.unwrap_or(Panel::Prosody),
@@ -869,6 +878,94 @@ impl Workbench {
         }
     }
 
+    /// The typed-path dialog that stands in for a file dialog on a desktop without a file chooser: a
+    /// path relative to the workspace's folder is taken there, and it arrives as [`Action::Picked`].
+    fn path_prompt(&mut self, ctx: &egui::Context) {
+        let Some(prompt) = self.state.path_prompt.as_mut() else {
+            return;
+        };
+        let dir = self.state.ws.dir();
+        let (what, button) = match &prompt.kind {
+            panels::DialogKind::Open => ("the file to open", "Open"),
+            panels::DialogKind::Folder => ("the folder", "Choose"),
+            panels::DialogKind::Save(_) => ("where to save", "Save"),
+        };
+        let typed = prompt.text.trim();
+        let path = if typed.is_empty() {
+            None
+        } else {
+            Some(dir.join(expand_home(typed)))
+        };
+        // What the typed path is now, so that a typo shows before the button is pressed.
+        let (ok, state) = match (&path, &prompt.kind) {
+            (None, _) => (false, String::new()),
+            (Some(p), panels::DialogKind::Open) if !p.is_file() => {
+                (false, format!("no such file: {}", p.display()))
+            }
+            (Some(p), panels::DialogKind::Save(_)) if p.is_dir() => (
+                false,
+                format!("{} is a folder; add a file name", p.display()),
+            ),
+            (Some(p), panels::DialogKind::Save(_)) if p.is_file() => {
+                (true, format!("{} exists and will be replaced", p.display()))
+            }
+            (Some(p), panels::DialogKind::Folder) if p.is_file() => {
+                (false, format!("{} is a file, not a folder", p.display()))
+            }
+            (Some(p), _) => (true, p.display().to_string()),
+        };
+        let mut choice = None;
+        let modal = egui::Modal::new(egui::Id::unique("typed path")).show(ctx, |ui| {
+            ui.set_width(520.0);
+            ui.heading("Type a path");
+            ui.label(format!(
+                "This desktop offers no file chooser: type {what}. A relative path is taken in {}; \
+                 ~ is your home folder.",
+                dir.display()
+            ));
+            let edit = ui
+                .horizontal(|ui| {
+                    let label = ui.label("Path");
+                    ui.add(
+                        egui::TextEdit::singleline(&mut prompt.text).desired_width(f32::INFINITY),
+                    )
+                    .labelled_by(label.id)
+                })
+                .inner;
+            if std::mem::take(&mut prompt.focus) {
+                edit.request_focus();
+            }
+            let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+            if ok || state.is_empty() {
+                ui.weak(&state);
+            } else {
+                ui.colored_label(theme::BAD, &state);
+            }
+            ui.add_space(6.0);
+            ui.horizontal(|ui| {
+                if ui.add_enabled(ok, egui::Button::new(button)).clicked() || (ok && enter) {
+                    choice = Some(true);
+                }
+                if ui.button("Cancel").clicked() {
+                    choice = Some(false);
+                }
+            });
+        });
+        // Escape, or a click beside the dialog, cancels as the native dialogs do.
+        if choice.is_none() && modal.should_close() {
+            choice = Some(false);
+        }
+        match choice {
+            Some(true) => {
+                if let (Some(p), Some(prompt)) = (path, self.state.path_prompt.take()) {
+                    self.state.actions.push(Action::Picked(prompt.purpose, p));
+                }
+            }
+            Some(false) => self.state.path_prompt = None,
+            None => {}
+        }
+    }
+
     fn dialogs(&mut self, ctx: &egui::Context) {
         if std::mem::take(&mut self.guard_saved)
             && let Some(after) = self.guard.clone()
@@ -985,6 +1082,7 @@ impl Workbench {
                 None => {}
             }
         }
+        self.path_prompt(ctx);
         if self.show_errors {
             let mut open = true;
             let mut dismiss = None;
@@ -1489,6 +1587,37 @@ fn recolor_second_head(m: &mut crate::mesh::Mesh) {
             *c = [0.35, 0.22, 0.09];
         } else {
             *c = [c[0] * 0.62, c[1] * 0.55, c[2] * 0.5];
+        }
+    }
+}
+
+/// `~` or `~/…` as the home folder (`$HOME`); any other path as it is.
+fn expand_home(typed: &str) -> PathBuf {
+    match (typed.strip_prefix('~'), std::env::var_os("HOME")) {
+        (Some(rest), Some(home)) if rest.is_empty() || rest.starts_with('/') => {
+            PathBuf::from(home).join(rest.trim_start_matches('/'))
+        }
+        _ => PathBuf::from(typed),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::expand_home;
+    use std::path::PathBuf;
+
+    #[test]
+    fn a_typed_tilde_is_the_home_folder_and_nothing_else_changes() {
+        let Some(home) = std::env::var_os("HOME").map(PathBuf::from) else {
+            eprintln!("skipping: HOME is not set");
+            return;
+        };
+        assert_eq!(expand_home("~"), home);
+        assert_eq!(expand_home("~/"), home);
+        assert_eq!(expand_home("~/a/b.json"), home.join("a/b.json"));
+        // Another user's home, a tilde inside a name, relative and absolute paths: as typed.
+        for typed in ["~other/x.json", "a~/b", "a/b.json", "/abs/x.json", "./~"] {
+            assert_eq!(expand_home(typed), PathBuf::from(typed), "{typed}");
         }
     }
 }

@@ -93,32 +93,74 @@ fn dialog(filters: &[(String, Vec<String>)], file_name: Option<&str>) -> rfd::Fi
 /// A dialog answered "no file" sooner than this was most likely never shown.
 const NO_DIALOG: std::time::Duration = std::time::Duration::from_millis(250);
 
+/// What a dialog asks for, so that a typed path can stand in for it (see [`PathPrompt`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DialogKind {
+    /// An existing file.
+    Open,
+    /// A folder (existing or to be made, as the purpose says).
+    Folder,
+    /// Where to write a file, with the proposed file name.
+    Save(String),
+}
+
+/// A path typed in the workbench instead of chosen in a native dialog: on a desktop that offers no
+/// file chooser (a bare X session; the dialog library then answers "no file" at once), every dialog
+/// opens this instead. The typed path arrives as [`Action::Picked`], as a chosen one would.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PathPrompt {
+    pub purpose: Pick,
+    pub kind: DialogKind,
+    /// What the user is typing; a relative path is taken in the workspace's folder.
+    pub text: String,
+    /// Until the field has been given the keyboard focus, once, when the prompt opens.
+    pub focus: bool,
+}
+
 /// Runs `show` (a blocking native dialog) on a worker thread; its choice arrives as
 /// [`Action::Picked`] for `purpose`, and nothing happens when it is cancelled. With the native dialogs
-/// off, `show` is not called and the dialog counts as cancelled.
+/// off, `show` is not called and the dialog counts as cancelled. When no dialog could open, the
+/// workbench asks for the path as text instead ([`PathPrompt`]); with the native dialogs off it does so
+/// when [`State::no_file_chooser`] is set, as on such a desktop.
 fn dialog_job(
     jobs: &mut Jobs<State>,
     purpose: Pick,
+    kind: DialogKind,
     name: &str,
     show: impl FnOnce() -> Option<PathBuf> + Send + 'static,
 ) {
     jobs.spawn("dialog", name, move |_| {
         let shown = std::time::Instant::now();
-        let chosen = if native_dialogs() { show() } else { None };
+        let native = native_dialogs();
+        let chosen = if native { show() } else { None };
         // No one closes a dialog this fast: most likely none could open (on Linux the file chooser
         // comes from the desktop portal, or zenity, and a bare X session has neither), and the
         // dialog library says only "no file", as for a cancel.
-        let none_opened = native_dialogs() && chosen.is_none() && shown.elapsed() < NO_DIALOG;
+        let none_opened = native && chosen.is_none() && shown.elapsed() < NO_DIALOG;
         Ok(apply(move |s: &mut State| {
             if let Some(p) = chosen {
                 s.actions.push(Action::Picked(purpose, p));
-            } else if none_opened {
-                s.messages.push(
-                    "No file dialog opened: this desktop offers no file chooser (on Linux, \
-                     xdg-desktop-portal with its GTK or KDE backend, or zenity). Workspace, Save \
-                     (Ctrl+S) still saves in place, and the command line takes any path."
-                        .into(),
-                );
+            } else if none_opened || (!native && s.no_file_chooser) {
+                // (A native dialog that was shown and cancelled asks nothing more.)
+                if !s.no_file_chooser {
+                    s.messages.push(
+                        "No file dialog opened: this desktop offers no file chooser (on Linux, \
+                         xdg-desktop-portal with its GTK or KDE backend, or zenity). Type the path \
+                         instead; the workbench asks so from now on."
+                            .into(),
+                    );
+                    s.no_file_chooser = true;
+                }
+                let text = match &kind {
+                    DialogKind::Save(name) => name.clone(),
+                    _ => String::new(),
+                };
+                s.path_prompt = Some(PathPrompt {
+                    purpose,
+                    kind,
+                    text,
+                    focus: true,
+                });
             }
             Ok(())
         }))
@@ -135,16 +177,24 @@ fn owned_filters(filters: &[(&str, &[&str])]) -> Vec<(String, Vec<String>)> {
 /// Shows a file-open dialog on a worker thread; the choice arrives as [`Action::Picked`].
 pub fn pick_file(jobs: &mut Jobs<State>, purpose: Pick, filters: &[(&str, &[&str])]) {
     let filters = owned_filters(filters);
-    dialog_job(jobs, purpose, "Choosing a file", move || {
-        dialog(&filters, None).pick_file()
-    });
+    dialog_job(
+        jobs,
+        purpose,
+        DialogKind::Open,
+        "Choosing a file",
+        move || dialog(&filters, None).pick_file(),
+    );
 }
 
 /// Shows a folder dialog on a worker thread; the choice arrives as [`Action::Picked`].
 pub fn pick_folder(jobs: &mut Jobs<State>, purpose: Pick) {
-    dialog_job(jobs, purpose, "Choosing a folder", move || {
-        dialog(&[], None).pick_folder()
-    });
+    dialog_job(
+        jobs,
+        purpose,
+        DialogKind::Folder,
+        "Choosing a folder",
+        move || dialog(&[], None).pick_folder(),
+    );
 }
 
 /// Shows a file-save dialog on a worker thread (`filters` as for [`pick_file`]; none for any file).
@@ -155,7 +205,8 @@ pub fn save_file(
     filters: &[(&str, &[&str])],
 ) {
     let (name, filters) = (default_name.to_owned(), owned_filters(filters));
-    dialog_job(jobs, purpose, "Choosing a file", move || {
+    let kind = DialogKind::Save(name.clone());
+    dialog_job(jobs, purpose, kind, "Choosing a file", move || {
         dialog(&filters, Some(&name)).save_file()
     });
 }
