@@ -1447,10 +1447,17 @@ fn without_a_file_chooser_a_typed_path_stands_in_for_the_dialog() {
     assert!(h.query_by_label("Type a path").is_none(), "cancelled");
     assert!(wb(&mut h).state.path_prompt.is_none());
 
-    // A relative path, in the workspace's folder.
+    // Escape cancels too, as in a native dialog.
+    menu(&mut h, "Open…");
+    assert!(h.query_by_label("Type a path").is_some());
+    h.key_press(egui::Key::Escape);
+    h.run_steps(3);
+    assert!(wb(&mut h).state.path_prompt.is_none(), "Escape cancels");
+
+    // A relative path, in the workspace's folder; Enter in the field opens it as the button would.
     menu(&mut h, "Open…");
     path_field(&mut h, "other.json");
-    h.get_by_label("Open").click();
+    h.key_press(egui::Key::Enter);
     settle_ok(&mut h);
     assert_eq!(
         wb(&mut h).state.ws.path.as_deref(),

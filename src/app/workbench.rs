@@ -885,83 +885,74 @@ impl Workbench {
             return;
         };
         let dir = self.state.ws.dir();
+        let dir = std::path::absolute(&dir).unwrap_or(dir);
         let (what, button) = match &prompt.kind {
             panels::DialogKind::Open => ("the file to open", "Open"),
-            panels::DialogKind::Folder => ("the folder", "Choose"),
+            panels::DialogKind::ExistingFolder => ("the folder", "Choose"),
+            panels::DialogKind::NewFolder => ("a new or empty folder", "Choose"),
+            panels::DialogKind::NewFile(_) => ("the new file", "Create"),
             panels::DialogKind::Save(_) => ("where to save", "Save"),
         };
-        let typed = prompt.text.trim();
-        let path = if typed.is_empty() {
-            None
-        } else {
-            Some(dir.join(expand_home(typed)))
-        };
-        // What the typed path is now, so that a typo shows before the button is pressed.
-        let (ok, state) = match (&path, &prompt.kind) {
-            (None, _) => (false, String::new()),
-            (Some(p), panels::DialogKind::Open) if !p.is_file() => {
-                (false, format!("no such file: {}", p.display()))
-            }
-            (Some(p), panels::DialogKind::Save(_)) if p.is_dir() => (
-                false,
-                format!("{} is a folder; add a file name", p.display()),
-            ),
-            (Some(p), panels::DialogKind::Save(_)) if p.is_file() => {
-                (true, format!("{} exists and will be replaced", p.display()))
-            }
-            (Some(p), panels::DialogKind::Folder) if p.is_file() => {
-                (false, format!("{} is a file, not a folder", p.display()))
-            }
-            (Some(p), _) => (true, p.display().to_string()),
-        };
         let mut choice = None;
-        let modal = egui::Modal::new(egui::Id::unique("typed path")).show(ctx, |ui| {
-            ui.set_width(520.0);
-            ui.heading("Type a path");
-            ui.label(format!(
+        let modal =
+            egui::Modal::new(egui::Id::unique(("typed path", prompt.serial))).show(ctx, |ui| {
+                ui.set_width(520.0);
+                ui.heading("Type a path");
+                ui.label(format!(
                 "This desktop offers no file chooser: type {what}. A relative path is taken in {}; \
                  ~ is your home folder.",
                 dir.display()
             ));
-            let edit = ui
-                .horizontal(|ui| {
-                    let label = ui.label("Path");
-                    ui.add(
-                        egui::TextEdit::singleline(&mut prompt.text).desired_width(f32::INFINITY),
-                    )
-                    .labelled_by(label.id)
-                })
-                .inner;
-            if std::mem::take(&mut prompt.focus) {
-                edit.request_focus();
-            }
-            let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
-            if ok || state.is_empty() {
-                ui.weak(&state);
-            } else {
-                ui.colored_label(theme::BAD, &state);
-            }
-            ui.add_space(6.0);
-            ui.horizontal(|ui| {
-                if ui.add_enabled(ok, egui::Button::new(button)).clicked() || (ok && enter) {
-                    choice = Some(true);
+                let edit = ui
+                    .horizontal(|ui| {
+                        let label = ui.label("Path");
+                        ui.add(
+                            egui::TextEdit::singleline(&mut prompt.text)
+                                .desired_width(f32::INFINITY),
+                        )
+                        .labelled_by(label.id)
+                    })
+                    .inner;
+                let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+                // Checked after the field, so that what is pressed goes with the text as it is now.
+                let typed = prompt.text.trim();
+                let path = (!typed.is_empty()).then(|| dir.join(expand_home(typed)));
+                let (ok, note) = match &path {
+                    Some(p) => prompt.kind.check(p),
+                    None => (false, String::new()),
+                };
+                if std::mem::take(&mut prompt.focus) || (enter && !ok) {
+                    edit.request_focus();
                 }
-                if ui.button("Cancel").clicked() {
-                    choice = Some(false);
+                if ok || note.is_empty() {
+                    ui.weak(&note);
+                } else {
+                    ui.colored_label(theme::BAD, &note);
                 }
+                ui.add_space(6.0);
+                ui.horizontal(|ui| {
+                    if ui.add_enabled(ok, egui::Button::new(button)).clicked() || (ok && enter) {
+                        choice = path.map(Some);
+                    }
+                    if ui.button("Cancel").clicked() {
+                        choice = Some(None);
+                    }
+                });
             });
-        });
-        // Escape, or a click beside the dialog, cancels as the native dialogs do.
-        if choice.is_none() && modal.should_close() {
-            choice = Some(false);
+        // Escape cancels, as in the native dialogs; a click beside the dialog does not (it would
+        // lose what was typed).
+        if choice.is_none() && modal.should_close() && !modal.backdrop_response.clicked() {
+            choice = Some(None);
         }
         match choice {
-            Some(true) => {
-                if let (Some(p), Some(prompt)) = (path, self.state.path_prompt.take()) {
-                    self.state.actions.push(Action::Picked(prompt.purpose, p));
+            Some(Some(path)) => {
+                if let Some(prompt) = self.state.path_prompt.take() {
+                    self.state
+                        .actions
+                        .push(Action::Picked(prompt.purpose, path));
                 }
             }
-            Some(false) => self.state.path_prompt = None,
+            Some(None) => self.state.path_prompt = None,
             None => {}
         }
     }

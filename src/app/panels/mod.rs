@@ -98,10 +98,84 @@ const NO_DIALOG: std::time::Duration = std::time::Duration::from_millis(250);
 pub enum DialogKind {
     /// An existing file.
     Open,
-    /// A folder (existing or to be made, as the purpose says).
-    Folder,
-    /// Where to write a file, with the proposed file name.
+    /// An existing folder.
+    ExistingFolder,
+    /// A folder to make: new, or an empty one.
+    NewFolder,
+    /// A file to write that must not exist yet, with the proposed file name.
+    NewFile(String),
+    /// Where to write a file, possibly over an existing one, with the proposed file name.
     Save(String),
+}
+
+impl DialogKind {
+    /// What the dialog for `purpose` asks for (`name`: a save dialog's proposed file name).
+    pub fn of(purpose: Pick, name: Option<&str>) -> Self {
+        let name = name.unwrap_or_default().to_owned();
+        match purpose {
+            Pick::TalkingHeadsFolder => Self::ExistingFolder,
+            Pick::SynthFolder => Self::NewFolder,
+            // `Manifest::create` refuses an existing file.
+            Pick::NewCorpus => Self::NewFile(name),
+            Pick::SaveWorkspaceAs
+            | Pick::SaveWorkspaceAsThenGo
+            | Pick::TalkingHeadsManifest
+            | Pick::SynthesisExport(_)
+            | Pick::TransplantVideo => Self::Save(name),
+            Pick::OpenWorkspace
+            | Pick::Corpus
+            | Pick::ImportAudio
+            | Pick::ImportLeft
+            | Pick::ImportRight
+            | Pick::ImportVideo
+            | Pick::ImportAngles
+            | Pick::SynthesisWav
+            | Pick::SecondMesh
+            | Pick::Cascade => Self::Open,
+        }
+    }
+
+    /// Whether `path` (already resolved) will do, with what to say about it under the field: why not,
+    /// or the full path (and that a file will be replaced).
+    pub fn check(&self, path: &std::path::Path) -> (bool, String) {
+        let shown = path.display();
+        let parent_ok = path
+            .parent()
+            .is_none_or(|p| p.as_os_str().is_empty() || p.is_dir());
+        let empty_dir = || std::fs::read_dir(path).is_ok_and(|mut d| d.next().is_none());
+        match self {
+            Self::Open if path.is_dir() => (false, format!("{shown} is a folder, not a file")),
+            Self::Open if !path.is_file() => (false, format!("no such file: {shown}")),
+            Self::ExistingFolder if path.is_file() => {
+                (false, format!("{shown} is a file, not a folder"))
+            }
+            Self::ExistingFolder if !path.is_dir() => (false, format!("no such folder: {shown}")),
+            Self::NewFolder if path.is_file() => {
+                (false, format!("{shown} is a file, not a folder"))
+            }
+            Self::NewFolder if path.is_dir() && !empty_dir() => (
+                false,
+                format!("{shown} is not empty; choose a new or empty folder"),
+            ),
+            Self::NewFile(_) | Self::Save(_) if path.is_dir() => {
+                (false, format!("{shown} is a folder; add a file name"))
+            }
+            Self::NewFile(_) | Self::Save(_) if !parent_ok => (
+                false,
+                format!(
+                    "no such folder: {}",
+                    path.parent().unwrap_or(path).display()
+                ),
+            ),
+            Self::NewFile(_) if path.exists() => {
+                (false, format!("{shown} exists; choose a new name"))
+            }
+            Self::Save(_) if path.exists() => {
+                (true, format!("{shown} exists and will be replaced"))
+            }
+            _ => (true, shown.to_string()),
+        }
+    }
 }
 
 /// A path typed in the workbench instead of chosen in a native dialog: on a desktop that offers no
@@ -115,7 +189,14 @@ pub struct PathPrompt {
     pub text: String,
     /// Until the field has been given the keyboard focus, once, when the prompt opens.
     pub focus: bool,
+    /// This prompt's own, so that a new prompt is a new modal, shown on top of those before it.
+    pub serial: u64,
 }
+
+/// Set when a dialog could not open: the later ones do not try again (a dialog that fails slowly,
+/// after a D-Bus timeout say, would otherwise leave the user with nothing).
+static NO_FILE_CHOOSER: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+static PROMPTS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 /// Runs `show` (a blocking native dialog) on a worker thread; its choice arrives as
 /// [`Action::Picked`] for `purpose`, and nothing happens when it is cancelled. With the native dialogs
@@ -132,11 +213,20 @@ fn dialog_job(
     jobs.spawn("dialog", name, move |_| {
         let shown = std::time::Instant::now();
         let native = native_dialogs();
-        let chosen = if native { show() } else { None };
+        let known_missing = NO_FILE_CHOOSER.load(std::sync::atomic::Ordering::Relaxed);
+        let chosen = if native && !known_missing {
+            show()
+        } else {
+            None
+        };
         // No one closes a dialog this fast: most likely none could open (on Linux the file chooser
         // comes from the desktop portal, or zenity, and a bare X session has neither), and the
         // dialog library says only "no file", as for a cancel.
-        let none_opened = native && chosen.is_none() && shown.elapsed() < NO_DIALOG;
+        let none_opened =
+            native && chosen.is_none() && (known_missing || shown.elapsed() < NO_DIALOG);
+        if none_opened {
+            NO_FILE_CHOOSER.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
         Ok(apply(move |s: &mut State| {
             if let Some(p) = chosen {
                 s.actions.push(Action::Picked(purpose, p));
@@ -152,7 +242,7 @@ fn dialog_job(
                     s.no_file_chooser = true;
                 }
                 let text = match &kind {
-                    DialogKind::Save(name) => name.clone(),
+                    DialogKind::Save(name) | DialogKind::NewFile(name) => name.clone(),
                     _ => String::new(),
                 };
                 s.path_prompt = Some(PathPrompt {
@@ -160,6 +250,7 @@ fn dialog_job(
                     kind,
                     text,
                     focus: true,
+                    serial: PROMPTS.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
                 });
             }
             Ok(())
@@ -180,7 +271,7 @@ pub fn pick_file(jobs: &mut Jobs<State>, purpose: Pick, filters: &[(&str, &[&str
     dialog_job(
         jobs,
         purpose,
-        DialogKind::Open,
+        DialogKind::of(purpose, None),
         "Choosing a file",
         move || dialog(&filters, None).pick_file(),
     );
@@ -191,7 +282,7 @@ pub fn pick_folder(jobs: &mut Jobs<State>, purpose: Pick) {
     dialog_job(
         jobs,
         purpose,
-        DialogKind::Folder,
+        DialogKind::of(purpose, None),
         "Choosing a folder",
         move || dialog(&[], None).pick_folder(),
     );
@@ -205,7 +296,7 @@ pub fn save_file(
     filters: &[(&str, &[&str])],
 ) {
     let (name, filters) = (default_name.to_owned(), owned_filters(filters));
-    let kind = DialogKind::Save(name.clone());
+    let kind = DialogKind::of(purpose, Some(&name));
     dialog_job(jobs, purpose, kind, "Choosing a file", move || {
         dialog(&filters, Some(&name)).save_file()
     });
@@ -411,4 +502,63 @@ pub fn last_error(jobs: &Jobs<State>, prefix: &str) -> Option<String> {
         .rev()
         .find(|e| e.job.starts_with(prefix))
         .map(|e| format!("{} failed: {}", e.job, e.message))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{DialogKind, Pick};
+
+    #[test]
+    fn a_typed_path_is_checked_for_what_its_dialog_asks() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("a.json");
+        std::fs::write(&file, "{}").unwrap();
+        let empty = dir.path().join("empty");
+        std::fs::create_dir(&empty).unwrap();
+        let full = dir.path().join("full");
+        std::fs::create_dir(&full).unwrap();
+        std::fs::write(full.join("x"), "").unwrap();
+        let new = dir.path().join("new.json");
+        let orphan = dir.path().join("no/such/b.json");
+        let ok = |kind: &DialogKind, p: &std::path::Path| kind.check(p).0;
+        let says = |kind: &DialogKind, p: &std::path::Path, text: &str| {
+            let (_, note) = kind.check(p);
+            assert!(note.contains(text), "{kind:?} {}: {note:?}", p.display());
+        };
+
+        let open = DialogKind::of(Pick::OpenWorkspace, None);
+        assert_eq!(open, DialogKind::Open);
+        assert!(ok(&open, &file));
+        assert!(!ok(&open, &new));
+        says(&open, &new, "no such file");
+        assert!(!ok(&open, &empty));
+        says(&open, &empty, "is a folder, not a file");
+
+        let existing = DialogKind::of(Pick::TalkingHeadsFolder, None);
+        assert!(ok(&existing, &full) && ok(&existing, &empty));
+        assert!(!ok(&existing, &dir.path().join("gone")));
+        assert!(!ok(&existing, &file));
+
+        let fresh = DialogKind::of(Pick::SynthFolder, None);
+        assert!(ok(&fresh, &empty) && ok(&fresh, &dir.path().join("gone")));
+        assert!(!ok(&fresh, &full));
+        says(&fresh, &full, "not empty");
+        assert!(!ok(&fresh, &file));
+
+        let create = DialogKind::of(Pick::NewCorpus, Some("corpus.json"));
+        assert_eq!(create, DialogKind::NewFile("corpus.json".into()));
+        assert!(ok(&create, &new));
+        assert!(!ok(&create, &file));
+        says(&create, &file, "choose a new name");
+        assert!(!ok(&create, &orphan));
+        says(&create, &orphan, "no such folder");
+
+        let save = DialogKind::of(Pick::SaveWorkspaceAs, Some("workspace.json"));
+        assert!(ok(&save, &new));
+        assert!(ok(&save, &file));
+        says(&save, &file, "will be replaced");
+        assert!(!ok(&save, &empty));
+        says(&save, &empty, "add a file name");
+        assert!(!ok(&save, &orphan));
+    }
 }
