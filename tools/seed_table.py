@@ -84,6 +84,21 @@ def goals(an, ev):
     return out
 
 
+def beyond_the_goals(a, checked):
+    """What of this run lies outside the goals' speaker (seed 1, default coupling, rule and evaluation)."""
+    parts = []
+    seeds_beyond = checked if a.coupling is not None else [s for s in checked if s != 1]
+    if seeds_beyond:
+        parts.append(f"seeds {', '.join(map(str, seeds_beyond))}")
+    if a.coupling is not None:
+        parts.append(f"coupling {a.coupling}")
+    if a.m_rule != "alpha_knee":
+        parts.append(f"--m-rule {a.m_rule}")
+    if a.evaluate_args:
+        parts.append(f"evaluate {' '.join(a.evaluate_args)}")
+    return "; ".join(parts)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bin", default=str(HERE.parent / "target/release/headgesture"))
@@ -141,8 +156,12 @@ def main():
             cells = "; ".join(f"{o['agreement'][0]:.2f} → {fmt(o['scores'])}" for o in ev.get("oracle_degraded", []))
             print(f"| {s} | {cells} |")
     print()
-    # The goals name the default speaker (seed 1); other seeds, couplings or evaluate options are checked
-    # against them all the same.
+    # The goals name the default speaker (seed 1, default analysis and evaluation); others are checked
+    # against them all the same, and the heading says so.
+    beyond = beyond_the_goals(a, [s for s, *_ in rows])
+    if beyond:
+        print(f"The issue-6 goals name seed 1 with the defaults; these checks also cover {beyond}.")
+        print()
     print("| seed | goal | measured | met |")
     print("|---|---|---|---|")
     checks = {}
