@@ -1492,3 +1492,64 @@ fn without_a_file_chooser_a_typed_path_stands_in_for_the_dialog() {
     assert_eq!(wb(&mut h).state.ws.path.as_deref(), Some(saved.as_path()));
     assert!(h.query_by_label("Type a path").is_none());
 }
+
+/// With two jobs running, neither Cancel moves while the texts before them change length with every
+/// progress report (each text has a fixed share of the status bar, cut short, whole on hover), and
+/// each Cancel stops its own job.
+#[test]
+fn the_status_bar_cancels_stay_put_while_two_jobs_report() {
+    use headgesture::app::jobs::apply;
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    let (_dir, ws) = workspace_copy();
+    let mut h = harness(Start::File(ws), SIZE);
+    settle(&mut h);
+    // Two jobs whose counts grow by a digit at every report, until cancelled.
+    for (key, name) in [("fake-a", "First long job"), ("fake-b", "Second long job")] {
+        wb(&mut h).jobs.spawn(key, name, |ctl| {
+            let mut done = 1u64;
+            while !ctl.is_cancelled() {
+                ctl.report("counting", done, u64::MAX);
+                done = done.saturating_mul(10);
+                std::thread::sleep(Duration::from_millis(15));
+            }
+            ctl.check()?;
+            Ok(apply(|_| Ok(())))
+        });
+    }
+    let cancels = |h: &mut Bench<'_>| -> Vec<egui::Rect> {
+        h.query_all_by_label("Cancel").map(|n| n.rect()).collect()
+    };
+    h.run_steps(3);
+    let first = cancels(&mut h);
+    assert_eq!(first.len(), 2, "two Cancels: {first:?}");
+    let mut texts = std::collections::BTreeSet::new();
+    for _ in 0..12 {
+        std::thread::sleep(Duration::from_millis(40));
+        h.run_steps(1);
+        let now = cancels(&mut h);
+        for (a, b) in first.iter().zip(&now) {
+            assert!(
+                (a.min - b.min).length() < 0.5,
+                "a Cancel moved while the counts grew: {first:?} → {now:?}"
+            );
+        }
+        for s in wb(&mut h).jobs.status() {
+            texts.insert(format!("{:?}", s.progress.as_ref().map(|p| p.done)));
+        }
+    }
+    assert!(texts.len() > 4, "the counts changed meanwhile: {texts:?}");
+    // The left one is the newest job's (the second); each Cancel stops its own.
+    let left = h
+        .query_all_by_label("Cancel")
+        .min_by(|a, b| a.rect().min.x.total_cmp(&b.rect().min.x))
+        .unwrap();
+    left.click();
+    h.run_steps(2);
+    assert!(!wb(&mut h).jobs.is_busy("fake-b"), "the newest job stopped");
+    assert!(wb(&mut h).jobs.is_busy("fake-a"), "the other runs on");
+    h.get_by_label("Cancel").click();
+    h.run_steps(2);
+    run_until(&mut h, |h| wb(h).jobs.pending() == 0);
+}

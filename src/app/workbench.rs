@@ -1309,7 +1309,15 @@ impl Workbench {
                 }
             }
             let mut cancel = Vec::new();
-            // The newest jobs first; at most three shown in full.
+            // The newest jobs first; at most three shown in full. Each job's text gets a fixed share
+            // of the bar, cut short (whole on hover), so that no Cancel moves while a text before it
+            // changes length with its stage and counts.
+            let shown = status.len().min(3);
+            let text_width = if shown == 0 {
+                0.0
+            } else {
+                ((ui.available_width() - 140.0) / shown as f32 - 270.0).max(80.0)
+            };
             for st in status.iter().rev().take(3) {
                 ui.spinner();
                 let frac = st.progress.as_ref().map(|p| p.fraction()).unwrap_or(0.0);
@@ -1330,16 +1338,23 @@ impl Workbench {
                     egui::Stroke::new(1.0, egui::Color32::from_gray(0x55)),
                     egui::StrokeKind::Inside,
                 );
-                // The Cancel before the text, so that the newest job's stays where it is while the
-                // stage and its counts change length (after the text it moved with every progress
-                // report). Those of older jobs still move with the text before them.
+                // The Cancel before the text (after it, it moved with every progress report).
                 if st.cancelling {
                     ui.weak("cancelling…");
                 } else if ui.small_button("Cancel").clicked() {
                     cancel.push(st.id);
                 }
-                ui.label(format!("{}{stage}", st.name))
-                    .on_hover_text(format!("{:.0} s", st.elapsed.as_secs_f64()));
+                let text = format!("{}{stage}", st.name);
+                let hover = format!("{text}\n{:.0} s", st.elapsed.as_secs_f64());
+                ui.allocate_ui_with_layout(
+                    egui::vec2(text_width, ui.spacing().interact_size.y),
+                    Layout::left_to_right(Align::Center),
+                    |ui| {
+                        ui.set_width(text_width);
+                        ui.add(egui::Label::new(text).truncate())
+                            .on_hover_text(hover);
+                    },
+                );
                 ui.separator();
             }
             if status.len() > 3 {
