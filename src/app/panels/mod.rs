@@ -142,7 +142,6 @@ impl DialogKind {
         let parent_ok = path
             .parent()
             .is_none_or(|p| p.as_os_str().is_empty() || p.is_dir());
-        let empty_dir = || std::fs::read_dir(path).is_ok_and(|mut d| d.next().is_none());
         match self {
             Self::Open if path.is_dir() => (false, format!("{shown} is a folder, not a file")),
             Self::Open if !path.is_file() => (false, format!("no such file: {shown}")),
@@ -150,13 +149,12 @@ impl DialogKind {
                 (false, format!("{shown} is a file, not a folder"))
             }
             Self::ExistingFolder if !path.is_dir() => (false, format!("no such folder: {shown}")),
-            Self::NewFolder if path.is_file() => {
-                (false, format!("{shown} is a file, not a folder"))
-            }
-            Self::NewFolder if path.is_dir() && !empty_dir() => (
-                false,
-                format!("{shown} is not empty; choose a new or empty folder"),
-            ),
+            // As the generation itself will refuse it.
+            Self::NewFolder => match crate::corpus::synthetic::target_refusal(path) {
+                Ok(Some(why)) => (false, format!("{shown}: {why}")),
+                Err(e) => (false, format!("cannot list {shown}: {e}")),
+                Ok(None) => (true, shown.to_string()),
+            },
             Self::NewFile(_) | Self::Save(_) if path.is_dir() => {
                 (false, format!("{shown} is a folder; add a file name"))
             }
@@ -198,18 +196,20 @@ pub struct PathPrompt {
 static NO_FILE_CHOOSER: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 static PROMPTS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
-/// Runs `show` (a blocking native dialog) on a worker thread; its choice arrives as
-/// [`Action::Picked`] for `purpose`, and nothing happens when it is cancelled. With the native dialogs
-/// off, `show` is not called and the dialog counts as cancelled. When no dialog could open, the
-/// workbench asks for the path as text instead ([`PathPrompt`]); with the native dialogs off it does so
-/// when [`State::no_file_chooser`] is set, as on such a desktop.
+/// Runs `show` (a blocking native dialog, for a save dialog with the `proposed` file name) on a worker
+/// thread; its choice arrives as [`Action::Picked`] for `purpose`, and nothing happens when it is
+/// cancelled. With the native dialogs off, `show` is not called and the dialog counts as cancelled.
+/// When no dialog could open, the workbench asks for the path as text instead ([`PathPrompt`], of the
+/// purpose's [`DialogKind`]); with the native dialogs off it does so when [`State::no_file_chooser`] is
+/// set, as on such a desktop.
 fn dialog_job(
     jobs: &mut Jobs<State>,
     purpose: Pick,
-    kind: DialogKind,
+    proposed: Option<&str>,
     name: &str,
     show: impl FnOnce() -> Option<PathBuf> + Send + 'static,
 ) {
+    let kind = DialogKind::of(purpose, proposed);
     jobs.spawn("dialog", name, move |_| {
         let shown = std::time::Instant::now();
         let native = native_dialogs();
@@ -268,24 +268,16 @@ fn owned_filters(filters: &[(&str, &[&str])]) -> Vec<(String, Vec<String>)> {
 /// Shows a file-open dialog on a worker thread; the choice arrives as [`Action::Picked`].
 pub fn pick_file(jobs: &mut Jobs<State>, purpose: Pick, filters: &[(&str, &[&str])]) {
     let filters = owned_filters(filters);
-    dialog_job(
-        jobs,
-        purpose,
-        DialogKind::of(purpose, None),
-        "Choosing a file",
-        move || dialog(&filters, None).pick_file(),
-    );
+    dialog_job(jobs, purpose, None, "Choosing a file", move || {
+        dialog(&filters, None).pick_file()
+    });
 }
 
 /// Shows a folder dialog on a worker thread; the choice arrives as [`Action::Picked`].
 pub fn pick_folder(jobs: &mut Jobs<State>, purpose: Pick) {
-    dialog_job(
-        jobs,
-        purpose,
-        DialogKind::of(purpose, None),
-        "Choosing a folder",
-        move || dialog(&[], None).pick_folder(),
-    );
+    dialog_job(jobs, purpose, None, "Choosing a folder", move || {
+        dialog(&[], None).pick_folder()
+    });
 }
 
 /// Shows a file-save dialog on a worker thread (`filters` as for [`pick_file`]; none for any file).
@@ -296,10 +288,13 @@ pub fn save_file(
     filters: &[(&str, &[&str])],
 ) {
     let (name, filters) = (default_name.to_owned(), owned_filters(filters));
-    let kind = DialogKind::of(purpose, Some(&name));
-    dialog_job(jobs, purpose, kind, "Choosing a file", move || {
-        dialog(&filters, Some(&name)).save_file()
-    });
+    dialog_job(
+        jobs,
+        purpose,
+        Some(default_name),
+        "Choosing a file",
+        move || dialog(&filters, Some(&name)).save_file(),
+    );
 }
 
 /// "Save as…" to `path`: true when the workspace was written; otherwise the error is in the list.
@@ -544,6 +539,15 @@ mod tests {
         assert!(!ok(&fresh, &full));
         says(&fresh, &full, "not empty");
         assert!(!ok(&fresh, &file));
+        // A link to an empty folder, which the generation refuses too.
+        #[cfg(unix)]
+        {
+            let link = dir.path().join("link");
+            std::os::unix::fs::symlink(&empty, &link).unwrap();
+            assert!(!ok(&fresh, &link));
+            says(&fresh, &link, "symbolic link");
+            assert!(ok(&existing, &link), "a talking_heads folder may be a link");
+        }
 
         let create = DialogKind::of(Pick::NewCorpus, Some("corpus.json"));
         assert_eq!(create, DialogKind::NewFile("corpus.json".into()));

@@ -574,37 +574,19 @@ pub fn synthesize_new(
         dir: dir.to_path_buf(),
         reason,
     };
-    match std::fs::symlink_metadata(dir) {
-        Ok(m) if m.file_type().is_symlink() => {
-            return Err(target(
-                "it is a symbolic link; give the folder it points to, or a new name".into(),
-            ));
+    if let Some(reason) = target_refusal(dir).map_err(|e| FileError::new("listing", dir, e))? {
+        return Err(target(reason.into()));
+    }
+    // An empty folder, the one existing target that refusal leaves: written in place.
+    if std::fs::symlink_metadata(dir).is_ok() {
+        let result = synthesize(dir, p, ctl).and_then(|r| {
+            ctl.check()?;
+            Ok(r)
+        });
+        if result.is_err() {
+            remove_written(dir, p);
         }
-        Ok(m) if !m.is_dir() => {
-            return Err(target("it is a file, not a folder".into()));
-        }
-        Ok(_) => {
-            let empty = std::fs::read_dir(dir)
-                .map_err(|e| FileError::new("listing", dir, e))?
-                .next()
-                .is_none();
-            if !empty {
-                return Err(target(
-                    "it is not empty; a synthetic speaker goes into an empty or new folder, so that \
-                     nothing there is written over"
-                        .into(),
-                ));
-            }
-            let result = synthesize(dir, p, ctl).and_then(|r| {
-                ctl.check()?;
-                Ok(r)
-            });
-            if result.is_err() {
-                remove_written(dir, p);
-            }
-            return result;
-        }
-        Err(_) => {}
+        return result;
     }
     let (Some(parent), Some(name)) = (dir.parent(), dir.file_name()) else {
         return Err(target("that path cannot be a folder".into()));
@@ -648,6 +630,23 @@ pub fn synthesize_new(
         let _ = std::fs::remove_dir_all(&tmp);
     }
     result
+}
+
+/// Why `dir` cannot take a new synthetic speaker (a symbolic link, a file, a folder with something in
+/// it), or `None` for a new path or an empty folder; an error when the folder cannot be listed. The
+/// workbench's typed-path prompt asks this too, so that it refuses what the generation would.
+pub fn target_refusal(dir: &Path) -> std::io::Result<Option<&'static str>> {
+    Ok(match std::fs::symlink_metadata(dir) {
+        Ok(m) if m.file_type().is_symlink() => {
+            Some("it is a symbolic link; give the folder it points to, or a new name")
+        }
+        Ok(m) if !m.is_dir() => Some("it is a file, not a folder"),
+        Ok(_) if std::fs::read_dir(dir)?.next().is_some() => Some(
+            "it is not empty; a synthetic speaker goes into an empty or new folder, so that \
+             nothing there is written over",
+        ),
+        _ => None,
+    })
 }
 
 /// The hidden folders `.NAME.synth-PID-K` in `parent`: what runs into `parent/NAME` that were killed
