@@ -596,6 +596,7 @@ fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
         assert_eq!(s.synthesized.len(), 165, "5.5 s at 30 fps");
         assert!(s.original.is_none() && s.story.is_none());
     }
+    transplants_a_speech_file_that_is_no_story(&mut h, &other_wav, &audio);
     // Table 1 on the test split, a few trials: the rows are what `evaluate_corpus` gives for the
     // workbench's model on the corpus (run here on the manifest with the true angle files).
     wb(&mut h).state.ws.file.params.synthesis.trials = 3;
@@ -634,6 +635,154 @@ fn choosing_another_m_retrains_and_synthesis_covers_the_speech() {
         h.query_by_label("Test split, mean ± std over trials (Table 1)")
             .is_some()
     );
+}
+
+/// The Transplant panel's prosody transplant from `wav`, a speech file that is no story (just
+/// synthesized): the still head at the synthesized motion's mean pose on the left, the synthesized
+/// motion on the right, the file's speech in the transport and in a rendered video; a speech file picked
+/// in the panel is synthesized from and shown.
+fn transplants_a_speech_file_that_is_no_story(
+    h: &mut Bench<'_>,
+    wav: &std::path::Path,
+    audio: &headgesture::audio::Audio,
+) {
+    use headgesture::app::panels::Pick;
+    use headgesture::app::workbench::Action;
+    nav(h, Panel::Transplant);
+    h.run_steps(3);
+    h.get_by_label("Prosody transplant").click();
+    h.run_steps(2);
+    // By default a story's speech: this one has no synthesis, and the panel points at the file.
+    assert!(
+        h.query_by_label_contains("The last synthesis is from elsewhere.wav, which is no story")
+            .is_some()
+    );
+    h.get_by_label("A speech file").click();
+    h.run_steps(3);
+    assert!(
+        h.query_by_label("elsewhere.wav").is_some(),
+        "the file is named"
+    );
+    h.get_by_label("▶ Start transplant").click();
+    h.run_steps(3);
+    let (s, key) = {
+        let w = wb(h);
+        let s = w.state.analysis.synthesis.clone().unwrap();
+        let run = w
+            .panels
+            .transplant
+            .running
+            .clone()
+            .expect("a transplant runs");
+        assert_eq!(run.left, "elsewhere.wav: no recorded motion (still head)");
+        assert_eq!(run.right, "elsewhere.wav: synthesized by this model");
+        assert!(w.player.is_playing());
+        (s.clone(), w.player.clip_key().map(str::to_owned))
+    };
+    assert_eq!(
+        key,
+        Some(format!("transplant:file:{}:{}", wav.display(), s.seed)),
+        "the file's speech plays"
+    );
+    // Pause on a frame where the synthesized head is well away from its mean pose: the left head shows
+    // the mean pose, the right one that frame.
+    let n = s.synthesized.len() as f64;
+    let mut mean = [0.0; 3];
+    for f in &s.synthesized.deg {
+        for a in 0..3 {
+            mean[a] += f[a] / n;
+        }
+    }
+    let far = |f: &[f64; 3]| (0..3).map(|a| (f[a] - mean[a]).abs()).fold(0.0, f64::max);
+    let k = (0..s.synthesized.len())
+        .max_by(|&i, &j| far(&s.synthesized.deg[i]).total_cmp(&far(&s.synthesized.deg[j])))
+        .unwrap();
+    assert!(
+        far(&s.synthesized.deg[k]) > 1.0,
+        "the synthesized head moves"
+    );
+    h.get_by_label("⏸ Pause").click();
+    h.run_steps(1);
+    wb(h).player.seek((k as f64 + 0.5) / s.synthesized.rate_hz);
+    h.run_steps(2);
+    let pose = |a: [f64; 3]| format!("θ {:+5.1}°  φ {:+5.1}°  ψ {:+5.1}°", a[0], a[1], a[2]);
+    assert!(
+        h.query_by_label(&pose(mean)).is_some(),
+        "left: {}",
+        pose(mean)
+    );
+    assert!(
+        h.query_by_label(&pose(s.synthesized.deg[k])).is_some(),
+        "right: {}",
+        pose(s.synthesized.deg[k])
+    );
+    // Render video… (through a dialog) captures the two heads with the file's speech.
+    wb(h).panels.transplant.choose_file = true;
+    h.run_steps(2);
+    h.get_by_label("Render video…").click();
+    h.run_steps(2);
+    {
+        let w = wb(h);
+        let e = w.panels.transplant.pending_video.take().expect("captured");
+        assert_eq!(e.audio.as_deref(), Some(wav));
+        assert!(e.inputs.iter().any(|p| p == wav), "the speech is protected");
+        assert_eq!(e.panes.len(), 2);
+        assert_eq!(e.clock, 1);
+        assert_eq!(e.panes[1].angles.deg, s.synthesized.deg);
+        assert_eq!(e.panes[0].angles.len(), s.synthesized.len());
+        assert!(
+            e.panes[0]
+                .angles
+                .deg
+                .iter()
+                .all(|f| *f == e.panes[0].angles.deg[0])
+        );
+        for (still, m) in e.panes[0].angles.deg[0].iter().zip(mean) {
+            assert!((still - m).abs() < 1e-9, "{still} vs {m}");
+        }
+        w.panels.transplant.choose_file = false;
+    }
+    // Another speech file, picked in the panel (3 s): synthesized from, and shown.
+    let third = wav.with_file_name("third.wav");
+    let cut = headgesture::audio::Audio {
+        sample_rate_hz: audio.sample_rate_hz,
+        samples: audio.samples[..audio.sample_rate_hz as usize * 3].to_vec(),
+    };
+    headgesture::audio::write_wav(&third, &cut).unwrap();
+    wb(h)
+        .state
+        .actions
+        .push(Action::Picked(Pick::TransplantSpeech, third.clone()));
+    h.run_steps(2);
+    settle(h);
+    {
+        let w = wb(h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        let s = w.state.analysis.synthesis.clone().expect("synthesized");
+        assert_eq!(s.wav, third);
+        assert_eq!(s.synthesized.len(), 90, "3 s at 30 fps");
+        assert_eq!(w.panels.synthesis.wav_text, third.display().to_string());
+    }
+    h.run_steps(3);
+    assert!(
+        h.query_by_label("third.wav").is_some(),
+        "the picked file is named"
+    );
+    let key = wb(h).player.clip_key().map(str::to_owned);
+    assert!(
+        key.as_deref()
+            .is_some_and(|k| k.starts_with("transplant:file:") && k.contains("third.wav")),
+        "{key:?}"
+    );
+    // Back to a story's speech: the file's synthesis is no story's, and the panel says so.
+    h.get_by_label("A story's speech").click();
+    h.run_steps(3);
+    assert!(
+        h.query_by_label_contains("The last synthesis is from third.wav, which is no story")
+            .is_some()
+    );
+    nav(h, Panel::Synthesis);
+    h.run_steps(2);
 }
 
 #[test]

@@ -51,6 +51,8 @@ pub enum Pick {
     ImportVideo,
     ImportAngles,
     SynthesisWav,
+    /// The speech file of a prosody transplant (synthesized from at once).
+    TransplantSpeech,
     SecondMesh,
     Cascade,
     /// The talking_heads folder of the Import panel's "Create a corpus" form.
@@ -130,6 +132,7 @@ impl DialogKind {
             | Pick::ImportVideo
             | Pick::ImportAngles
             | Pick::SynthesisWav
+            | Pick::TransplantSpeech
             | Pick::SecondMesh
             | Pick::Cascade => Self::Open,
         }
@@ -343,6 +346,13 @@ pub fn picked(panels: &mut Panels, cx: &mut AppCtx<'_>, purpose: Pick, path: Pat
             panels.import.create.picked(cx, purpose, path)
         }
         Pick::SynthesisWav => panels.synthesis.picked(cx, path),
+        // The Synthesis panel shows the same speech file, and its synthesis is what the transplant
+        // plays.
+        Pick::TransplantSpeech => {
+            panels.synthesis.picked(cx, path.clone());
+            panels.transplant.speech_file = true;
+            cx.state.actions.push(Action::Synthesize(path));
+        }
         Pick::SecondMesh => panels.transplant.picked(cx, path),
         Pick::Cascade => panels.tracking.picked(cx, path),
         Pick::SynthesisExport(format) => panels.synthesis.export_to(cx, format, path),
@@ -461,13 +471,18 @@ pub fn no_corpus(ui: &mut egui::Ui, cx: &AppCtx<'_>) -> bool {
 
 /// Loads story `idx` (all of it, with its speech) into the transport under `key_prefix:<story>`.
 pub fn load_story_clip(cx: &mut AppCtx<'_>, idx: usize, key_prefix: &str) {
-    let story = &cx.state.session.stories[idx];
-    cx.player.load(super::playback::Clip {
+    let clip = story_clip(&cx.state.session.stories[idx], key_prefix);
+    cx.player.load(clip);
+}
+
+/// All of `story`, with its speech, as a transport clip keyed `key_prefix:<story>`.
+pub fn story_clip(story: &super::session::StoryData, key_prefix: &str) -> super::playback::Clip {
+    super::playback::Clip {
         key: format!("{key_prefix}:{}", story.id),
         audio: Some(story.audio.clone()),
         start_s: 0.0,
         end_s: story.duration_s(),
-    });
+    }
 }
 
 /// A panel's title row.

@@ -5,7 +5,9 @@
 //!   (the built-in head in another skin, or a glTF/OBJ file).
 //! - **Prosody transplant**: model A driven by speaker B's speech — the left head shows B's own motion,
 //!   the right head the motion synthesized from B's speech by A's model (needs a trained model: the
-//!   Synthesis panel).
+//!   Synthesis panel). B's speech is a story of the corpus, or a speech file that is no story (a WAV of
+//!   another speaker, with no recorded motion): then the left head is held still at the synthesized
+//!   motion's mean pose, so the two differ only by the movement the model adds.
 //!
 //! Full screen hides everything but the heads and the transport (Esc leaves it).
 
@@ -18,13 +20,13 @@ use crate::gesture::angles::HeadAngles;
 use crate::render::egui_view;
 use crate::render::{HeadView, MeshHandle};
 
+use super::super::analysis::SynthesisResult;
 use super::super::motion::{self, MotionExport, MotionFormat, MotionPane};
-
+use super::super::playback::Clip;
 use super::super::theme;
 use super::super::workbench::AppCtx;
 use super::{
-    Pick, empty, header, load_story_clip, no_corpus, pick_file, picked_story, save_file,
-    story_picker,
+    Pick, empty, header, no_corpus, pick_file, picked_story, save_file, story_clip, story_picker,
 };
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,6 +39,7 @@ pub enum Mode {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Run {
     pub mode: Mode,
+    /// The story's id, or `file:<path>:<seed>` for a speech file's synthesis.
     pub story: String,
     pub left: String,
     pub right: String,
@@ -44,6 +47,9 @@ pub struct Run {
 
 pub struct TransplantPanel {
     pub mode: Mode,
+    /// The prosody transplant is driven by the last synthesis's speech file that is no story, not by
+    /// a story's speech.
+    pub speech_file: bool,
     pub running: Option<Run>,
     /// A loaded second mesh (replaces the built-in second skin).
     pub mesh_b: Option<crate::render::MeshHandle>,
@@ -61,6 +67,7 @@ impl Default for TransplantPanel {
     fn default() -> Self {
         Self {
             mode: Mode::Gesture,
+            speech_file: false,
             running: None,
             mesh_b: None,
             mesh_b_error: None,
@@ -84,74 +91,39 @@ impl TransplantPanel {
         }
     }
 
-    /// What "Render video…" renders for the transplant `mode` of story `story_id`, as the panel shows it
-    /// now: heads A and B (gesture) or the recorded and synthesized motion on head A (prosody), the
-    /// camera yaw, the video size, the story's speech and the protected inputs.
-    fn video_export(
-        &self,
-        cx: &AppCtx<'_>,
-        mode: Mode,
-        story_id: &str,
-    ) -> Result<MotionExport, String> {
-        let story = cx
-            .state
-            .session
-            .index_of(story_id)
-            .map(|i| &cx.state.session.stories[i])
-            .ok_or_else(|| format!("story {story_id} is not loaded"))?;
-        let recorded = story
-            .angles
-            .as_ref()
-            .map(|a| Arc::new(a.angles.clone()))
-            .ok_or_else(|| format!("story {story_id} has no head motion (track it first)"))?;
-        let audio = story.audio_path.clone();
-        let a = cx
-            .heads
-            .map(|h| h.a.clone())
-            .unwrap_or_else(|| MeshHandle::new(crate::mesh::builtin::head()));
-        let b = self
-            .mesh_b
-            .clone()
-            .or_else(|| cx.heads.map(|h| h.b.clone()))
-            .unwrap_or_else(|| MeshHandle::new(super::super::workbench::second_builtin_head()));
+    /// What "Render video…" renders of `shown`, as the panel shows it now: its two motions on their
+    /// heads, the camera yaw, the video size, its speech and the protected inputs.
+    fn video_export(&self, cx: &AppCtx<'_>, shown: &Shown) -> MotionExport {
         let yaw_deg = self.yaw_deg;
         let pane = |angles: &Arc<HeadAngles>, mesh: &MeshHandle| MotionPane {
             angles: angles.clone(),
             mesh: mesh.clone(),
             yaw_deg,
         };
-        let (panes, clock, what) = match mode {
-            Mode::Gesture => (
-                vec![pane(&recorded, &a), pane(&recorded, &b)],
-                0,
-                format!("the gesture transplant of {story_id}"),
-            ),
-            Mode::Prosody => {
-                let synth =
-                    super::synthesis::synthesized_for(cx.state, story_id).ok_or_else(|| {
-                        format!(
-                            "no motion synthesized from {story_id}'s speech: synthesize it in the \
-                         Synthesis panel first"
-                        )
-                    })?;
-                (
-                    vec![pane(&recorded, &a), pane(&Arc::new(synth), &a)],
-                    1,
-                    format!("the prosody transplant of {story_id}"),
-                )
-            }
-        };
-        // The story's speech is among the loaded stories' files.
-        let inputs = motion::protected_inputs(cx.state);
-        Ok(MotionExport {
-            what,
+        let mut inputs = vec![shown.audio_path.clone()];
+        // A story's speech is among the loaded stories' files too.
+        inputs.extend(motion::protected_inputs(cx.state));
+        MotionExport {
+            what: shown.what.clone(),
             format: MotionFormat::Video,
-            panes,
-            clock,
-            audio: Some(audio),
+            panes: vec![
+                pane(&shown.left, &shown.left_mesh),
+                pane(&shown.right, &shown.right_mesh),
+            ],
+            clock: shown.clock,
+            audio: Some(shown.audio_path.clone()),
             pane_size: self.video_size,
             inputs,
-        })
+        }
+    }
+
+    /// The speech file the prosody transplant shows: the last synthesis, when its speech is no story.
+    fn file_synthesis(cx: &AppCtx<'_>) -> Option<SynthesisResult> {
+        cx.state
+            .analysis
+            .synthesis
+            .clone()
+            .filter(|s| s.story.is_none())
     }
 
     /// Renders what "Render video…" captured into `path` (the save dialog's answer), as a job.
@@ -167,6 +139,11 @@ impl TransplantPanel {
                 ),
             ),
         }
+    }
+
+    /// A prosody transplant driven by a speech file that is no story.
+    fn driven_by_file(&self) -> bool {
+        self.mode == Mode::Prosody && self.speech_file
     }
 
     pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) {
@@ -200,7 +177,35 @@ impl TransplantPanel {
                 ui.selectable_value(&mut self.mode, Mode::Prosody, "Prosody transplant")
                     .on_hover_text("Model A driven by speaker B's speech");
                 ui.separator();
-                idx = story_picker(ui, cx).unwrap_or(0);
+                if self.mode == Mode::Prosody {
+                    ui.selectable_value(&mut self.speech_file, false, "A story's speech")
+                        .on_hover_text(
+                            "The model's motion from a story's speech, beside that story's \
+                             recorded motion",
+                        );
+                    ui.selectable_value(&mut self.speech_file, true, "A speech file")
+                        .on_hover_text(
+                            "The model's motion from speech that is no story of this corpus \
+                             (another speaker's, say), beside a still head: such speech has no \
+                             recorded motion",
+                        );
+                    ui.separator();
+                }
+                if self.driven_by_file() {
+                    let name = Self::file_synthesis(cx)
+                        .map(|s| super::super::workbench::short(&s.wav))
+                        .unwrap_or_else(|| "none synthesized yet".into());
+                    ui.label(RichText::new(name).weak());
+                    if ui
+                        .button("Speech file…")
+                        .on_hover_text("Synthesizes head motion from a WAV with this model")
+                        .clicked()
+                    {
+                        pick_file(cx.jobs, Pick::TransplantSpeech, &[("Speech", &["wav"])]);
+                    }
+                } else {
+                    idx = story_picker(ui, cx).unwrap_or(0);
+                }
                 // Head B is the gesture transplant's second face; a prosody transplant shows both
                 // motions on head A.
                 if self.mode == Mode::Gesture {
@@ -236,69 +241,14 @@ impl TransplantPanel {
             // Full screen shows the story the picker shows (not the last started one).
             idx = picked_story(cx).unwrap_or(0);
         }
-        let story = &cx.state.session.stories[idx];
-        let story_id = story.id.clone();
-        let Some(angles) = story.angles.clone() else {
-            empty(
-                ui,
-                "No head motion for this story",
-                "Track its video (Tracking panel) or pick another story.",
-            );
+        let shown = if self.driven_by_file() {
+            self.file_shown(ui, cx)
+        } else {
+            self.story_shown(ui, cx, idx)
+        };
+        let Some(shown) = shown else {
             return;
         };
-        let synthesized = super::synthesis::synthesized_for(cx.state, &story_id);
-        if self.mode == Mode::Prosody && synthesized.is_none() {
-            if cx.state.analysis.engine.model().is_none() {
-                empty(
-                    ui,
-                    "Prosody transplant needs a trained model",
-                    "Train Stages I and II (Patterns, Joint model); then synthesize from this story's \
-                     speech, and this view plays the model's motion next to the speaker's own.",
-                );
-                return;
-            }
-            // A model, but no synthesis from this story's speech (perhaps one from another story's,
-            // or from a speech file that is no story: the Synthesis panel keeps one synthesis).
-            let last = cx.state.analysis.synthesis.as_ref();
-            let other = last.and_then(|s| s.story.clone());
-            let outside = last
-                .filter(|s| s.story.is_none())
-                .map(|s| super::super::workbench::short(&s.wav));
-            empty(
-                ui,
-                &format!("No synthesis from {story_id}'s speech yet"),
-                &match (other, outside) {
-                    (Some(o), _) => format!(
-                        "The last synthesis is from {o}'s speech: pick {o} above, or synthesize from \
-                         {story_id}'s speech here."
-                    ),
-                    (None, Some(f)) => format!(
-                        "The last synthesis is from {f}, which is no story of this corpus: the \
-                         Synthesis panel plays it (there is no recorded motion to set beside it). \
-                         To show another speaker's speech here, add their recording (speech and \
-                         head motion) to the corpus as a test story (Import panel; it then counts \
-                         in Table 1, and as a train story it would change the model), then \
-                         synthesize from it."
-                    ),
-                    (None, None) => {
-                        "Synthesize from this story's speech; this view then plays the \
-                                     model's motion next to the speaker's own."
-                            .into()
-                    }
-                },
-            );
-            if ui
-                .button(format!("Synthesize from {story_id}'s speech"))
-                .clicked()
-            {
-                cx.state
-                    .actions
-                    .push(super::super::workbench::Action::Synthesize(
-                        story.audio_path.clone(),
-                    ));
-            }
-            return;
-        }
         if !presenter {
             ui.horizontal(|ui| {
                 let start = ui.add(
@@ -306,58 +256,40 @@ impl TransplantPanel {
                         .fill(theme::ACCENT.gamma_multiply(0.6)),
                 );
                 if start.clicked() {
-                    let (left, right) = match self.mode {
-                        Mode::Gesture => (
-                            format!("{story_id} on head A"),
-                            format!("{story_id} on head B"),
-                        ),
-                        Mode::Prosody => (
-                            format!("{story_id}: recorded motion"),
-                            format!("{story_id}: synthesized from its speech"),
-                        ),
-                    };
                     self.running = Some(Run {
                         mode: self.mode,
-                        story: story_id.clone(),
-                        left,
-                        right,
+                        story: shown.id.clone(),
+                        left: shown.run_captions.0.clone(),
+                        right: shown.run_captions.1.clone(),
                     });
-                    load_story_clip(cx, idx, "transplant");
+                    cx.player.load(shown.clip.clone());
                     cx.player.seek(0.0);
                     cx.player.play();
                 }
                 if ui
                     .button(MotionFormat::Video.button(self.choose_file))
                     .on_hover_text(
-                        "An MP4 of the two heads side by side with the story's speech, at the size chosen \
+                        "An MP4 of the two heads side by side with the speech, at the size chosen \
                          beside this button and the camera yaw set here, timed by the right head's motion in a \
                          prosody transplant; needs ffmpeg",
                     )
                     .clicked()
                 {
-                    let kind = match self.mode {
-                        Mode::Gesture => "gesture",
-                        Mode::Prosody => "prosody",
-                    };
-                    let name = format!("{story_id}.{kind}-transplant.mp4");
-                    match self.video_export(cx, self.mode, &story_id) {
-                        Ok(e) if self.choose_file => {
-                            self.pending_video = Some(e);
-                            save_file(
-                                cx.jobs,
-                                Pick::TransplantVideo,
-                                &name,
-                                &[("Video", MotionFormat::Video.extensions())],
-                            );
+                    let e = self.video_export(cx, &shown);
+                    if self.choose_file {
+                        self.pending_video = Some(e);
+                        save_file(
+                            cx.jobs,
+                            Pick::TransplantVideo,
+                            &shown.video_name,
+                            &[("Video", MotionFormat::Video.extensions())],
+                        );
+                    } else {
+                        let exports = cx.state.ws.dir().join(motion::EXPORTS_DIR);
+                        match motion::export_name(cx.jobs, &exports, &shown.video_name) {
+                            Ok(out) => motion::spawn(cx.jobs, e, out),
+                            Err(e) => cx.jobs.report_error("Rendering the transplant video", e),
                         }
-                        Ok(e) => {
-                            let exports = cx.state.ws.dir().join(motion::EXPORTS_DIR);
-                            match motion::export_name(cx.jobs, &exports, &name) {
-                                Ok(out) => motion::spawn(cx.jobs, e, out),
-                                Err(e) => cx.jobs.report_error("Rendering the transplant video", e),
-                            }
-                        }
-                        Err(e) => cx.jobs.report_error("Rendering the transplant video", e),
                     }
                 }
                 motion::video_size_combo(ui, "transplant video size", &mut self.video_size);
@@ -377,42 +309,29 @@ impl TransplantPanel {
             ui.ctx()
                 .send_viewport_cmd(egui::ViewportCommand::Fullscreen(false));
         }
-        load_story_clip(cx, idx, "transplant");
+        cx.player.load(shown.clip.clone());
         cx.player.transport_ui(ui);
         let t = cx.player.position_s();
-        let frame_of = |a: &crate::gesture::angles::HeadAngles| -> [f64; 3] {
+        let frame_of = |a: &HeadAngles| -> [f64; 3] {
             if a.is_empty() {
                 return [0.0; 3];
             }
             let k = ((t * a.rate_hz).floor().max(0.0) as usize).min(a.len() - 1);
             a.deg[k]
         };
-        let left_angles = frame_of(&angles.angles);
-        let right_angles = match (self.mode, &synthesized) {
-            (Mode::Prosody, Some(s)) => frame_of(s),
-            _ => left_angles,
-        };
-        let Some(heads) = cx.heads else {
+        if cx.heads.is_none() {
             empty(
                 ui,
                 "No 3D renderer",
                 "The head views need the wgpu renderer (run the workbench window).",
             );
             return;
-        };
-        let mesh_b = self.mesh_b.clone().unwrap_or_else(|| heads.b.clone());
-        let (left_mesh, right_mesh) = match self.mode {
-            Mode::Gesture => (heads.a.clone(), mesh_b),
-            Mode::Prosody => (heads.a.clone(), heads.a.clone()),
-        };
+        }
         let captions = match &self.running {
-            Some(r) if r.story == story_id && r.mode == self.mode => {
+            Some(r) if r.story == shown.id && r.mode == self.mode => {
                 (r.left.clone(), r.right.clone())
             }
-            _ => match self.mode {
-                Mode::Gesture => ("head A".to_owned(), "head B".to_owned()),
-                Mode::Prosody => ("recorded".to_owned(), "synthesized".to_owned()),
-            },
+            _ => shown.captions.clone(),
         };
         let yaw = self.yaw_deg;
         ui.add_space(6.0);
@@ -421,8 +340,8 @@ impl TransplantPanel {
             let w = (avail.x - 12.0) / 2.0;
             let h = (avail.y - 28.0).max(120.0);
             for (i, (mesh, ang, caption)) in [
-                (left_mesh, left_angles, &captions.0),
-                (right_mesh, right_angles, &captions.1),
+                (&shown.left_mesh, frame_of(&shown.left), &captions.0),
+                (&shown.right_mesh, frame_of(&shown.right), &captions.1),
             ]
             .into_iter()
             .enumerate()
@@ -431,7 +350,7 @@ impl TransplantPanel {
                     let (rect, _) = ui.allocate_exact_size(egui::vec2(w, h), egui::Sense::hover());
                     ui.painter()
                         .rect_filled(rect, 6.0, egui::Color32::from_rgb(0x20, 0x24, 0x2b));
-                    let mut view = HeadView::new(mesh).with_angles(ang);
+                    let mut view = HeadView::new(mesh.clone()).with_angles(ang);
                     view.camera = view.camera.orbit(yaw, 0.0);
                     egui_view::paint(
                         ui.painter(),
@@ -449,5 +368,257 @@ impl TransplantPanel {
                 });
             }
         });
+    }
+
+    /// Head A, head B and a fallback for both (the built-in heads, or this panel's loaded mesh B).
+    fn meshes(&self, cx: &AppCtx<'_>) -> (MeshHandle, MeshHandle) {
+        let a = cx
+            .heads
+            .map(|h| h.a.clone())
+            .unwrap_or_else(|| MeshHandle::new(crate::mesh::builtin::head()));
+        let b = self
+            .mesh_b
+            .clone()
+            .or_else(|| cx.heads.map(|h| h.b.clone()))
+            .unwrap_or_else(|| MeshHandle::new(super::super::workbench::second_builtin_head()));
+        (a, b)
+    }
+
+    /// What a transplant of story `idx` shows (gesture, or prosody from the story's speech), or a
+    /// notice of what is missing (None).
+    fn story_shown(&self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>, idx: usize) -> Option<Shown> {
+        let story = &cx.state.session.stories[idx];
+        let story_id = story.id.clone();
+        let Some(angles) = story.angles.clone() else {
+            empty(
+                ui,
+                "No head motion for this story",
+                "Track its video (Tracking panel) or pick another story.",
+            );
+            return None;
+        };
+        let recorded = Arc::new(angles.angles.clone());
+        let clip = story_clip(story, "transplant");
+        let audio_path = story.audio_path.clone();
+        let (a, b) = self.meshes(cx);
+        if self.mode == Mode::Gesture {
+            return Some(Shown {
+                id: story_id.clone(),
+                clip,
+                left: recorded.clone(),
+                right: recorded,
+                left_mesh: a,
+                right_mesh: b,
+                audio_path,
+                captions: ("head A".into(), "head B".into()),
+                run_captions: (
+                    format!("{story_id} on head A"),
+                    format!("{story_id} on head B"),
+                ),
+                what: format!("the gesture transplant of {story_id}"),
+                video_name: format!("{story_id}.gesture-transplant.mp4"),
+                clock: 0,
+            });
+        }
+        let synthesis = cx
+            .state
+            .analysis
+            .synthesis
+            .as_ref()
+            .filter(|s| s.story.as_deref() == Some(story_id.as_str()));
+        if let Some(s) = synthesis {
+            return Some(Shown {
+                id: story_id.clone(),
+                clip,
+                left: recorded,
+                right: s.synthesized.clone(),
+                left_mesh: a.clone(),
+                right_mesh: a,
+                audio_path,
+                captions: ("recorded".into(), "synthesized".into()),
+                run_captions: (
+                    format!("{story_id}: recorded motion"),
+                    format!("{story_id}: synthesized from its speech"),
+                ),
+                what: format!("the prosody transplant of {story_id}"),
+                video_name: format!("{story_id}.prosody-transplant.mp4"),
+                clock: 1,
+            });
+        }
+        if cx.state.analysis.engine.model().is_none() {
+            empty(
+                ui,
+                "Prosody transplant needs a trained model",
+                "Train Stages I and II (Patterns, Joint model); then synthesize from this story's \
+                 speech, and this view plays the model's motion next to the speaker's own.",
+            );
+            return None;
+        }
+        // A model, but no synthesis from this story's speech (perhaps one from another story's,
+        // or from a speech file that is no story: the Synthesis panel keeps one synthesis).
+        let last = cx.state.analysis.synthesis.as_ref();
+        let other = last.and_then(|s| s.story.clone());
+        let outside = last
+            .filter(|s| s.story.is_none())
+            .map(|s| super::super::workbench::short(&s.wav));
+        empty(
+            ui,
+            &format!("No synthesis from {story_id}'s speech yet"),
+            &match (other, outside) {
+                (Some(o), _) => format!(
+                    "The last synthesis is from {o}'s speech: pick {o} above, or synthesize from \
+                     {story_id}'s speech here."
+                ),
+                (None, Some(f)) => format!(
+                    "The last synthesis is from {f}, which is no story of this corpus: choose \
+                     \"A speech file\" above to play it beside a still head, or synthesize from \
+                     {story_id}'s speech here."
+                ),
+                (None, None) => "Synthesize from this story's speech; this view then plays the \
+                                 model's motion next to the speaker's own."
+                    .into(),
+            },
+        );
+        if ui
+            .button(format!("Synthesize from {story_id}'s speech"))
+            .clicked()
+        {
+            cx.state
+                .actions
+                .push(super::super::workbench::Action::Synthesize(
+                    story.audio_path.clone(),
+                ));
+        }
+        None
+    }
+
+    /// What a prosody transplant from a speech file that is no story shows: the still head beside
+    /// the model's motion, or a notice of what is missing (None).
+    fn file_shown(&self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) -> Option<Shown> {
+        let Some(s) = Self::file_synthesis(cx) else {
+            if cx.state.analysis.engine.model().is_none() {
+                empty(
+                    ui,
+                    "Prosody transplant needs a trained model",
+                    "Train Stages I and II (Patterns, Joint model); then pick a speech file, and this \
+                     view plays the model's motion from it.",
+                );
+            } else if let Some(o) = cx
+                .state
+                .analysis
+                .synthesis
+                .as_ref()
+                .and_then(|s| s.story.clone())
+            {
+                empty(
+                    ui,
+                    "The last synthesis is from a story's speech",
+                    &format!(
+                        "It is {o}'s speech, which has recorded motion: choose \"A story's speech\" \
+                         above to play the two side by side, or pick a speech file that is no story."
+                    ),
+                );
+            } else {
+                empty(
+                    ui,
+                    "No synthesis from a speech file yet",
+                    "Pick a WAV (Speech file… above, or the Synthesis panel): the model synthesizes \
+                     head motion from it, and this view plays that motion with the speech, beside a \
+                     still head, since such speech has no recorded motion.",
+                );
+            }
+            return None;
+        };
+        let name = super::super::workbench::short(&s.wav);
+        let (a, _) = self.meshes(cx);
+        Some(Shown {
+            id: format!("file:{}:{}", s.wav.display(), s.seed),
+            clip: Clip {
+                key: format!("transplant:file:{}:{}", s.wav.display(), s.seed),
+                audio: Some(s.audio.clone()),
+                start_s: 0.0,
+                end_s: s.audio.duration_s(),
+            },
+            left: Arc::new(still_head(&s.synthesized)),
+            right: s.synthesized.clone(),
+            left_mesh: a.clone(),
+            right_mesh: a,
+            audio_path: s.wav.clone(),
+            captions: ("still head".into(), "synthesized".into()),
+            run_captions: (
+                format!("{name}: no recorded motion (still head)"),
+                format!("{name}: synthesized by this model"),
+            ),
+            what: format!("the prosody transplant of {name}"),
+            video_name: format!(
+                "{}.prosody-transplant.mp4",
+                s.wav
+                    .file_stem()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| "speech".into())
+            ),
+            clock: 1,
+        })
+    }
+}
+
+/// What the two heads of a transplant show, whichever its source.
+struct Shown {
+    /// The story's id, or `file:<path>:<seed>` for a speech file's synthesis.
+    id: String,
+    /// The transport's clip (the speech).
+    clip: Clip,
+    left: Arc<HeadAngles>,
+    right: Arc<HeadAngles>,
+    left_mesh: MeshHandle,
+    right_mesh: MeshHandle,
+    /// The speech muxed into a rendered video.
+    audio_path: PathBuf,
+    /// The heads' captions before a start, and once started.
+    captions: (String, String),
+    run_captions: (String, String),
+    /// For the status bar: "the gesture transplant of story1".
+    what: String,
+    /// The rendered video's proposed file name.
+    video_name: String,
+    /// Which pane's motion times a rendered video.
+    clock: usize,
+}
+
+/// A head held at `motion`'s mean pose for as long as `motion` lasts, at its rate: the reference beside
+/// motion synthesized from speech that has no recorded motion (the mean pose of Table 1, taken from the
+/// motion shown, so the two heads differ only by the movement).
+fn still_head(motion: &HeadAngles) -> HeadAngles {
+    let n = motion.len().max(1) as f64;
+    let mut mean = [0.0; 3];
+    for f in &motion.deg {
+        for (m, x) in mean.iter_mut().zip(f) {
+            *m += x / n;
+        }
+    }
+    HeadAngles {
+        rate_hz: motion.rate_hz,
+        deg: vec![mean; motion.len()],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_still_head_holds_the_mean_pose_for_the_whole_motion() {
+        let motion = HeadAngles {
+            rate_hz: 30.0,
+            deg: vec![[1.0, -2.0, 4.0], [3.0, 2.0, 0.0], [5.0, 3.0, -1.0]],
+        };
+        let still = still_head(&motion);
+        assert_eq!(still.rate_hz, 30.0);
+        assert_eq!(still.deg, vec![[3.0, 1.0, 1.0]; 3]);
+        let none = still_head(&HeadAngles {
+            rate_hz: 25.0,
+            deg: vec![],
+        });
+        assert!(none.deg.is_empty());
     }
 }
