@@ -677,6 +677,8 @@ fn transplants_a_speech_file_that_is_no_story(
         assert_eq!(run.left, "elsewhere.wav: no recorded motion (still head)");
         assert_eq!(run.right, "elsewhere.wav: synthesized by this model");
         assert!(w.player.is_playing());
+        // (Paused here, not by the transport's button some frames on: the clip could end first.)
+        w.player.pause();
         (s.clone(), w.player.clip_key().map(str::to_owned))
     };
     assert_eq!(
@@ -701,8 +703,6 @@ fn transplants_a_speech_file_that_is_no_story(
         far(&s.synthesized.deg[k]) > 1.0,
         "the synthesized head moves"
     );
-    h.get_by_label("⏸ Pause").click();
-    h.run_steps(1);
     wb(h).player.seek((k as f64 + 0.5) / s.synthesized.rate_hz);
     h.run_steps(2);
     let pose = |a: [f64; 3]| format!("θ {:+5.1}°  φ {:+5.1}°  ψ {:+5.1}°", a[0], a[1], a[2]);
@@ -742,7 +742,11 @@ fn transplants_a_speech_file_that_is_no_story(
         }
         w.panels.transplant.choose_file = false;
     }
-    // Another speech file, picked in the panel (3 s): synthesized from, and shown.
+    // Another speech file, picked in the panel (3 s) while a story's speech is shown: synthesized from,
+    // and shown.
+    h.get_by_label("A story's speech").click();
+    h.run_steps(2);
+    assert!(!wb(h).panels.transplant.speech_file);
     let third = wav.with_file_name("third.wav");
     let cut = headgesture::audio::Audio {
         sample_rate_hz: audio.sample_rate_hz,
@@ -762,6 +766,7 @@ fn transplants_a_speech_file_that_is_no_story(
         assert_eq!(s.wav, third);
         assert_eq!(s.synthesized.len(), 90, "3 s at 30 fps");
         assert_eq!(w.panels.synthesis.wav_text, third.display().to_string());
+        assert!(w.panels.transplant.speech_file, "the pick shows the file");
     }
     h.run_steps(3);
     assert!(
@@ -781,6 +786,36 @@ fn transplants_a_speech_file_that_is_no_story(
         h.query_by_label_contains("The last synthesis is from third.wav, which is no story")
             .is_some()
     );
+    // A story's own speech picked as a speech file: shown as that story's prosody transplant.
+    h.get_by_label("A speech file").click();
+    h.run_steps(2);
+    let (id, story_wav) = {
+        let w = wb(h);
+        let stories = &w.state.session.stories;
+        let shown = w.story.clone().unwrap_or_else(|| stories[0].id.clone());
+        let story = stories.iter().find(|s| s.id != shown).unwrap();
+        (story.id.clone(), story.audio_path.clone())
+    };
+    wb(h)
+        .state
+        .actions
+        .push(Action::Picked(Pick::TransplantSpeech, story_wav));
+    h.run_steps(2);
+    settle(h);
+    {
+        let w = wb(h);
+        assert!(w.jobs.errors().is_empty(), "{:?}", w.jobs.errors());
+        assert!(!w.panels.transplant.speech_file);
+        assert_eq!(w.story.as_deref(), Some(id.as_str()));
+        let s = w.state.analysis.synthesis.as_ref().unwrap();
+        assert_eq!(s.story.as_deref(), Some(id.as_str()));
+    }
+    h.run_steps(3);
+    assert_eq!(
+        wb(h).player.clip_key(),
+        Some(format!("transplant:{id}").as_str())
+    );
+    assert!(h.query_by_label("▶ Start transplant").is_some());
     nav(h, Panel::Synthesis);
     h.run_steps(2);
 }

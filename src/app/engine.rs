@@ -916,7 +916,8 @@ pub fn synthesize(state: &mut State, jobs: &mut Jobs<State>, wav: &Path) {
     });
 }
 
-fn same_file(a: &Path, b: &Path) -> bool {
+/// The same file: equal paths, or equal canonical paths.
+pub fn same_file(a: &Path, b: &Path) -> bool {
     a == b
         || match (a.canonicalize(), b.canonicalize()) {
             (Ok(x), Ok(y)) => x == y,

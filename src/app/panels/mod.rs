@@ -348,9 +348,20 @@ pub fn picked(panels: &mut Panels, cx: &mut AppCtx<'_>, purpose: Pick, path: Pat
         Pick::SynthesisWav => panels.synthesis.picked(cx, path),
         // The Synthesis panel shows the same speech file, and its synthesis is what the transplant
         // plays.
+        // A story's own speech is shown as that story's prosody transplant, beside its recording.
         Pick::TransplantSpeech => {
+            let story = cx
+                .state
+                .session
+                .stories
+                .iter()
+                .find(|s| super::engine::same_file(&s.audio_path, &path))
+                .map(|s| s.id.clone());
+            panels.transplant.speech_file = story.is_none();
+            if story.is_some() {
+                *cx.story = story;
+            }
             panels.synthesis.picked(cx, path.clone());
-            panels.transplant.speech_file = true;
             cx.state.actions.push(Action::Synthesize(path));
         }
         Pick::SecondMesh => panels.transplant.picked(cx, path),

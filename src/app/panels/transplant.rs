@@ -61,6 +61,8 @@ pub struct TransplantPanel {
     pub video_size: [u32; 2],
     /// Save the video through a dialog; otherwise under a new name in the workspace's exports folder.
     pub choose_file: bool,
+    /// The still head of the speech file's synthesis it was made for (built once, not every frame).
+    still: Option<(Arc<HeadAngles>, Arc<HeadAngles>)>,
 }
 
 impl Default for TransplantPanel {
@@ -75,6 +77,7 @@ impl Default for TransplantPanel {
             pending_video: None,
             video_size: motion::DEFAULT_VIDEO_SIZE,
             choose_file: false,
+            still: None,
         }
     }
 }
@@ -95,9 +98,9 @@ impl TransplantPanel {
     /// heads, the camera yaw, the video size, its speech and the protected inputs.
     fn video_export(&self, cx: &AppCtx<'_>, shown: &Shown) -> MotionExport {
         let yaw_deg = self.yaw_deg;
-        let pane = |angles: &Arc<HeadAngles>, mesh: &MeshHandle| MotionPane {
-            angles: angles.clone(),
-            mesh: mesh.clone(),
+        let pane = |motion: &Motion, head: Head| MotionPane {
+            angles: motion.shared(),
+            mesh: self.mesh(cx, head),
             yaw_deg,
         };
         let mut inputs = vec![shown.audio_path.clone()];
@@ -107,8 +110,8 @@ impl TransplantPanel {
             what: shown.what.clone(),
             format: MotionFormat::Video,
             panes: vec![
-                pane(&shown.left, &shown.left_mesh),
-                pane(&shown.right, &shown.right_mesh),
+                pane(&shown.left, shown.left_head),
+                pane(&shown.right, shown.right_head),
             ],
             clock: shown.clock,
             audio: Some(shown.audio_path.clone()),
@@ -194,11 +197,15 @@ impl TransplantPanel {
                 if self.driven_by_file() {
                     let name = Self::file_synthesis(cx)
                         .map(|s| super::super::workbench::short(&s.wav))
-                        .unwrap_or_else(|| "none synthesized yet".into());
+                        .unwrap_or_else(|| "no speech file synthesized yet".into());
                     ui.label(RichText::new(name).weak());
+                    let trained = cx.state.analysis.engine.model().is_some();
                     if ui
-                        .button("Speech file…")
+                        .add_enabled(trained, egui::Button::new("Speech file…"))
                         .on_hover_text("Synthesizes head motion from a WAV with this model")
+                        .on_disabled_hover_text(
+                            "Train Stages I and II first (Patterns, Joint model)",
+                        )
                         .clicked()
                     {
                         pick_file(cx.jobs, Pick::TransplantSpeech, &[("Speech", &["wav"])]);
@@ -327,6 +334,10 @@ impl TransplantPanel {
             );
             return;
         }
+        let (left_mesh, right_mesh) = (
+            self.mesh(cx, shown.left_head),
+            self.mesh(cx, shown.right_head),
+        );
         let captions = match &self.running {
             Some(r) if r.story == shown.id && r.mode == self.mode => {
                 (r.left.clone(), r.right.clone())
@@ -340,8 +351,8 @@ impl TransplantPanel {
             let w = (avail.x - 12.0) / 2.0;
             let h = (avail.y - 28.0).max(120.0);
             for (i, (mesh, ang, caption)) in [
-                (&shown.left_mesh, frame_of(&shown.left), &captions.0),
-                (&shown.right_mesh, frame_of(&shown.right), &captions.1),
+                (left_mesh, frame_of(shown.left.angles()), &captions.0),
+                (right_mesh, frame_of(shown.right.angles()), &captions.1),
             ]
             .into_iter()
             .enumerate()
@@ -350,7 +361,7 @@ impl TransplantPanel {
                     let (rect, _) = ui.allocate_exact_size(egui::vec2(w, h), egui::Sense::hover());
                     ui.painter()
                         .rect_filled(rect, 6.0, egui::Color32::from_rgb(0x20, 0x24, 0x2b));
-                    let mut view = HeadView::new(mesh.clone()).with_angles(ang);
+                    let mut view = HeadView::new(mesh).with_angles(ang);
                     view.camera = view.camera.orbit(yaw, 0.0);
                     egui_view::paint(
                         ui.painter(),
@@ -370,18 +381,20 @@ impl TransplantPanel {
         });
     }
 
-    /// Head A, head B and a fallback for both (the built-in heads, or this panel's loaded mesh B).
-    fn meshes(&self, cx: &AppCtx<'_>) -> (MeshHandle, MeshHandle) {
-        let a = cx
-            .heads
-            .map(|h| h.a.clone())
-            .unwrap_or_else(|| MeshHandle::new(crate::mesh::builtin::head()));
-        let b = self
-            .mesh_b
-            .clone()
-            .or_else(|| cx.heads.map(|h| h.b.clone()))
-            .unwrap_or_else(|| MeshHandle::new(super::super::workbench::second_builtin_head()));
-        (a, b)
+    /// Head A, or head B (this panel's loaded mesh, else the built-in second skin); built afresh only
+    /// without the renderer's heads (a video rendered from a window with none).
+    fn mesh(&self, cx: &AppCtx<'_>, head: Head) -> MeshHandle {
+        match head {
+            Head::A => cx
+                .heads
+                .map(|h| h.a.clone())
+                .unwrap_or_else(|| MeshHandle::new(crate::mesh::builtin::head())),
+            Head::B => self
+                .mesh_b
+                .clone()
+                .or_else(|| cx.heads.map(|h| h.b.clone()))
+                .unwrap_or_else(|| MeshHandle::new(super::super::workbench::second_builtin_head())),
+        }
     }
 
     /// What a transplant of story `idx` shows (gesture, or prosody from the story's speech), or a
@@ -397,18 +410,16 @@ impl TransplantPanel {
             );
             return None;
         };
-        let recorded = Arc::new(angles.angles.clone());
         let clip = story_clip(story, "transplant");
         let audio_path = story.audio_path.clone();
-        let (a, b) = self.meshes(cx);
         if self.mode == Mode::Gesture {
             return Some(Shown {
                 id: story_id.clone(),
                 clip,
-                left: recorded.clone(),
-                right: recorded,
-                left_mesh: a,
-                right_mesh: b,
+                left: Motion::Story(angles.clone()),
+                right: Motion::Story(angles),
+                left_head: Head::A,
+                right_head: Head::B,
                 audio_path,
                 captions: ("head A".into(), "head B".into()),
                 run_captions: (
@@ -430,10 +441,10 @@ impl TransplantPanel {
             return Some(Shown {
                 id: story_id.clone(),
                 clip,
-                left: recorded,
-                right: s.synthesized.clone(),
-                left_mesh: a.clone(),
-                right_mesh: a,
+                left: Motion::Story(angles),
+                right: Motion::Series(s.synthesized.clone()),
+                left_head: Head::A,
+                right_head: Head::A,
                 audio_path,
                 captions: ("recorded".into(), "synthesized".into()),
                 run_captions: (
@@ -494,7 +505,24 @@ impl TransplantPanel {
 
     /// What a prosody transplant from a speech file that is no story shows: the still head beside
     /// the model's motion, or a notice of what is missing (None).
-    fn file_shown(&self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) -> Option<Shown> {
+    fn file_shown(&mut self, ui: &mut egui::Ui, cx: &mut AppCtx<'_>) -> Option<Shown> {
+        if cx.jobs.is_busy(super::super::engine::SYNTHESIS) {
+            let name = cx
+                .state
+                .ws
+                .file
+                .synthesis_wav
+                .as_ref()
+                .map(|w| super::super::workbench::short(&cx.state.ws.resolve(w)))
+                .unwrap_or_else(|| "the speech".into());
+            empty(
+                ui,
+                &format!("Synthesizing from {name}…"),
+                "This view plays the model's motion from that speech once it is ready (the \
+                 status bar shows the progress).",
+            );
+            return None;
+        }
         let Some(s) = Self::file_synthesis(cx) else {
             if cx.state.analysis.engine.model().is_none() {
                 empty(
@@ -514,8 +542,9 @@ impl TransplantPanel {
                     ui,
                     "The last synthesis is from a story's speech",
                     &format!(
-                        "It is {o}'s speech, which has recorded motion: choose \"A story's speech\" \
-                         above to play the two side by side, or pick a speech file that is no story."
+                        "It is {o}'s speech: choose \"A story's speech\" above to play the model's \
+                         motion from it beside the story's own, or pick a speech file that is no \
+                         story."
                     ),
                 );
             } else {
@@ -530,7 +559,14 @@ impl TransplantPanel {
             return None;
         };
         let name = super::super::workbench::short(&s.wav);
-        let (a, _) = self.meshes(cx);
+        let still = match &self.still {
+            Some((made_for, still)) if Arc::ptr_eq(made_for, &s.synthesized) => still.clone(),
+            _ => {
+                let still = Arc::new(still_head(&s.synthesized));
+                self.still = Some((s.synthesized.clone(), still.clone()));
+                still
+            }
+        };
         Some(Shown {
             id: format!("file:{}:{}", s.wav.display(), s.seed),
             clip: Clip {
@@ -539,10 +575,10 @@ impl TransplantPanel {
                 start_s: 0.0,
                 end_s: s.audio.duration_s(),
             },
-            left: Arc::new(still_head(&s.synthesized)),
-            right: s.synthesized.clone(),
-            left_mesh: a.clone(),
-            right_mesh: a,
+            left: Motion::Series(still),
+            right: Motion::Series(s.synthesized.clone()),
+            left_head: Head::A,
+            right_head: Head::A,
             audio_path: s.wav.clone(),
             captions: ("still head".into(), "synthesized".into()),
             run_captions: (
@@ -568,10 +604,10 @@ struct Shown {
     id: String,
     /// The transport's clip (the speech).
     clip: Clip,
-    left: Arc<HeadAngles>,
-    right: Arc<HeadAngles>,
-    left_mesh: MeshHandle,
-    right_mesh: MeshHandle,
+    left: Motion,
+    right: Motion,
+    left_head: Head,
+    right_head: Head,
     /// The speech muxed into a rendered video.
     audio_path: PathBuf,
     /// The heads' captions before a start, and once started.
@@ -585,9 +621,39 @@ struct Shown {
     clock: usize,
 }
 
+/// Which of the two head meshes a pane shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Head {
+    A,
+    B,
+}
+
+/// A pane's motion: a story's recorded angles (shared with the session, copied only into a rendered
+/// video) or a series of the panel's own.
+enum Motion {
+    Story(Arc<crate::app::session::AnglesData>),
+    Series(Arc<HeadAngles>),
+}
+
+impl Motion {
+    fn angles(&self) -> &HeadAngles {
+        match self {
+            Motion::Story(a) => &a.angles,
+            Motion::Series(a) => a,
+        }
+    }
+
+    fn shared(&self) -> Arc<HeadAngles> {
+        match self {
+            Motion::Story(a) => Arc::new(a.angles.clone()),
+            Motion::Series(a) => a.clone(),
+        }
+    }
+}
+
 /// A head held at `motion`'s mean pose for as long as `motion` lasts, at its rate: the reference beside
-/// motion synthesized from speech that has no recorded motion (the mean pose of Table 1, taken from the
-/// motion shown, so the two heads differ only by the movement).
+/// motion synthesized from speech that has no recorded motion. The mean is the shown motion's own (not
+/// Table 1's mean pose, the training motion's), so the two heads differ only by the movement.
 fn still_head(motion: &HeadAngles) -> HeadAngles {
     let n = motion.len().max(1) as f64;
     let mut mean = [0.0; 3];
