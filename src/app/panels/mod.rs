@@ -346,9 +346,9 @@ pub fn picked(panels: &mut Panels, cx: &mut AppCtx<'_>, purpose: Pick, path: Pat
             panels.import.create.picked(cx, purpose, path)
         }
         Pick::SynthesisWav => panels.synthesis.picked(cx, path),
-        // The Synthesis panel shows the same speech file, and its synthesis is what the transplant
-        // plays.
-        // A story's own speech is shown as that story's prosody transplant, beside its recording.
+        // Synthesized from at once; the Synthesis panel shows the same speech file, and its synthesis
+        // is what the transplant plays. A story's own speech is shown as that story's prosody
+        // transplant, beside its recording.
         Pick::TransplantSpeech => {
             let story = cx
                 .state
