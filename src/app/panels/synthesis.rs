@@ -462,12 +462,3 @@ impl SynthesisPanel {
         });
     }
 }
-
-/// The motion synthesized from a story's speech, when there is one (for the prosody transplant).
-pub fn synthesized_for(
-    state: &super::super::State,
-    story: &str,
-) -> Option<crate::gesture::angles::HeadAngles> {
-    let s = state.analysis.synthesis.as_ref()?;
-    (s.story.as_deref() == Some(story)).then(|| (*s.synthesized).clone())
-}
